@@ -1,0 +1,356 @@
+"""Engine descriptions: load, validate, override and export.
+
+An engine is a TOML file with the sections ``[engine] [model] [mounts] [geometry]
+[masses] [counterweights] [friction] [gas] [operation]`` (documented key by key in
+``docs/engine_format.md``). The paper's engine ships as the built-in ``karabulut2012``.
+
+Every value is addressed by its *engine key* ``section.key`` (``mounts.k``,
+``geometry.conrod_length``); the CLI's ``--set``, sweeps, the optimiser and result
+tables all use these keys. Validation rejects unknown keys, non-finite numbers, values
+outside their physical range and inconsistent combinations, with a one-line
+:class:`EngineError` that names the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+BUILTIN_ENGINES = ("karabulut2012",)
+DEFAULT_ENGINE = "karabulut2012"
+
+
+class EngineError(ValueError):
+    """A bad engine description or override; the message is one line for the user."""
+
+
+_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+
+
+class _Section(BaseModel):
+    model_config = _STRICT
+
+
+class EngineInfo(_Section):
+    name: str = "unnamed"
+    description: str = ""
+    citation: str = ""
+
+
+class ModelOptions(_Section):
+    formulation: Literal["paper", "consistent"] = "paper"
+    friction_smoothing: float = Field(1e-3, gt=0, le=1)
+    side_force_iterations: int = Field(3, ge=0, le=20)
+    lateral: bool = False
+
+
+class Mounts(_Section):
+    k: float = Field(gt=0, description="N/m, stiffness of one mount (A; B too unless k_b)")
+    c: float = Field(ge=0, description="N s/m, damping of one mount (A; B too unless c_b)")
+    spacing: float = Field(gt=0, description="m, distance between mounts A and B (D)")
+    k_b: float | None = Field(None, gt=0, description="N/m, mount B stiffness if not k")
+    c_b: float | None = Field(None, ge=0, description="N s/m, mount B damping if not c")
+    k_lateral: float = Field(250000.0, gt=0, description="N/m, lateral stiffness per mount")
+    c_lateral: float = Field(2000.0, ge=0, description="N s/m, lateral damping per mount")
+
+
+class Geometry(_Section):
+    crank_radius: float = Field(gt=0)
+    conrod_length: float = Field(gt=0)
+    bore: float = Field(gt=0)
+    crank_pin_angle: float = Field(ge=0, le=4 * math.pi)
+    firing_interval: float = Field(ge=0, le=4 * math.pi)
+    cylinder_top_height: float = Field(0.30, gt=0)
+
+    @model_validator(mode="after")
+    def _check(self) -> Geometry:
+        if self.conrod_length <= self.crank_radius:
+            raise ValueError(
+                f"geometry.conrod_length = {self.conrod_length}: must be greater than "
+                f"geometry.crank_radius = {self.crank_radius}"
+            )
+        # Cylinder 2 must be at top dead centre when it fires: its pin lags pin 1 by
+        # crank_pin_angle, so firing_interval = crank_pin_angle (mod 2 pi).
+        d = (self.firing_interval - self.crank_pin_angle) / (2 * math.pi)
+        if abs(d - round(d)) > 1e-9:
+            raise ValueError(
+                f"geometry.firing_interval = {self.firing_interval}: must equal "
+                f"geometry.crank_pin_angle = {self.crank_pin_angle} modulo 2 pi "
+                "(cylinder 2 fires at its own top dead centre)"
+            )
+        return self
+
+
+class Masses(_Section):
+    reciprocating: float = Field(gt=0)
+    conrod_inertia: float = Field(ge=0)
+    crank_flywheel_inertia: float = Field(gt=0)
+    block_roll_inertia: float = Field(gt=0)
+    block_mass: float = Field(gt=0)
+
+
+class Counterweights(_Section):
+    mass: float = Field(ge=0)
+    radius: float = Field(ge=0)
+    angle: float = Field(math.pi, ge=-4 * math.pi, le=4 * math.pi)
+
+
+class Friction(_Section):
+    piston_hydrodynamic: float = Field(ge=0)
+    piston_dry_coefficient: float = Field(ge=0)
+    ring_dry_force: float = Field(ge=0)
+    main_bearings: float = Field(ge=0)
+    big_end_bearing: float = Field(ge=0)
+
+
+class Gas(_Section):
+    """Cylinder pressure as a Fourier series over one cycle (4 pi of crank angle).
+
+    Either ``file`` (CSV with columns ``k, A_k, B_k``) or inline ``a`` (A_0..A_n) and
+    ``b`` (B_1..B_n). ``p = A_0/2 + sum A_k cos(k theta/2) + B_k sin(k theta/2)``.
+    """
+
+    file: str | None = None
+    unit: Literal["Pa", "kPa", "bar"] = "kPa"
+    a: list[float] | None = None
+    b: list[float] | None = None
+
+    @model_validator(mode="after")
+    def _check(self) -> Gas:
+        if (self.file is None) == (self.a is None):
+            raise ValueError("gas: give either gas.file or the inline gas.a and gas.b")
+        if self.a is not None:
+            if self.b is None or len(self.b) != len(self.a) - 1 or len(self.a) < 2:
+                raise ValueError(
+                    f"gas.b has {0 if self.b is None else len(self.b)} values: must have "
+                    f"len(gas.a) - 1 = {len(self.a) - 1} (A_0..A_n and B_1..B_n)"
+                )
+        return self
+
+
+class Operation(_Section):
+    crankcase_pressure: float = Field(ge=0)
+    startup_moment: float = Field(ge=0)
+    startup_angle: float = Field(1.0, gt=0)
+    paper_time_step: float = Field(2e-4, gt=0)
+    paper_load_torque: float = Field(35.0, ge=0)
+    speed_rpm: float = Field(3000.0, gt=0)
+
+
+class Engine(BaseModel):
+    """A validated engine description (all values SI unless the key says otherwise)."""
+
+    model_config = _STRICT
+    engine: EngineInfo = EngineInfo()
+    model: ModelOptions = ModelOptions()
+    mounts: Mounts
+    geometry: Geometry
+    masses: Masses
+    counterweights: Counterweights
+    friction: Friction
+    gas: Gas
+    operation: Operation
+    # Directory that a relative gas.file is resolved against (not part of the file).
+    source_dir: str | None = Field(None, exclude=True)
+
+    # -- access by engine key ------------------------------------------------------
+    def get(self, key: str) -> Any:
+        section, name = _split_key(key)
+        return getattr(getattr(self, section), name)
+
+    def with_values(self, values: dict[str, Any]) -> Engine:
+        """A copy with ``{"section.key": value}`` applied and the result re-validated."""
+        data = self.to_dict()
+        for key, value in values.items():
+            section, name = _split_key(key)
+            _check_known(section, name)
+            data[section][name] = value
+        return _validate(data, self.source_dir)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        return self.model_dump(exclude={"source_dir"})
+
+    # -- derived data --------------------------------------------------------------
+    def gas_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
+        """(A_0..A_n, B_1..B_n) of the pressure series in **Pa** (absolute)."""
+        scale = {"Pa": 1.0, "kPa": 1e3, "bar": 1e5}[self.gas.unit]
+        if self.gas.a is not None:
+            a, b = np.asarray(self.gas.a, float), np.asarray(self.gas.b, float)
+        else:
+            a, b = _read_gas_csv(self.gas.file, self.source_dir)
+        return a * scale, b * scale
+
+    def numeric_keys(self) -> list[str]:
+        """Engine keys of every numeric (float) value, in a fixed order."""
+        keys = []
+        for section in NUMERIC_SECTIONS:
+            for name, field in _SECTION_CLASSES[section].model_fields.items():
+                if field.annotation in (float, float | None) and (
+                    self.get(f"{section}.{name}") is not None
+                ):
+                    keys.append(f"{section}.{name}")
+        return keys
+
+
+NUMERIC_SECTIONS = (
+    "model", "mounts", "geometry", "masses", "counterweights", "friction", "operation",
+)
+_SECTION_CLASSES: dict[str, type[BaseModel]] = {
+    name: field.annotation for name, field in Engine.model_fields.items()
+    if name != "source_dir"
+}
+
+
+def _split_key(key: str) -> tuple[str, str]:
+    parts = key.split(".")
+    if len(parts) != 2 or not all(parts):
+        raise EngineError(f"engine key {key!r}: must be 'section.key', e.g. 'mounts.k'")
+    return parts[0], parts[1]
+
+
+def _check_known(section: str, name: str) -> None:
+    if section not in _SECTION_CLASSES:
+        raise EngineError(
+            f"{section}.{name}: unknown section {section!r}; allowed: "
+            + ", ".join(_SECTION_CLASSES)
+        )
+    fields = _SECTION_CLASSES[section].model_fields
+    if name not in fields:
+        raise EngineError(
+            f"{section}.{name}: unknown key; keys of [{section}]: " + ", ".join(fields)
+        )
+
+
+def _format_error(err: ValidationError, data: dict) -> str:
+    e = err.errors()[0]
+    loc = ".".join(str(x) for x in e["loc"])
+    msg = e["msg"].removeprefix("Value error, ")
+    if msg.startswith(loc.split(".")[0]) or not loc:
+        return msg  # our own validators already name the field
+    value = e.get("input")
+    if isinstance(value, dict):
+        return f"[{loc}]: {msg}"
+    return f"{loc} = {value!r}: {msg.lower()}"
+
+
+def _validate(data: dict, source_dir: str | None) -> Engine:
+    for section, body in data.items():
+        if section in _SECTION_CLASSES and isinstance(body, dict):
+            for name in body:
+                _check_known(section, name)
+        elif section not in _SECTION_CLASSES:
+            _check_known(section, "?")
+    try:
+        engine = Engine.model_validate({**data, "source_dir": source_dir})
+    except ValidationError as err:
+        raise EngineError(_format_error(err, data)) from None
+    engine.gas_coefficients()  # fail now, not inside a solve, on a bad pressure file
+    return engine
+
+
+def _read_gas_csv(name: str, source_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
+    path = Path(name)
+    if not path.is_absolute() and source_dir is not None:
+        path = Path(source_dir) / path
+    if not path.exists():
+        builtin = resources.files("mountopt.data") / Path(name).name
+        if not builtin.is_file():
+            raise EngineError(f"gas.file = {name!r}: file not found")
+        text = builtin.read_text()
+    else:
+        text = path.read_text()
+    rows = list(csv.DictReader(text.splitlines()))
+    need = {"k", "A_k", "B_k"}
+    if not rows or not need <= set(rows[0]):
+        have = sorted(rows[0]) if rows else []
+        raise EngineError(
+            f"gas.file = {name!r}: columns {have}: must have columns k, A_k, B_k"
+        )
+    try:
+        k = [int(r["k"]) for r in rows]
+        a = [float(r["A_k"]) for r in rows]
+        b = [float(r["B_k"]) if r["B_k"].strip() else 0.0 for r in rows]
+    except ValueError as err:
+        raise EngineError(f"gas.file = {name!r}: non-numeric entry ({err})") from None
+    if k != list(range(len(k))):
+        raise EngineError(f"gas.file = {name!r}: column k must run 0, 1, 2, ... in order")
+    if not all(math.isfinite(v) for v in a + b):
+        raise EngineError(f"gas.file = {name!r}: coefficients must be finite numbers")
+    return np.array(a), np.array(b[1:])
+
+
+# -- public loaders ----------------------------------------------------------------
+def load_engine(source: str | Path | None = None, overrides: dict[str, Any] | None = None
+                ) -> Engine:
+    """Load a built-in engine by name or a TOML file by path, then apply overrides.
+
+    Parameters
+    ----------
+    source
+        ``None`` or a built-in name (``"karabulut2012"``) or a path to a TOML file.
+    overrides
+        ``{"section.key": value}`` applied before validation.
+    """
+    if source is None or str(source) in BUILTIN_ENGINES:
+        name = DEFAULT_ENGINE if source is None else str(source)
+        text = (resources.files("mountopt.data") / f"{name}.toml").read_text()
+        source_dir = None
+        label = name
+    else:
+        path = Path(source)
+        if not path.is_file():
+            raise EngineError(
+                f"engine = {str(source)!r}: no such file; built-in engines: "
+                + ", ".join(BUILTIN_ENGINES)
+            )
+        text, source_dir, label = path.read_text(), str(path.parent.resolve()), str(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise EngineError(f"engine file {label}: not valid TOML ({err})") from None
+    for key, value in (overrides or {}).items():
+        section, name = _split_key(key)
+        _check_known(section, name)
+        data.setdefault(section, {})[name] = value
+    return _validate(data, source_dir)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """Parse a ``--set`` argument ``section.key=value`` (value read as a TOML value)."""
+    if "=" not in text:
+        raise EngineError(f"--set {text!r}: must be section.key=value, e.g. mounts.k=5e5")
+    key, raw = (s.strip() for s in text.split("=", 1))
+    section, name = _split_key(key)
+    _check_known(section, name)
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word: left as a string for the field's own validation
+    if raw.lower() in ("nan", "+nan", "-nan", "inf", "+inf", "-inf"):
+        raise EngineError(f"{key} = {raw}: must be a finite number")
+    return key, value
+
+
+def engine_to_toml(engine: Engine) -> str:
+    """The resolved engine as an editable, self-contained TOML text."""
+    import tomli_w
+
+    data = engine.to_dict()
+    a, b = engine.gas_coefficients()
+    scale = {"Pa": 1.0, "kPa": 1e3, "bar": 1e5}[engine.gas.unit]
+    data["gas"] = {"unit": engine.gas.unit, "a": list(a / scale), "b": list(b / scale)}
+    for section in data.values():
+        for name in [n for n, v in section.items() if v is None]:
+            del section[name]
+    header = (
+        f"# mountopt engine description, exported from {engine.engine.name!r}.\n"
+        "# SI units; every key is documented in docs/engine_format.md.\n"
+    )
+    return header + tomli_w.dumps(data)

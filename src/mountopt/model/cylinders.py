@@ -1,0 +1,66 @@
+"""Per-cylinder quantities shared by both formulations.
+
+Cylinder 1's pin is at crank angle ``theta``; cylinder 2's pin lags it by
+``geometry.crank_pin_angle`` and it fires ``geometry.firing_interval`` later.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .gas import gas_pressure, piston_area
+from .kinematics import Expr, conrod_angle, gudgeon_height
+from .params import Params
+
+
+@dataclass
+class Cylinder:
+    """Kinematics and gas load of one cylinder at the current state.
+
+    Attributes (SI): ``theta`` pin angle from the upward axis; ``beta`` conrod
+    obliquity; ``s`` gudgeon-pin height above the crank centre; ``ds``, ``dbeta``
+    derivatives w.r.t. theta; ``s_dot``/``beta_dot``/``beta_ddot`` time derivatives;
+    ``gas_force`` net pressure force on the crown, (p - p_crankcase) A, downward (N).
+    """
+
+    theta: Expr
+    beta: Expr
+    s: Expr
+    ds: Expr
+    dbeta: Expr
+    s_dot: Expr
+    beta_dot: Expr
+    beta_ddot: Expr
+    gas_force: Expr
+    cylinder_force: Expr
+    crankcase_force: Expr
+
+
+def cylinders(theta: ca.SX, theta_dot: Expr, theta_ddot: Expr, P: Params,
+              gas_a: np.ndarray, gas_b: np.ndarray) -> list[Cylinder]:
+    """Both cylinders; ``theta`` must be a symbolic primitive (derivatives taken)."""
+    R, l = P["geometry.crank_radius"], P["geometry.conrod_length"]
+    area = piston_area(P["geometry.bore"])
+    lags = [0.0, P["geometry.crank_pin_angle"]]
+    firing = [0.0, P["geometry.firing_interval"]]
+    out = []
+    for lag, fire in zip(lags, firing, strict=True):
+        th = theta - lag
+        beta = conrod_angle(th, R, l)
+        s = gudgeon_height(th, R, l)
+        ds = ca.jacobian(s, theta)
+        dbeta = ca.jacobian(beta, theta)
+        d2beta = ca.jacobian(dbeta, theta)
+        p_cyl = gas_pressure(theta - fire, gas_a, gas_b)
+        f_cyl = p_cyl * area
+        f_cc = P["operation.crankcase_pressure"] * area
+        out.append(Cylinder(
+            theta=th, beta=beta, s=s, ds=ds, dbeta=dbeta,
+            s_dot=ds * theta_dot, beta_dot=dbeta * theta_dot,
+            beta_ddot=dbeta * theta_ddot + d2beta * theta_dot**2,
+            gas_force=f_cyl - f_cc, cylinder_force=f_cyl, crankcase_force=f_cc,
+        ))
+    return out

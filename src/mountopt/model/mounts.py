@@ -1,0 +1,27 @@
+"""The two engine mounts A (at u = +D/2) and B (at u = -D/2) as springs and dampers."""
+
+from __future__ import annotations
+
+from .kinematics import Expr
+
+
+def mount_displacements(y: Expr, phi: Expr, D: Expr) -> tuple[Expr, Expr]:
+    """Upward displacements (m) of mounts A and B: ``y +/- (D/2) phi`` (eqs 26-27)."""
+    return y + D / 2 * phi, y - D / 2 * phi
+
+
+def mount_forces(y: Expr, phi: Expr, y_dot: Expr, phi_dot: Expr, D: Expr,
+                 k_a: Expr, c_a: Expr, k_b: Expr, c_b: Expr) -> tuple[Expr, Expr]:
+    """Forces (N) of mounts A and B **on the block**, positive upward (eqs 28-29).
+
+    ``F_A = -k_A y_A - c_A dy_A/dt``; the vehicle receives the reaction ``-F_A``.
+    """
+    y_a, y_b = mount_displacements(y, phi, D)
+    v_a, v_b = mount_displacements(y_dot, phi_dot, D)
+    return -k_a * y_a - c_a * v_a, -k_b * y_b - c_b * v_b
+
+
+def mount_potential(y: Expr, phi: Expr, D: Expr, k_a: Expr, k_b: Expr) -> Expr:
+    """Elastic energy (J) stored in the two mounts."""
+    y_a, y_b = mount_displacements(y, phi, D)
+    return 0.5 * k_a * y_a**2 + 0.5 * k_b * y_b**2

@@ -1,0 +1,137 @@
+"""Assemble the engine model: CasADi Functions for the dynamics and every output.
+
+State ``x = (theta, phi, y, theta_dot, phi_dot, y_dot)`` (rad, rad, m, rad/s, rad/s,
+m/s); inputs ``u = (load_torque, startup_moment)`` (N m); parameters ``p`` = every
+numeric engine value in :func:`mountopt.model.params.parameter_keys` order.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..engine import Engine
+from . import consistent, paper
+from .cylinders import cylinders
+from .params import Params, parameter_keys, parameter_values
+
+FORMULATIONS = {"paper": paper.equations, "consistent": consistent.equations}
+STATE_NAMES = ("theta", "phi", "y", "theta_dot", "phi_dot", "y_dot")
+INPUT_NAMES = ("load_torque", "startup_moment")
+
+#: Model outputs (name -> unit); defined once here, used by every solver and table.
+OUTPUTS = {
+    "mount_a_force_N": "N",
+    "mount_b_force_N": "N",
+    "transmitted_force_N": "N",
+    "crank_inertia_torque_Nm": "N m",
+    "gas_torque_Nm": "N m",
+    "side_force_1_N": "N",
+    "side_force_2_N": "N",
+    "piston_friction_1_N": "N",
+    "piston_friction_2_N": "N",
+    "friction_power_W": "W",
+    "top_lateral_m": "m",
+    "top_vertical_m": "m",
+    "theta_ddot": "rad/s^2",
+    "phi_ddot": "rad/s^2",
+    "y_ddot": "m/s^2",
+}
+
+
+@dataclass
+class EngineModel:
+    """A built model: the engine it came from and its CasADi Functions.
+
+    ``dynamics(x, p, u) -> xdot`` and ``outputs(x, p, u) -> y`` (rows in
+    :data:`OUTPUTS` order). ``p0`` holds the engine's own parameter values.
+    """
+
+    engine: Engine
+    param_keys: list[str]
+    p0: np.ndarray
+    dynamics: ca.Function
+    outputs: ca.Function
+    energy: ca.Function | None = None
+    output_names: list[str] = field(default_factory=lambda: list(OUTPUTS))
+
+    def params(self, overrides: dict[str, float] | None = None) -> np.ndarray:
+        """Parameter vector with ``{engine key: value}`` overrides applied."""
+        p = self.p0.copy()
+        for k, v in (overrides or {}).items():
+            p[self.param_index(k)] = v
+        return p
+
+    def param_index(self, key: str) -> int:
+        try:
+            return self.param_keys.index(key)
+        except ValueError:
+            raise KeyError(
+                f"{key}: not a numeric parameter of this model; numeric keys: "
+                + ", ".join(self.param_keys)) from None
+
+
+def build_model(engine: Engine) -> EngineModel:
+    """Build the CasADi model of ``engine`` (formulation from ``model.formulation``)."""
+    keys = parameter_keys(engine)
+    x = ca.SX.sym("x", 6)
+    p = ca.SX.sym("p", len(keys))
+    u = ca.SX.sym("u", 2)
+    P = Params(keys, p)
+    q, qd = x[:3], x[3:]
+    qdd = ca.SX.sym("qdd", 3)
+    gas_a, gas_b = engine.gas_coefficients()
+    equations = FORMULATIONS[engine.model.formulation]
+    cyls = cylinders(q[0], qd[0], qdd[0], P, gas_a, gas_b)
+
+    def solve(side_guess):
+        res, sides, internals = equations(q, qd, qdd, side_guess, cyls, P, u[0], u[1])
+        J = ca.jacobian(res, qdd)
+        acc = ca.solve(J, -ca.substitute(res, qdd, ca.DM.zeros(3)))
+        subs = [ca.substitute(s, qdd, acc) for s in sides]
+        return acc, subs, internals, sides
+
+    # Skirt friction depends on the side force, which depends on the accelerations:
+    # a fixed-point sweep from zero side force (docs/model.md, "side-force loop").
+    side = [ca.SX(0), ca.SX(0)]
+    acc, side_next, internals, _ = solve(side)
+    for _ in range(engine.model.side_force_iterations):
+        side = side_next
+        acc, side_next, internals, _ = solve(side)
+    def at(e):
+        return ca.substitute(e, qdd, acc) if isinstance(e, ca.SX) else e
+
+    phi, y = q[1], q[2]
+    h = P["geometry.cylinder_top_height"]
+    gas_torque = sum(-c.gas_force * c.ds for c in cyls)
+    out = {
+        "mount_a_force_N": internals["mount_a_force"],
+        "mount_b_force_N": internals["mount_b_force"],
+        "transmitted_force_N": internals["mount_a_force"] + internals["mount_b_force"],
+        "crank_inertia_torque_Nm": P["masses.crank_flywheel_inertia"] * (acc[0] + acc[1]),
+        "gas_torque_Nm": gas_torque,
+        "side_force_1_N": side[0],
+        "side_force_2_N": side[1],
+        "piston_friction_1_N": internals["piston_frictions"][0],
+        "piston_friction_2_N": internals["piston_frictions"][1],
+        "friction_power_W": internals["friction_power"],
+        "top_lateral_m": -h * ca.sin(phi),
+        "top_vertical_m": y + h * (ca.cos(phi) - 1),
+        "theta_ddot": acc[0],
+        "phi_ddot": acc[1],
+        "y_ddot": acc[2],
+    }
+    assert list(out) == list(OUTPUTS)
+    xdot = ca.vertcat(qd, acc)
+    dynamics = ca.Function("dynamics", [x, p, u], [xdot], ["x", "p", "u"], ["xdot"])
+    outputs = ca.Function("outputs", [x, p, u], [ca.vertcat(*[at(v) for v in out.values()])],
+                          ["x", "p", "u"], ["y"])
+    energy = None
+    if "kinetic_energy" in internals:
+        energy = ca.Function("energy", [x, p], [internals["kinetic_energy"]
+                                                + internals["potential_energy"]],
+                             ["x", "p"], ["E"])
+    return EngineModel(engine=engine, param_keys=keys, p0=parameter_values(engine, keys),
+                       dynamics=dynamics, outputs=outputs, energy=energy)

@@ -1,0 +1,203 @@
+"""Transient simulation with SUNDIALS CVODES: the paper's start-up scenario and more.
+
+Scenario (Karabulut 2012, Figure 7): from rest with cylinder 1 at firing TDC, the
+start-up moment acts while the crank turns ``0..operation.startup_angle`` rad; the
+engine then runs up unloaded until friction balances the gas work; from ``load_at``
+seconds a constant load torque is applied.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+import pandas as pd
+
+from .model import STATE_NAMES, EngineModel
+
+SIM_COLUMNS = {  # output table columns -> (source, index or name)
+    "crank_angle_rad": 0, "roll_rad": 1, "bounce_m": 2,
+    "crank_speed_rad_s": 3, "roll_rate_rad_s": 4, "bounce_rate_m_s": 5,
+}
+
+
+@dataclass
+class SimulationResult:
+    """Time histories of a transient run; ``table`` has one row per output time."""
+
+    table: pd.DataFrame
+    startup_end_s: float
+    load_torque_Nm: float
+    load_at_s: float
+    success: bool = True
+    message: str = ""
+    settings: dict = field(default_factory=dict)
+
+
+class Simulator:
+    """CVODES integrators for one model, built once and reused.
+
+    Parameters
+    ----------
+    model
+        The built engine model.
+    rtol, atol
+        CVODES relative and absolute tolerances.
+    """
+
+    def __init__(self, model: EngineModel, rtol: float = 1e-8, atol: float = 1e-10):
+        self.model = model
+        self.rtol, self.atol = rtol, atol
+        x = ca.SX.sym("x", 6)
+        pu = ca.SX.sym("pu", len(model.p0) + 2)
+        dt = ca.SX.sym("dt")
+        f = model.dynamics(x, pu[:-2], pu[-2:])
+        opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 200000}
+        # Unit-interval integrator with the duration as parameter: any step length
+        # without rebuilding, and the duration differentiable for event location.
+        self._step = ca.integrator("step", "cvodes",
+                                   {"x": x, "p": ca.vertcat(pu, dt), "ode": dt * f},
+                                   0.0, 1.0, opts)
+        self._grid_cache: dict[int, ca.Function] = {}
+        self._x, self._pu, self._f = x, pu, f
+
+    def _grid(self, n: int) -> ca.Function:
+        """Integrator over [0, 1] reporting n equally spaced outputs, duration as p."""
+        if n not in self._grid_cache:
+            dt = ca.SX.sym("dt")
+            opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": 500000}
+            self._grid_cache[n] = ca.integrator(
+                "grid", "cvodes",
+                {"x": self._x, "p": ca.vertcat(self._pu, dt), "ode": dt * self._f},
+                0.0, list(np.linspace(0, 1, n + 1)[1:]), opts)
+        return self._grid_cache[n]
+
+    def advance(self, x0: np.ndarray, duration: float, p: np.ndarray, u: np.ndarray,
+                n_out: int) -> np.ndarray:
+        """States at ``n_out`` equal steps over ``duration`` s (shape (n_out, 6))."""
+        pu = np.concatenate([p, u])
+        res = self._grid(n_out)(x0=x0, p=np.concatenate([pu, [duration]]))
+        return np.array(res["xf"]).T
+
+    def until_angle(self, x0: np.ndarray, angle: float, p: np.ndarray, u: np.ndarray,
+                    dt: float) -> tuple[float, np.ndarray]:
+        """Integrate until the crank angle reaches ``angle``; (time taken, state)."""
+        t, x = 0.0, np.asarray(x0, float)
+        pu = np.concatenate([p, u])
+        while True:
+            x_new = np.array(self._step(x0=x, p=np.concatenate([pu, [dt]]))["xf"]).ravel()
+            if x_new[0] >= angle:
+                break
+            t, x = t + dt, x_new
+            if t > 60:
+                raise RuntimeError("the crank did not reach the start-up angle in 60 s")
+        lo, hi = 0.0, dt  # secant/bisection on the step length
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            xm = np.array(self._step(x0=x, p=np.concatenate([pu, [mid]]))["xf"]).ravel()
+            lo, hi = (mid, hi) if xm[0] < angle else (lo, mid)
+            if hi - lo < 1e-13:
+                break
+        xe = np.array(self._step(x0=x, p=np.concatenate([pu, [hi]]))["xf"]).ravel()
+        return t + hi, xe
+
+    def outputs(self, states: np.ndarray, p: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Model outputs at each state row (shape (n, n_outputs))."""
+        f = self.model.outputs.map(states.shape[0])
+        u_rep = np.repeat(np.atleast_2d(u), states.shape[0], axis=0)
+        return np.array(f(states.T, p, u_rep.T)).T
+
+
+def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float = 0.0,
+                     load_at: float | None = None, dt_out: float = 2e-4,
+                     params: np.ndarray | None = None, progress: bool = False,
+                     rtol: float = 1e-8, atol: float = 1e-10,
+                     simulator: Simulator | None = None) -> SimulationResult:
+    """The paper's start-up run: start-up moment, unloaded run-up, then a load.
+
+    Parameters
+    ----------
+    t_end
+        End time (s).
+    load_torque
+        External load torque M_Q (N m) applied from ``load_at``.
+    load_at
+        Time (s) the load is applied; default ``t_end / 2``.
+    dt_out
+        Output interval (s); default the paper's step 1/5000 s.
+    """
+    if t_end <= 0 or dt_out <= 0:
+        raise ValueError(f"t_end = {t_end}, dt_out = {dt_out}: both must be > 0")
+    load_at = t_end / 2 if load_at is None else load_at
+    if not 0 <= load_at <= t_end:
+        raise ValueError(f"load_at = {load_at}: must lie in [0, t_end = {t_end}]")
+    sim = simulator or Simulator(model, rtol, atol)
+    p = model.p0 if params is None else np.asarray(params, float)
+    e = model.engine
+    ms = e.operation.startup_moment
+    x0 = np.zeros(6)
+    t_s, x_s = sim.until_angle(x0, e.operation.startup_angle, p, np.array([0.0, ms]), 1e-3)
+    if t_s >= t_end:
+        raise ValueError(f"t_end = {t_end}: shorter than the start-up phase ({t_s:.3f} s)")
+    times, states, loads = [np.array([0.0, t_s])], [np.vstack([x0, x_s])], [[0.0, 0.0]]
+    segments = [(t_s, max(load_at, t_s), 0.0), (max(load_at, t_s), t_end, load_torque)]
+    chunk = 0.05  # s per integrator call, so a progress bar can move
+    iterator = _progress(segments, t_end - t_s, progress)
+    x = x_s
+    for t0, t1, m_q in segments:
+        t = t0
+        while t1 - t > 1e-12:
+            dur = min(chunk, t1 - t)
+            n = max(1, int(round(dur / dt_out)))
+            xs = sim.advance(x, dur, p, np.array([m_q, 0.0]), n)
+            times.append(t + dur * np.arange(1, n + 1) / n)
+            states.append(xs)
+            loads.append(np.full(n, m_q))
+            x, t = xs[-1], t + dur
+            iterator(dur)
+    iterator(None)
+    time = np.concatenate(times)
+    X = np.vstack(states)
+    M_q = np.concatenate([np.asarray(v, float) for v in loads])
+    M_s = np.where(np.arange(len(time)) == 0, ms, 0.0)
+    M_s[0] = ms
+    Y = np.vstack([sim.outputs(X[i:i + 1], p, np.array([M_q[i], M_s[i]]))
+                   for i in (0,)] + [_outputs_blocks(sim, X[1:], p, M_q[1:])])
+    table = pd.DataFrame({"time_s": time})
+    for name, i in SIM_COLUMNS.items():
+        table[name] = X[:, i]
+    table["load_torque_Nm"] = M_q
+    for j, name in enumerate(model.output_names):
+        table[name] = Y[:, j]
+    return SimulationResult(table=table, startup_end_s=t_s, load_torque_Nm=load_torque,
+                            load_at_s=load_at,
+                            settings={"rtol": rtol, "atol": atol, "dt_out": dt_out,
+                                      "states": STATE_NAMES})
+
+
+def _outputs_blocks(sim: Simulator, X: np.ndarray, p: np.ndarray, M_q: np.ndarray
+                    ) -> np.ndarray:
+    out = []
+    for value in np.unique(M_q):
+        idx = np.flatnonzero(M_q == value)
+        out.append((idx, sim.outputs(X[idx], p, np.array([value, 0.0]))))
+    Y = np.empty((len(M_q), out[0][1].shape[1]))
+    for idx, block in out:
+        Y[idx] = block
+    return Y
+
+
+def _progress(segments, total: float, enabled: bool):
+    if not enabled:
+        return lambda _dt: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=round(total, 3), unit="s sim", desc="simulate", leave=False)
+
+    def step(dt):
+        if dt is None:
+            bar.close()
+        else:
+            bar.update(round(dt, 6))
+    return step
