@@ -7,6 +7,7 @@ numeric engine value in :func:`mountopt.model.params.parameter_keys` order.
 
 from __future__ import annotations
 
+import shutil
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -73,8 +74,17 @@ class EngineModel:
                 + ", ".join(self.param_keys)) from None
 
 
-def build_model(engine: Engine) -> EngineModel:
-    """Build the CasADi model of ``engine`` (formulation from ``model.formulation``)."""
+def build_model(engine: Engine, jit: bool = False) -> EngineModel:
+    """Build the CasADi model of ``engine`` (formulation from ``model.formulation``).
+
+    ``jit=True`` compiles the dynamics (and the derivatives solvers ask for) to machine
+    code with the system C compiler: about ten times faster evaluation for a one-off
+    compile of 5-15 s. Worth it for sweeps and optimisation, not for a single solve.
+    """
+    if jit and shutil.which("gcc") is None and shutil.which("cc") is None:
+        raise ValueError("jit = True: needs a C compiler (gcc or cc) on PATH; none found")
+    fopts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}} if (
+        jit) else {}
     keys = parameter_keys(engine)
     x = ca.SX.sym("x", 6)
     p = ca.SX.sym("p", len(keys))
@@ -125,7 +135,8 @@ def build_model(engine: Engine) -> EngineModel:
     }
     assert list(out) == list(OUTPUTS)
     xdot = ca.vertcat(qd, acc)
-    dynamics = ca.Function("dynamics", [x, p, u], [xdot], ["x", "p", "u"], ["xdot"])
+    dynamics = ca.Function("dynamics", [x, p, u], [xdot], ["x", "p", "u"], ["xdot"],
+                           fopts)
     outputs = ca.Function("outputs", [x, p, u], [ca.vertcat(*[at(v) for v in out.values()])],
                           ["x", "p", "u"], ["y"])
     energy = None

@@ -1,0 +1,130 @@
+"""``mountopt simulate``: the paper's start-up run to a CSV table, a summary and a plot."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import click
+
+from ..model import build_model
+from ..simulate import SimulationResult, simulate_startup
+from . import main
+from .common import engine_options, resolve_engine
+
+SUMMARY_WINDOW_S = 0.1
+
+
+@main.command()
+@engine_options
+@click.option("--t-end", "t_end", type=float, default=3.0, show_default=True,
+              metavar="S", help="End time of the run (s).")
+@click.option("--load-torque", "load_torque", type=float, default=None, metavar="NM",
+              help="Load torque M_Q (N m) [default: operation.paper_load_torque].")
+@click.option("--load-at", "load_at", type=float, default=None, metavar="S",
+              help="Time the load is applied (s) [default: t-end / 2].")
+@click.option("--dt-out", "dt_out", type=float, default=None, metavar="S",
+              help="Output interval (s) [default: operation.paper_time_step].")
+@click.option("--out", "out", required=True, metavar="FILE.csv",
+              help="CSV file for the time histories (one row per output time).")
+@click.option("--plot", "plot", default=None, metavar="FILE.png",
+              help="Also save a figure of the run.")
+def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: float,
+             load_torque: float | None, load_at: float | None, dt_out: float | None,
+             out: str, plot: str | None) -> None:
+    """Simulate start-up from rest, unloaded run-up, then a constant load."""
+    eng = resolve_engine(engine_source, assignments)
+    load_torque = eng.operation.paper_load_torque if load_torque is None else load_torque
+    dt_out = eng.operation.paper_time_step if dt_out is None else dt_out
+    check_options(t_end, load_torque, load_at, dt_out)
+    for option, path in (("--out", out), ("--plot", plot)):
+        if path is not None:
+            check_writable(option, path)
+    result = simulate_startup(build_model(eng), t_end=t_end, load_torque=load_torque,
+                              load_at=load_at, dt_out=dt_out, progress=True)
+    try:
+        result.table.to_csv(out, index=False)
+    except OSError as err:
+        raise ValueError(f"--out {out!r}: cannot write the file ({err.strerror})") from None
+    click.echo(format_summary(transient_summary(result)))
+    click.echo(f"wrote {out}")
+    if plot is not None:
+        from ..plotting.transient import plot_transient
+
+        plot_transient(result.table, plot, title=f"{eng.engine.name}: start-up",
+                       startup_end_s=result.startup_end_s, load_at_s=result.load_at_s)
+        click.echo(f"wrote {plot}")
+
+
+def check_options(t_end: float, load_torque: float, load_at: float | None,
+                  dt_out: float) -> None:
+    """Raise a one-line ValueError naming the first bad option, its value and the range."""
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"--t-end = {t_end}: must be a finite time > 0 s")
+    if not (math.isfinite(dt_out) and 0 < dt_out <= t_end):
+        raise ValueError(f"--dt-out = {dt_out}: must be > 0 s and <= --t-end = {t_end}")
+    if not (math.isfinite(load_torque) and load_torque >= 0):
+        raise ValueError(f"--load-torque = {load_torque}: must be a finite torque >= 0 N m")
+    if load_at is not None and not (math.isfinite(load_at) and 0 <= load_at <= t_end):
+        raise ValueError(f"--load-at = {load_at}: must lie in [0, --t-end = {t_end}] s")
+
+
+def check_writable(option: str, path: str) -> None:
+    """Fail before a long run if ``path`` cannot be created (missing folder, a folder)."""
+    p = Path(path)
+    if p.is_dir():
+        raise ValueError(f"{option} {path!r}: is a directory; give a file name")
+    if not p.parent.is_dir():
+        raise ValueError(f"{option} {path!r}: folder {str(p.parent)!r} does not exist")
+
+
+def transient_summary(result: SimulationResult, window: float = SUMMARY_WINDOW_S
+                      ) -> dict[str, float]:
+    """Mean and half range ((max - min) / 2) of the main outputs over the last ``window`` s.
+
+    Keys carry their units: ``crank_speed_mean_rad_s``, ``crank_speed_mean_rpm``,
+    ``roll_mean_rad``, ``roll_half_range_rad``, ``bounce_mean_mm``,
+    ``bounce_half_range_mm``, ``mount_a_force_mean_N``, ``mount_a_force_half_range_N``,
+    plus ``startup_end_s``, ``window_start_s`` and ``t_end_s``.
+    """
+    table = result.table
+    t_end = float(table["time_s"].iloc[-1])
+    last = table[table["time_s"] >= t_end - window - 1e-12]
+
+    def mean(col: str, scale: float = 1.0) -> float:
+        return float(last[col].mean() * scale)
+
+    def half(col: str, scale: float = 1.0) -> float:
+        return float((last[col].max() - last[col].min()) / 2 * scale)
+
+    speed = mean("crank_speed_rad_s")
+    return {
+        "startup_end_s": float(result.startup_end_s),
+        "window_start_s": float(last["time_s"].iloc[0]),
+        "t_end_s": t_end,
+        "crank_speed_mean_rad_s": speed,
+        "crank_speed_mean_rpm": speed * 60 / (2 * math.pi),
+        "roll_mean_rad": mean("roll_rad"),
+        "roll_half_range_rad": half("roll_rad"),
+        "bounce_mean_mm": mean("bounce_m", 1e3),
+        "bounce_half_range_mm": half("bounce_m", 1e3),
+        "mount_a_force_mean_N": mean("mount_a_force_N"),
+        "mount_a_force_half_range_N": half("mount_a_force_N"),
+    }
+
+
+def format_summary(s: dict[str, float]) -> str:
+    """The summary of :func:`transient_summary` as a few lines of text."""
+    return "\n".join([
+        f"start-up moment ended at t = {s['startup_end_s']:.4f} s",
+        f"over t = {s['window_start_s']:.3f} .. {s['t_end_s']:.3f} s "
+        "(mean, half range (max - min)/2):",
+        f"  crank speed    {s['crank_speed_mean_rad_s']:.2f} rad/s "
+        f"= {s['crank_speed_mean_rpm']:.0f} r/min",
+        f"  block roll     {s['roll_mean_rad']:.3e} rad, "
+        f"+/- {s['roll_half_range_rad']:.3e} rad",
+        f"  block bounce   {s['bounce_mean_mm']:.4f} mm, "
+        f"+/- {s['bounce_half_range_mm']:.4f} mm",
+        f"  mount A force  {s['mount_a_force_mean_N']:.1f} N, "
+        f"+/- {s['mount_a_force_half_range_N']:.1f} N",
+    ])

@@ -1,0 +1,221 @@
+"""Periodic steady state by direct collocation in crank angle.
+
+With the crank angle as independent variable (d/dt = theta_dot d/dtheta) the period
+in theta is fixed at 4 pi. Unknowns: the five states z = (phi, y, theta_dot,
+phi_dot, y_dot) at the mesh and collocation points of ``n_intervals`` equal intervals
+(Radau or Legendre points of ``degree``) plus the load torque (speed given) -- the
+cycle time T = integral dtheta / theta_dot is fixed by the target speed. Equations:
+collocation, continuity, periodicity z(4 pi) = z(0) and the speed condition. Solved
+by a sparse Newton method (CasADi rootfinder, CSparse LU). Built once per model and
+reused for any parameter values and warm starts.
+"""
+
+from __future__ import annotations
+
+import time as _time
+
+import casadi as ca
+import numpy as np
+import pandas as pd
+
+from ..model import EngineModel
+from .solution import CYCLE, OperatingPoint, PeriodicSolution
+
+DEFAULT_INTERVALS = 120
+DEFAULT_DEGREE = 3
+DEFAULT_SCHEME = "radau"
+
+
+class CollocationSolver:
+    """Collocation solver for one model, mesh and scheme.
+
+    Parameters
+    ----------
+    model
+        Built engine model.
+    n_intervals, degree, scheme
+        Mesh of equal intervals over 4 pi, collocation polynomial degree, point set
+        ("radau" or "legendre"). Defaults from the convergence study in
+        docs/periodic.md.
+    tol
+        Newton stopping tolerance on the scaled residual (max-norm).
+    """
+
+    method = "collocation"
+
+    def __init__(self, model: EngineModel, n_intervals: int = DEFAULT_INTERVALS,
+                 degree: int = DEFAULT_DEGREE, scheme: str = DEFAULT_SCHEME,
+                 tol: float = 1e-10, max_iter: int = 50):
+        if n_intervals < 4:
+            raise ValueError(f"n_intervals = {n_intervals}: must be >= 4")
+        if not 1 <= degree <= 9:
+            raise ValueError(f"degree = {degree}: must be in 1..9")
+        if scheme not in ("radau", "legendre"):
+            raise ValueError(f"scheme = {scheme!r}: must be 'radau' or 'legendre'")
+        self.model, self.N, self.d, self.scheme = model, n_intervals, degree, scheme
+        self.tol, self.max_iter = tol, max_iter
+        tau = ca.collocation_points(degree, scheme)
+        C, D, B = (np.array(m) for m in ca.collocation_coeff(tau))
+        self.tau = np.array(tau)
+        self.h = CYCLE / n_intervals
+        nz, N, d = 6, n_intervals, degree
+        # Unknown layout: per interval [z_k (start), z_k1..z_kd], then M_Q (or T).
+        self.n_per = nz * (d + 1)
+        self.n_w = self.n_per * N + 1
+        w = ca.MX.sym("w", self.n_w)
+        p = ca.MX.sym("p", len(model.p0))
+        target = ca.MX.sym("target")  # speed mode: T_cycle; load mode: M_Q
+        self._w, self._p, self._target = w, p, target
+        Z = ca.reshape(w[:-1], nz, (d + 1) * N)  # columns: state samples
+        starts = Z[:, 0::d + 1]
+        self.theta_nodes = np.concatenate(
+            [self.h * (k + np.concatenate([[0.0], self.tau])) for k in range(N)])
+        col_idx = np.array([k * (d + 1) + 1 + j for k in range(N) for j in range(d)])
+        theta_col = self.theta_nodes[col_idx]
+        self.col_idx = col_idx
+        # Quadrature weights in theta at the collocation points.
+        self.col_weights = np.tile(B.ravel() * self.h, N)
+        Zc = Z[:, col_idx.tolist()]
+        # Linear parts of the equations as two constant sparse matrices acting on Z:
+        # collocation (Z @ Mc) and continuity/periodicity (Z @ Md).
+        rows_c, cols_c, vals_c, rows_d, cols_d, vals_d = [], [], [], [], [], []
+        for k in range(N):
+            for r in range(d + 1):
+                for j in range(d):
+                    rows_c.append(k * (d + 1) + r)
+                    cols_c.append(k * d + j)
+                    vals_c.append(C[r, j])
+                rows_d.append(k * (d + 1) + r)
+                cols_d.append(k)
+                vals_d.append(D[r, 0])
+            rows_d.append(((k + 1) % N) * (d + 1))
+            cols_d.append(k)
+            vals_d.append(-1.0)
+        Mc = _triplet(rows_c, cols_c, vals_c, (d + 1) * N, d * N)
+        Md = _triplet(rows_d, cols_d, vals_d, (d + 1) * N, N)
+        fmap = model.dynamics.map(N * d, "serial")
+        unknown = w[-1]
+        inv_scale = 1.0 / self._scales(model)
+        self._modes = {}
+        for mode in ("speed", "load"):
+            load = unknown if mode == "speed" else target
+            X = ca.vertcat(ca.DM(theta_col).T, Zc[:5, :])
+            U = ca.vertcat(ca.repmat(load, 1, N * d), ca.DM.zeros(1, N * d))
+            xdot = fmap(X, ca.repmat(p, 1, N * d), U)
+            omega = Zc[2, :]
+            # Time is the sixth state (dt/dtheta = 1/omega): keeps the Jacobian banded.
+            dz = ca.vertcat(xdot[1:, :], ca.DM.ones(1, N * d)) / ca.repmat(omega, nz, 1)
+            col = (Z @ Mc - self.h * dz) * ca.repmat(inv_scale, 1, N * d)
+            # Periodic in the five mechanical states; time runs from 0 to T.
+            period = target if mode == "speed" else unknown
+            wrap = ca.DM.zeros(nz, N)
+            wrap[5, N - 1] = 1.0
+            cont = (Z @ Md - period * wrap) * ca.repmat(inv_scale, 1, N)
+            g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[5, 0] / self._time_scale)
+            rf = ca.rootfinder(f"periodic_{mode}", "newton",
+                               {"x": w, "p": ca.vertcat(p, target), "g": g},
+                               {"linear_solver": "csparse", "abstol": tol,
+                                "max_iter": max_iter, "error_on_fail": False,
+                                "print_iteration": False})
+            resf = ca.Function(f"residual_{mode}", [w, p, target], [g])
+            self._modes[mode] = (rf, resf)
+
+    @staticmethod
+    def _scales(model: EngineModel) -> ca.DM:
+        """Residual scaling so Newton's tolerance means the same for every state."""
+        return ca.DM([1e-3, 1e-4, 300.0, 0.1, 0.01, 0.04]) / 300.0
+
+    _time_scale = 0.04 / 300.0
+
+    # -- guesses ---------------------------------------------------------------------
+    def initial_guess(self, op: OperatingPoint, p: np.ndarray) -> np.ndarray:
+        """Constant speed, block at its static position under the load."""
+        omega = op.speed_rad_s if op.is_speed else 300.0
+        load = self._load_guess(p, omega) if op.is_speed else op.load_torque_Nm
+        keys = self.model.param_keys
+        k = p[keys.index("mounts.k")]
+        D = p[keys.index("mounts.spacing")]
+        phi0 = -load / (2 * k * (D / 2) ** 2)
+        z = np.array([phi0, 0.0, omega, 0.0, 0.0, 0.0])
+        w = np.tile(z, (self.d + 1) * self.N)
+        w[5::6] = self.theta_nodes / omega
+        last = load if op.is_speed else CYCLE / omega
+        return np.concatenate([w, [last]])
+
+    def _load_guess(self, p: np.ndarray, omega: float) -> float:
+        """Mean gas torque minus mean friction torque at constant speed (N m)."""
+        th = np.linspace(0, CYCLE, 721)[:-1]
+        X = np.vstack([th, np.zeros((2, th.size)), np.full(th.size, omega),
+                       np.zeros((2, th.size))])
+        Y = np.array(self.model.outputs.map(th.size)(X, p, np.zeros((2, th.size))))
+        names = self.model.output_names
+        gas = Y[names.index("gas_torque_Nm")].mean()
+        friction = Y[names.index("friction_power_W")].mean() / omega
+        return float(gas - friction)
+
+    # -- solve -----------------------------------------------------------------------
+    def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
+              warm: PeriodicSolution | np.ndarray | None = None) -> PeriodicSolution:
+        """Periodic steady state at ``op``; warm-started from ``warm`` if given."""
+        p = self.model.p0 if params is None else np.asarray(params, float)
+        mode = "speed" if op.is_speed else "load"
+        rf, resf = self._modes[mode]
+        target = CYCLE / op.speed_rad_s if op.is_speed else op.load_torque_Nm
+        if warm is None:
+            w0 = self.initial_guess(op, p)
+        else:
+            w0 = np.array(warm.raw if isinstance(warm, PeriodicSolution) else warm, float)
+            if w0.shape != (self.n_w,):
+                raise ValueError("warm start: from a solver with a different mesh")
+            if isinstance(warm, PeriodicSolution) and warm.operating_point.is_speed != (
+                    op.is_speed):
+                w0 = w0.copy()
+                w0[-1] = warm.period if not op.is_speed else warm.load_torque
+        t0 = _time.perf_counter()
+        w = np.array(rf(w0, np.concatenate([p, [target]]))).ravel()
+        elapsed = _time.perf_counter() - t0
+        stats = rf.stats()
+        res = float(np.max(np.abs(np.array(resf(w, p, target)))))
+        ok = bool(stats.get("success", False)) and np.all(np.isfinite(w)) and res < 1e3 * (
+            self.tol)
+        omega = w[:-1].reshape(-1, 6)[:, 2]
+        if ok and np.any(omega <= 0):
+            ok, msg = False, "crank speed reached zero or reversed within the cycle"
+        else:
+            msg = "converged" if ok else (
+                f"Newton stopped: {stats.get('return_status', 'failure')}, "
+                f"residual {res:.2e}")
+        return self._package(w, p, op, ok, msg, stats.get("iter_count", -1), res, elapsed)
+
+    def _package(self, w, p, op, ok, msg, iters, res, elapsed) -> PeriodicSolution:
+        Z = w[:-1].reshape(-1, 6)  # rows: all nodes (starts and collocation points)
+        idx = self.col_idx
+        Zc = Z[idx, :5]
+        theta = self.theta_nodes[idx]
+        states = np.column_stack([theta, Zc])
+        if op.is_speed:
+            load, period = w[-1], CYCLE / op.speed_rad_s
+        else:
+            load, period = op.load_torque_Nm, w[-1]
+        weights = self.col_weights
+        with np.errstate(all="ignore"):
+            t = Z[idx, 5]
+            outs = np.array(self.model.outputs.map(len(theta))(
+                states.T, p, np.vstack([np.full(len(theta), load), np.zeros(len(theta))])
+            )).T if np.all(np.isfinite(states)) else np.full(
+                (len(theta), len(self.model.output_names)), np.nan)
+        outputs = pd.DataFrame(outs, columns=self.model.output_names)
+        return PeriodicSolution(
+            converged=ok, message=msg, method=self.method, operating_point=op,
+            theta=theta, weights=weights, states=states, outputs=outputs, time=t,
+            period=float(period), load_torque=float(load), params=p, iterations=int(iters),
+            residual=res, solve_time=elapsed, raw=w,
+            settings={"n_intervals": self.N, "degree": self.d, "scheme": self.scheme,
+                      "tol": self.tol})
+
+
+def _triplet(rows: list, cols: list, vals: list, n_rows: int, n_cols: int) -> ca.DM:
+    """Sparse DM from triplets, summing duplicates."""
+    dense = np.zeros((n_rows, n_cols))
+    np.add.at(dense, (rows, cols), vals)
+    return ca.sparsify(ca.DM(dense))

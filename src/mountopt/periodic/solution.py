@@ -1,0 +1,126 @@
+"""The periodic steady state: one 4-stroke cycle (4 pi of crank angle).
+
+Every periodic method returns a :class:`PeriodicSolution`; its samples are the
+nodes of a quadrature rule in crank angle (``weights`` integrate over theta), so
+time means and engine-order spectra are computed the same way for every method.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+CYCLE = 4 * np.pi  # rad of crank angle per 4-stroke cycle
+
+
+@dataclass
+class OperatingPoint:
+    """Either a target mean crank speed (the load torque is then unknown) or a load.
+
+    ``speed_rad_s``: cycle-averaged crank speed 4 pi / T_cycle (rad/s);
+    ``load_torque_Nm``: external load on the crankshaft (N m).
+    """
+
+    speed_rad_s: float | None = None
+    load_torque_Nm: float | None = None
+
+    def __post_init__(self):
+        if (self.speed_rad_s is None) == (self.load_torque_Nm is None):
+            raise ValueError("operating point: give exactly one of speed or load torque")
+        if self.speed_rad_s is not None and not (
+                np.isfinite(self.speed_rad_s) and self.speed_rad_s > 0):
+            raise ValueError(f"speed = {self.speed_rad_s} rad/s: must be a finite number > 0")
+        if self.load_torque_Nm is not None and not np.isfinite(self.load_torque_Nm):
+            raise ValueError(f"load torque = {self.load_torque_Nm} N m: must be finite")
+
+    @classmethod
+    def from_rpm(cls, rpm: float) -> OperatingPoint:
+        if not (np.isfinite(rpm) and rpm > 0):
+            raise ValueError(f"speed = {rpm} r/min: must be a finite number > 0")
+        return cls(speed_rad_s=rpm * np.pi / 30)
+
+    @property
+    def is_speed(self) -> bool:
+        return self.speed_rad_s is not None
+
+    def label(self) -> str:
+        if self.is_speed:
+            return f"{self.speed_rad_s * 30 / np.pi:.6g} r/min"
+        return f"load {self.load_torque_Nm:.6g} N m"
+
+
+@dataclass
+class PeriodicSolution:
+    """A periodic steady state, or a failed attempt at one (``converged`` False).
+
+    Attributes
+    ----------
+    theta
+        Sample crank angles (rad) in [0, 4 pi), increasing.
+    weights
+        Quadrature weights in theta: ``sum(w * g) ~ integral_0^{4 pi} g dtheta``.
+    states
+        (n, 6) states at the samples (theta, phi, y, theta_dot, phi_dot, y_dot).
+    outputs
+        DataFrame of the model outputs at the samples (columns as model.OUTPUTS).
+    time
+        Time (s) at the samples, t = 0 at theta = 0.
+    period
+        Cycle duration T (s); mean speed is 4 pi / T.
+    load_torque
+        Load torque M_Q (N m) of this steady state.
+    """
+
+    converged: bool
+    message: str
+    method: str
+    operating_point: OperatingPoint
+    theta: np.ndarray
+    weights: np.ndarray
+    states: np.ndarray
+    outputs: pd.DataFrame
+    time: np.ndarray
+    period: float
+    load_torque: float
+    params: np.ndarray
+    iterations: int = 0
+    residual: float = float("nan")
+    solve_time: float = 0.0
+    raw: np.ndarray | None = None  # the method's own unknowns, for warm starts
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def mean_speed(self) -> float:
+        """Cycle-averaged crank speed 4 pi / T (rad/s)."""
+        return CYCLE / self.period
+
+    @property
+    def dt_weights(self) -> np.ndarray:
+        """Quadrature weights in time: ``sum(w_t g) ~ integral_0^T g dt``."""
+        return self.weights / self.states[:, 3]
+
+    def time_mean(self, values: np.ndarray) -> float:
+        return float(np.sum(self.dt_weights * values) / self.period)
+
+    def samples(self) -> pd.DataFrame:
+        """One row per sample: the ``--out`` table of ``mountopt periodic``."""
+        df = pd.DataFrame({
+            "crank_angle_rad": self.theta, "time_s": self.time,
+            "crank_speed_rad_s": self.states[:, 3], "roll_rad": self.states[:, 1],
+            "bounce_m": self.states[:, 2], "roll_rate_rad_s": self.states[:, 4],
+            "bounce_rate_m_s": self.states[:, 5],
+        })
+        return pd.concat([df, self.outputs.reset_index(drop=True)], axis=1)
+
+    def require_converged(self) -> PeriodicSolution:
+        if not self.converged:
+            raise NotConvergedError(
+                f"periodic solve ({self.method}, {self.operating_point.label()}) did not "
+                f"converge: {self.message}")
+        return self
+
+
+class NotConvergedError(RuntimeError):
+    """Raised when a caller asks for an answer from a solve that did not converge."""

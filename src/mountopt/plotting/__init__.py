@@ -1,0 +1,1 @@
+"""Figures at the edge: matplotlib is imported only inside the plotting functions."""

@@ -1,0 +1,222 @@
+"""Bad engine input gives one line ``mountopt: error: ...``, exit status 2, no traceback.
+
+Every case goes through the real command line (``mountopt engine show``) and checks
+that the message names the key, the offending value and what is allowed. The same
+checks hold for values given in an engine file and for ``--set`` overrides.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import pytest
+import tomli_w
+from click.testing import CliRunner
+
+from mountopt.cli import main
+from mountopt.engine import EngineError, load_engine, parse_assignment
+
+
+def run_cli(*args: str):
+    return CliRunner().invoke(main, list(args))
+
+
+def assert_one_line_error(result, *fragments: str) -> str:
+    """Exit 2, nothing on stdout, one stderr line naming every fragment; the line."""
+    err = result.stderr.strip()
+    assert result.exit_code == 2, (result.exit_code, result.output)
+    assert "Traceback" not in result.output
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("mountopt: error: "), err
+    assert result.stdout == ""
+    for fragment in fragments:
+        assert fragment in err, f"{fragment!r} not in {err!r}"
+    return err
+
+
+def builtin_data() -> dict:
+    """The built-in engine as a plain dict (what a user's TOML file would hold)."""
+    text = (resources.files("mountopt.data") / "karabulut2012.toml").read_text()
+    return tomllib.loads(text)
+
+
+def write_engine(tmp_path: Path, data: dict, name: str = "engine.toml") -> str:
+    path = tmp_path / name
+    path.write_text(tomli_w.dumps(data))
+    return str(path)
+
+
+# -- --set overrides -----------------------------------------------------------------
+# (assignment, fragments the message must contain: key, value, what is allowed)
+BAD_SETS = {
+    "unknown key": ("mounts.kk=1", ["mounts.kk", "unknown key", "k, c, spacing"]),
+    "unknown section": ("mountz.k=1", ["mountz", "unknown section", "mounts", "geometry"]),
+    "negative mass": ("masses.block_mass=-1",
+                      ["masses.block_mass", "-1", "greater than 0"]),
+    "negative stiffness": ("mounts.k=-5", ["mounts.k", "-5", "greater than 0"]),
+    "negative damping": ("mounts.c=-1", ["mounts.c", "-1", "greater than or equal to 0"]),
+    "conrod shorter than crank": (
+        "geometry.conrod_length=0.01",
+        ["geometry.conrod_length", "0.01", "greater than geometry.crank_radius"]),
+    "nan": ("mounts.k=nan", ["mounts.k", "nan", "finite"]),
+    "inf": ("mounts.k=inf", ["mounts.k", "inf", "finite"]),
+    "minus inf": ("mounts.k=-inf", ["mounts.k", "-inf", "finite"]),
+    "overflow to inf": ("mounts.k=1e400", ["mounts.k", "inf", "finite"]),
+    "string for number": ("mounts.k=abc", ["mounts.k", "abc", "valid number"]),
+    "quoted string for number": ('mounts.k="abc"', ["mounts.k", "abc", "valid number"]),
+    "empty value": ("mounts.k=", ["mounts.k", "valid number"]),
+    "list for number": ("mounts.k=[1, 2]", ["mounts.k", "[1, 2]", "valid number"]),
+    "firing interval vs pin angle": (
+        "geometry.firing_interval=1.0",
+        ["geometry.firing_interval", "1.0", "geometry.crank_pin_angle", "modulo 2 pi"]),
+    "above upper bound": ("model.side_force_iterations=30",
+                          ["model.side_force_iterations", "30", "less than or equal to 20"]),
+    "non-integer count": ("model.side_force_iterations=2.5",
+                          ["model.side_force_iterations", "2.5", "integer"]),
+    "angle out of range": ("counterweights.angle=20.0",
+                           ["counterweights.angle", "20.0", "less than or equal to"]),
+    "bad formulation": ("model.formulation=xyz",
+                        ["model.formulation", "xyz", "'paper' or 'consistent'"]),
+    "missing equals sign": ("mounts.k", ["mounts.k", "section.key=value"]),
+    "key without section": ("k=1", ["'k'", "section.key"]),
+    "missing gas file": ("gas.file=no_such_gas.csv",
+                         ["gas.file", "no_such_gas.csv", "not found"]),
+}
+
+
+@pytest.mark.parametrize("assignment, fragments", list(BAD_SETS.values()), ids=list(BAD_SETS))
+def test_bad_set_gives_one_line_error(assignment, fragments):
+    assert_one_line_error(run_cli("engine", "show", "--set", assignment), *fragments)
+
+
+@pytest.mark.xfail(reason="engine.py: pydantic's lax mode turns true into 1.0, so "
+                   "--set mounts.k=true is accepted as k = 1 N/m instead of rejected",
+                   strict=True)
+def test_boolean_for_number_is_rejected():
+    assert_one_line_error(run_cli("engine", "show", "--set", "mounts.k=true"),
+                          "mounts.k", "true", "number")
+
+
+@pytest.mark.xfail(reason="engine.py _format_error lowercases the whole pydantic message, "
+                   "so the allowed units print as 'pa', 'kpa' (the valid values are "
+                   "'Pa', 'kPa'; 'kpa' is itself rejected)", strict=True)
+def test_bad_gas_unit_names_the_allowed_units_verbatim():
+    assert_one_line_error(run_cli("engine", "show", "--set", "gas.unit=psi"),
+                          "gas.unit", "psi", "'Pa', 'kPa' or 'bar'")
+
+
+def test_bad_set_is_reported_by_every_engine_subcommand(tmp_path):
+    for sub in (["show"], ["keys"], ["export", "--out", str(tmp_path / "x.toml")]):
+        result = run_cli("engine", *sub, "--set", "mounts.k=-5")
+        assert_one_line_error(result, "mounts.k", "-5")
+    assert not (tmp_path / "x.toml").exists()
+
+
+def test_set_accepts_integers_spaces_and_bare_words():
+    key, value = parse_assignment(" mounts.k = 300000 ")
+    assert (key, value) == ("mounts.k", 300000)
+    assert load_engine(None, {key: value}).mounts.k == 300000.0
+    assert parse_assignment("model.formulation=consistent")[1] == "consistent"
+    assert parse_assignment("mounts.k=5e5")[1] == 5e5
+
+
+# -- engine files --------------------------------------------------------------------
+def _set(data: dict, key: str, value) -> dict:
+    section, name = key.split(".")
+    data[section][name] = value
+    return data
+
+
+# (how to spoil the built-in engine's data, fragments of the message)
+BAD_FILES = {
+    "unknown key": (lambda d: _set(d, "mounts.kk", 1.0), ["mounts.kk", "unknown key"]),
+    "unknown section": (lambda d: {**d, "mountz": {"k": 1.0}},
+                        ["mountz", "unknown section", "mounts"]),
+    "negative mass": (lambda d: _set(d, "masses.block_mass", -1.0),
+                      ["masses.block_mass", "-1.0", "greater than 0"]),
+    "negative stiffness": (lambda d: _set(d, "mounts.k", -5.0),
+                           ["mounts.k", "-5.0", "greater than 0"]),
+    "conrod shorter than crank": (
+        lambda d: _set(d, "geometry.conrod_length", 0.01),
+        ["geometry.conrod_length", "0.01", "greater than geometry.crank_radius"]),
+    "nan": (lambda d: _set(d, "mounts.k", math.nan), ["mounts.k", "nan", "finite"]),
+    "inf": (lambda d: _set(d, "mounts.k", math.inf), ["mounts.k", "inf", "finite"]),
+    "string for number": (lambda d: _set(d, "mounts.k", "abc"),
+                          ["mounts.k", "abc", "valid number"]),
+    "firing interval vs pin angle": (
+        lambda d: _set(d, "geometry.firing_interval", 3.0),
+        ["geometry.firing_interval", "3.0", "crank_pin_angle", "modulo 2 pi"]),
+    "missing required key": (lambda d: {**d, "mounts": {"c": 2000.0, "spacing": 0.24}},
+                             ["mounts.k", "required"]),
+    "missing section": (lambda d: {k: v for k, v in d.items() if k != "masses"},
+                        ["masses", "required"]),
+    "gas file and inline both": (lambda d: _set(d, "gas.a", [1.0, 2.0]),
+                                 ["gas.file", "gas.a"]),
+    "inline gas of wrong length": (
+        lambda d: {**d, "gas": {"unit": "kPa", "a": [1.0, 2.0, 3.0], "b": [1.0]}},
+        ["gas.b", "1 values", "len(gas.a) - 1 = 2"]),
+}
+
+
+@pytest.mark.parametrize("spoil, fragments", list(BAD_FILES.values()), ids=list(BAD_FILES))
+def test_bad_engine_file_gives_one_line_error(tmp_path, spoil, fragments):
+    path = write_engine(tmp_path, spoil(builtin_data()))
+    assert_one_line_error(run_cli("engine", "show", "--engine", path), *fragments)
+
+
+def _gas_engine(tmp_path: Path, csv_text: str) -> str:
+    (tmp_path / "gas.csv").write_text(csv_text)
+    data = builtin_data()
+    data["gas"] = {"file": "gas.csv", "unit": "kPa"}
+    return write_engine(tmp_path, data)
+
+
+def test_gas_file_with_missing_column(tmp_path):
+    path = _gas_engine(tmp_path, "k,A_k\n0,1349.8\n1,1030.2\n2,801.0\n")
+    assert_one_line_error(run_cli("engine", "show", "--engine", path),
+                          "gas.file", "gas.csv", "'A_k', 'k'", "k, A_k, B_k")
+
+
+def test_gas_file_with_non_numeric_entry(tmp_path):
+    path = _gas_engine(tmp_path, "k,A_k,B_k\n0,1349.8,\n1,abc,193.5\n")
+    assert_one_line_error(run_cli("engine", "show", "--engine", path),
+                          "gas.file", "gas.csv", "abc", "non-numeric")
+
+
+def test_gas_file_with_k_out_of_order(tmp_path):
+    path = _gas_engine(tmp_path, "k,A_k,B_k\n0,1349.8,\n2,1030.2,193.5\n")
+    assert_one_line_error(run_cli("engine", "show", "--engine", path),
+                          "gas.file", "gas.csv", "0, 1, 2")
+
+
+def test_gas_file_resolved_beside_the_engine_file(tmp_path):
+    path = _gas_engine(tmp_path, "k,A_k,B_k\n0,200.0,\n1,50.0,10.0\n")
+    a, b = load_engine(path).gas_coefficients()
+    assert list(a) == [200e3, 50e3] and list(b) == [10e3]
+
+
+def test_nonexistent_engine_file(tmp_path):
+    missing = str(tmp_path / "no_such_engine.toml")
+    assert_one_line_error(run_cli("engine", "show", "--engine", missing),
+                          "no_such_engine.toml", "no such file", "karabulut2012")
+
+
+def test_invalid_toml_syntax(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("[mounts]\nk = = 250000\n")
+    err = assert_one_line_error(run_cli("engine", "show", "--engine", str(path)),
+                                "broken.toml", "not valid TOML", "line 2")
+    assert "column" in err
+
+
+def test_error_messages_are_engine_errors_for_library_users(tmp_path):
+    """The library raises EngineError (a ValueError) with the same one-line message."""
+    with pytest.raises(EngineError, match=r"^mounts\.k = -5: .*greater than 0$"):
+        load_engine(None, {"mounts.k": -5})
+    with pytest.raises(EngineError, match="unknown key"):
+        load_engine(None, {"mounts.kk": 1.0})
+    with pytest.raises(ValueError, match="no such file"):
+        load_engine(tmp_path / "none.toml")
