@@ -7,6 +7,8 @@ hard-coded numbers and (when present) the project's machine-readable copy of Tab
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import tomllib
 from pathlib import Path
 
@@ -242,7 +244,8 @@ def test_simulate_options_override_engine_defaults(tmp_path):
                "--set", "masses.crank_flywheel_inertia=0.1", "--out", str(csv)))
     table = pd.read_csv(csv)
     assert table["load_torque_Nm"].iloc[-1] == 10.0  # loaded from t_end/2
-    assert np.diff(table["time_s"].to_numpy()[2:]) == pytest.approx(0.001)
+    # simulate_startup divides each segment into whole steps close to dt_out
+    assert np.diff(table["time_s"].to_numpy()[2:]) == pytest.approx(0.001, rel=0.05)
 
 
 @pytest.mark.parametrize("args, fragments", [
@@ -270,3 +273,10 @@ def test_simulate_unwritable_output_fails_before_running(tmp_path):
                    "--out", "run.csv", "does not exist")
     one_line_error(run_cli("simulate", "--out", str(tmp_path / "run.csv"),
                            "--plot", str(tmp_path)), "--plot", "directory")
+
+
+def test_cli_import_does_not_load_matplotlib():
+    """matplotlib is imported only when a figure is drawn (--plot)."""
+    code = ("import sys, mountopt.cli, mountopt.plotting.transient; "
+            "sys.exit('matplotlib' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0

@@ -72,8 +72,9 @@ BAD_SETS = {
     "firing interval vs pin angle": (
         "geometry.firing_interval=1.0",
         ["geometry.firing_interval", "1.0", "geometry.crank_pin_angle", "modulo 2 pi"]),
-    "above upper bound": ("model.side_force_iterations=30",
-                          ["model.side_force_iterations", "30", "less than or equal to 20"]),
+    "above upper bound": (
+        "model.side_force_iterations=30",
+        ["model.side_force_iterations", "30", "less than or equal to 20"]),
     "non-integer count": ("model.side_force_iterations=2.5",
                           ["model.side_force_iterations", "2.5", "integer"]),
     "angle out of range": ("counterweights.angle=20.0",
@@ -87,22 +88,17 @@ BAD_SETS = {
 }
 
 
-@pytest.mark.parametrize("assignment, fragments", list(BAD_SETS.values()), ids=list(BAD_SETS))
+@pytest.mark.parametrize("assignment, fragments", list(BAD_SETS.values()),
+                         ids=list(BAD_SETS))
 def test_bad_set_gives_one_line_error(assignment, fragments):
     assert_one_line_error(run_cli("engine", "show", "--set", assignment), *fragments)
 
 
-@pytest.mark.xfail(reason="engine.py: pydantic's lax mode turns true into 1.0, so "
-                   "--set mounts.k=true is accepted as k = 1 N/m instead of rejected",
-                   strict=True)
 def test_boolean_for_number_is_rejected():
     assert_one_line_error(run_cli("engine", "show", "--set", "mounts.k=true"),
                           "mounts.k", "true", "number")
 
 
-@pytest.mark.xfail(reason="engine.py _format_error lowercases the whole pydantic message, "
-                   "so the allowed units print as 'pa', 'kpa' (the valid values are "
-                   "'Pa', 'kPa'; 'kpa' is itself rejected)", strict=True)
 def test_bad_gas_unit_names_the_allowed_units_verbatim():
     assert_one_line_error(run_cli("engine", "show", "--set", "gas.unit=psi"),
                           "gas.unit", "psi", "'Pa', 'kPa' or 'bar'")

@@ -237,7 +237,7 @@ def _format_error(err: ValidationError, data: dict) -> str:
     value = e.get("input")
     if isinstance(value, dict):
         return f"[{loc}]: {msg}"
-    return f"{loc} = {value!r}: {msg.lower()}"
+    return f"{loc} = {value!r}: {msg[:1].lower() + msg[1:]}"
 
 
 def _validate(data: dict, source_dir: str | None) -> Engine:
@@ -246,7 +246,17 @@ def _validate(data: dict, source_dir: str | None) -> Engine:
             for name in body:
                 _check_known(section, name)
         elif section not in _SECTION_CLASSES:
-            _check_known(section, "?")
+            raise EngineError(f"[{section}]: unknown section; allowed: "
+                              + ", ".join(_SECTION_CLASSES))
+        if section in _SECTION_CLASSES and isinstance(body, dict):
+            fields = _SECTION_CLASSES[section].model_fields
+            for name, value in body.items():
+                kind = fields[name].annotation
+                if isinstance(value, bool) and kind is not bool:
+                    raise EngineError(f"{section}.{name} = {str(value).lower()}: must be "
+                                      "a number, not a boolean")
+                if kind is bool and not isinstance(value, bool):
+                    raise EngineError(f"{section}.{name} = {value!r}: must be true or false")
     try:
         engine = Engine.model_validate({**data, "source_dir": source_dir})
     except ValidationError as err:

@@ -34,7 +34,7 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
     friction, the returned side forces are the liner's normal forces on the pistons
     (N, +u) implied by ``qdd``.
     """
-    theta, phi, y = q[0], q[1], q[2]
+    phi, y = q[1], q[2]
     l = P["geometry.conrod_length"]
     m_p, I_B = P["masses.reciprocating"], P["masses.conrod_inertia"]
     m_u = P["counterweights.mass"]

@@ -67,7 +67,6 @@ class CollocationSolver:
         target = ca.MX.sym("target")  # speed mode: T_cycle; load mode: M_Q
         self._w, self._p, self._target = w, p, target
         Z = ca.reshape(w[:-1], nz, (d + 1) * N)  # columns: state samples
-        starts = Z[:, 0::d + 1]
         self.theta_nodes = np.concatenate(
             [self.h * (k + np.concatenate([[0.0], self.tau])) for k in range(N)])
         col_idx = np.array([k * (d + 1) + 1 + j for k in range(N) for j in range(d)])
