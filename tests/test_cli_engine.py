@@ -245,7 +245,11 @@ def test_simulate_options_override_engine_defaults(tmp_path):
     table = pd.read_csv(csv)
     assert table["load_torque_Nm"].iloc[-1] == 10.0  # loaded from t_end/2
     # simulate_startup divides each segment into whole steps close to dt_out
-    assert np.diff(table["time_s"].to_numpy()[2:]) == pytest.approx(0.001, rel=0.05)
+    # dt_out spacing everywhere except the start-up step that ends exactly at the
+    # start-up angle (located by bisection) and the 0.05 s chunk boundaries.
+    steps = np.diff(table["time_s"].to_numpy())
+    assert np.median(steps) == pytest.approx(0.001, rel=1e-9)
+    assert np.all(steps > 0) and np.all(steps < 0.0011)
 
 
 @pytest.mark.parametrize("args, fragments", [
@@ -258,7 +262,7 @@ def test_simulate_options_override_engine_defaults(tmp_path):
     (["--load-at", "-1"], ["--load-at", "-1", "[0"]),
     (["--load-torque", "-3"], ["--load-torque", "-3", ">= 0"]),
     (["--load-torque", "inf"], ["--load-torque", "inf", "finite"]),
-    (["--t-end", "0.01"], ["t_end", "0.01", "start-up"]),
+    (["--t-end", "0.01"], ["--t-end", "0.01", "start-up"]),
     (["--set", "mounts.k=-5"], ["mounts.k", "-5", "greater than 0"]),
 ], ids=["t-end<0", "t-end=0", "t-end nan", "dt-out=0", "dt-out<0", "load-at>t-end",
         "load-at<0", "load-torque<0", "load-torque inf", "t-end<start-up", "bad --set"])

@@ -81,15 +81,22 @@ class Simulator:
         return np.array(res["xf"]).T
 
     def until_angle(self, x0: np.ndarray, angle: float, p: np.ndarray, u: np.ndarray,
-                    dt: float) -> tuple[float, np.ndarray]:
-        """Integrate until the crank angle reaches ``angle``; (time taken, state)."""
+                    dt: float) -> tuple[list[float], list[np.ndarray]]:
+        """Integrate in steps of ``dt`` until the crank angle reaches ``angle``.
+
+        Returns the times and states of every step, the last one exactly at ``angle``
+        (located by bisection on the last step's length).
+        """
         t, x = 0.0, np.asarray(x0, float)
+        times, states = [], []
         pu = np.concatenate([p, u])
         while True:
             x_new = np.array(self._step(x0=x, p=np.concatenate([pu, [dt]]))["xf"]).ravel()
             if x_new[0] >= angle:
                 break
             t, x = t + dt, x_new
+            times.append(t)
+            states.append(x)
             if t > 60:
                 raise RuntimeError("the crank did not reach the start-up angle in 60 s")
         lo, hi = 0.0, dt  # secant/bisection on the step length
@@ -100,7 +107,7 @@ class Simulator:
             if hi - lo < 1e-13:
                 break
         xe = np.array(self._step(x0=x, p=np.concatenate([pu, [hi]]))["xf"]).ravel()
-        return t + hi, xe
+        return times + [t + hi], states + [xe]
 
     def outputs(self, states: np.ndarray, p: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Model outputs at each state row (shape (n, n_outputs))."""
@@ -137,10 +144,14 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     e = model.engine
     ms = e.operation.startup_moment
     x0 = np.zeros(6)
-    t_s, x_s = sim.until_angle(x0, e.operation.startup_angle, p, np.array([0.0, ms]), 1e-3)
+    t_up, x_up = sim.until_angle(x0, e.operation.startup_angle, p, np.array([0.0, ms]),
+                                 dt_out)
+    t_s, x_s = t_up[-1], x_up[-1]
     if t_s >= t_end:
-        raise ValueError(f"t_end = {t_end}: shorter than the start-up phase ({t_s:.3f} s)")
-    times, states, loads = [np.array([0.0, t_s])], [np.vstack([x0, x_s])], [[0.0, 0.0]]
+        raise ValueError(f"--t-end = {t_end}: shorter than the start-up phase ({t_s:.3f} s)")
+    times, states = [np.array([0.0] + t_up)], [np.vstack([x0] + x_up)]
+    loads = [np.zeros(len(t_up) + 1)]
+    n_up = len(t_up) + 1
     segments = [(t_s, max(load_at, t_s), 0.0), (max(load_at, t_s), t_end, load_torque)]
     chunk = 0.05  # s per integrator call, so a progress bar can move
     iterator = _progress(segments, t_end - t_s, progress)
@@ -160,10 +171,9 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     time = np.concatenate(times)
     X = np.vstack(states)
     M_q = np.concatenate([np.asarray(v, float) for v in loads])
-    M_s = np.where(np.arange(len(time)) == 0, ms, 0.0)
-    M_s[0] = ms
-    Y = np.vstack([sim.outputs(X[i:i + 1], p, np.array([M_q[i], M_s[i]]))
-                   for i in (0,)] + [_outputs_blocks(sim, X[1:], p, M_q[1:])])
+    # The start-up moment acts on the rows before the crank passes startup_angle.
+    Y = np.vstack([sim.outputs(X[:n_up - 1], p, np.array([0.0, ms])),
+                   _outputs_blocks(sim, X[n_up - 1:], p, M_q[n_up - 1:])])
     table = pd.DataFrame({"time_s": time})
     for name, i in SIM_COLUMNS.items():
         table[name] = X[:, i]
