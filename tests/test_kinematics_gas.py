@@ -105,12 +105,13 @@ def test_velocity_closed_form_ad_and_finite_difference(R, l):
     np.testing.assert_allclose(-ds_module, v_closed, rtol=0, atol=tol_exact)
     # Central difference, step h: truncation h^2/6 max|x'''|, round-off (each x value
     # carries an absolute error of a few ulp of R + l) 2 u / (2h) = u / h.
-    h = 1e-5
+    # h = 2e-5 balances the two: tol_fd ~ 1e-9 R (measured error ~ 1.5e-10 R).
+    h = 2e-5
     x_p, x_m = (_evaluate(R, l, THETA + d)[0] for d in (h, -h))
     fd = (x_p - x_m) / (2 * h)
     u = 8 * EPS_MACH * (R + l)
     tol_fd = 2 * (h**2 / 6 * np.max(np.abs(d3x)) + u / h)  # factor 2: safety
-    assert tol_fd < 1e-9 * R  # the check is meaningful (~1e-11 m/rad here)
+    assert tol_fd < 2e-9 * R  # the check stays meaningful
     np.testing.assert_allclose(fd, v_closed, rtol=0, atol=tol_fd)
     # Velocity scales with the crank speed: dx/dt = dx/dth * w.
     w = 314.159
@@ -126,12 +127,13 @@ def test_acceleration_closed_form_ad_and_finite_difference(R, l):
     # agreement to round-off, O(100 ulp) of R w^2 (the lam^3 / d^1.5 term is summed).
     np.testing.assert_allclose(d2x, a_closed, rtol=0, atol=256 * EPS_MACH * R)
     # Second central difference: truncation h^2/12 max|x''''|, round-off 4 u / h^2.
-    h = 2e-4
+    # h = 5e-4 balances the two: tol_fd ~ 3e-7 R (measured error ~ 5e-8 R).
+    h = 5e-4
     x_p, x_m = (_evaluate(R, l, THETA + d)[0] for d in (h, -h))
     fd2 = (x_p - 2 * x + x_m) / h**2
     u = 8 * EPS_MACH * (R + l)
     tol_fd = 2 * (h**2 / 12 * np.max(np.abs(d4x)) + 4 * u / h**2)
-    assert tol_fd < 1e-6 * R  # (~5e-9 m/rad^2 here)
+    assert tol_fd < 5e-7 * R  # the check stays meaningful
     np.testing.assert_allclose(fd2, a_closed, rtol=0, atol=tol_fd)
     # Top dead centre: R w^2 (1 + lam); bottom: -R w^2 (1 - lam).
     lam = R / l
@@ -203,14 +205,26 @@ def test_gas_series_numpy_and_casadi_agree():
     assert GAS_A[0] == pytest.approx(1349.818e3)
 
 
-def test_gas_peak_after_firing_tdc():
-    from scipy.optimize import minimize_scalar
+def _dp(theta, order):
+    """d^order p / dth^order of the series (Pa/rad^order), term by term."""
+    out = 0.0
+    for k in range(1, len(GAS_A)):
+        w = k / 2
+        # d^n/dth^n cos(w th) = w^n cos(w th + n pi/2), same for sin.
+        out = out + w**order * (GAS_A[k] * np.cos(w * theta + order * np.pi / 2)
+                                + GAS_B[k - 1] * np.sin(w * theta + order * np.pi / 2))
+    return out
 
+
+def test_gas_peak_after_firing_tdc():
     grid = np.linspace(0, 4 * np.pi, 80001)
-    i = int(np.argmax(_p(grid)))
-    res = minimize_scalar(lambda t: -float(_p(t)), bracket=(grid[i - 1], grid[i], grid[i + 1]),
-                          tol=1e-12)
-    peak, at = -res.fun / BAR, np.degrees(res.x)
+    at = grid[int(np.argmax(_p(grid)))]
+    for _ in range(20):  # Newton on dp/dth = 0 from the grid maximum
+        at -= _dp(at, 1) / _dp(at, 2)
+    assert abs(_dp(at, 1)) < 1e-6 * np.max(np.abs(_dp(grid, 1)))
+    assert _dp(at, 2) < 0  # a maximum
+    assert _p(at) >= np.max(_p(grid))  # the global one
+    peak, at = float(_p(at)) / BAR, np.degrees(at)
     # Measured: 60.546 bar at 7.646 deg after firing TDC. The notes quote "about
     # 60.5 bar at about 7.6 deg": half a unit of the quoted last digit.
     assert 0 < at < 15

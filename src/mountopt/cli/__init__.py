@@ -26,6 +26,9 @@ class NotConverged(click.ClickException):
 
     exit_code = 1
 
+    def show(self, file=None) -> None:
+        click.echo(f"mountopt: error: {self.format_message()}", err=True)
+
 
 class _Group(click.Group):
     def invoke(self, ctx: click.Context):

@@ -181,9 +181,10 @@ class CollocationSolver:
         if ok and np.any(omega <= 0):
             ok, msg = False, "crank speed reached zero or reversed within the cycle"
         else:
+            status = stats.get("return_status") or "no convergence within max_iter"
             msg = "converged" if ok else (
-                f"Newton stopped: {stats.get('return_status', 'failure')}, "
-                f"residual {res:.2e}")
+                f"Newton stopped ({status}) with scaled residual {res:.2e} > tolerance "
+                f"{self.tol:.0e}")
         return self._package(w, p, op, ok, msg, stats.get("iter_count", -1), res, elapsed)
 
     def _package(self, w, p, op, ok, msg, iters, res, elapsed) -> PeriodicSolution:

@@ -1,0 +1,137 @@
+"""``mountopt periodic``: the periodic steady state at one or several operating points."""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+import pandas as pd
+
+from ..api import make_solver
+from ..grids import parse_values
+from ..metrics import compute_metrics
+from ..model import build_model
+from ..periodic import METHODS, OperatingPoint
+from ..periodic.continuation import continuation
+from . import NotConverged, main
+from .common import echo_json, engine_options, resolve_engine
+
+SUMMARY = [  # (metric key, label, scale, unit) of the readable table
+    ("mean_speed_rpm", "mean speed", 1, "r/min"),
+    ("load_torque_Nm", "load torque", 1, "N m"),
+    ("mean_power_W", "mean power", 1e-3, "kW"),
+    ("friction_loss_W", "friction loss", 1e-3, "kW"),
+    ("speed_fluctuation", "speed fluctuation", 100, "%"),
+    ("roll_mean_rad", "roll mean", 1e3, "mrad"),
+    ("roll_amplitude_rad", "roll amplitude", 1e3, "mrad"),
+    ("bounce_mean_m", "bounce mean", 1e3, "mm"),
+    ("bounce_amplitude_m", "bounce amplitude", 1e3, "mm"),
+    ("top_displacement_amplitude_m", "cylinder-top amplitude", 1e3, "mm"),
+    ("mount_a_force_mean_N", "mount A force mean", 1, "N"),
+    ("mount_a_force_amplitude_N", "mount A force amplitude", 1, "N"),
+    ("mount_b_force_mean_N", "mount B force mean", 1, "N"),
+    ("mount_b_force_amplitude_N", "mount B force amplitude", 1, "N"),
+    ("transmitted_force_mean_N", "F_A + F_B mean", 1, "N"),
+    ("transmitted_force_amplitude_N", "F_A + F_B amplitude", 1, "N"),
+    ("transmitted_force_rms_N", "F_A + F_B RMS", 1, "N"),
+    ("crank_torque_range_Nm", "crank inertia torque range", 1, "N m"),
+]
+
+
+COMPACT = {"load_torque_Nm", "speed_fluctuation", "roll_mean_rad", "roll_amplitude_rad",
+           "bounce_amplitude_m", "mount_a_force_amplitude_N",
+           "transmitted_force_amplitude_N", "transmitted_force_rms_N"}
+
+
+def format_metrics(metrics: dict) -> str:
+    """A readable two-column table of the main metrics."""
+    width = max(len(label) for _, label, _, _ in SUMMARY)
+    lines = []
+    for key, label, scale, unit in SUMMARY:
+        lines.append(f"{label:<{width}}  {metrics[key] * scale:12.5g} {unit}")
+    return "\n".join(lines)
+
+
+@main.command()
+@click.option("--speed-rpm", default=None, metavar="RPM|A:B:N|A,B",
+              help="Mean crank speed(s), r/min (default operation.speed_rpm).")
+@click.option("--load-torque", type=float, default=None, metavar="NM",
+              help="Give the load torque instead; the mean speed is then the unknown.")
+@click.option("--method", type=click.Choice(list(METHODS)), default="collocation",
+              show_default=True)
+@click.option("--intervals", type=int, default=None,
+              help="Collocation mesh intervals (default from docs/periodic.md).")
+@click.option("--degree", type=int, default=None, help="Collocation polynomial degree.")
+@click.option("--out", type=click.Path(dir_okay=False), default=None,
+              help="CSV with one row per sample of the cycle (single operating point).")
+@click.option("--plot", type=click.Path(dir_okay=False), default=None,
+              help="PNG of the cycle and the order spectra (single operating point).")
+@click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
+@engine_options
+def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_json,
+             engine_source, assignments):
+    """Periodic steady state (one 4-stroke cycle) by collocation or shooting."""
+    engine = resolve_engine(engine_source, assignments)
+    if speed_rpm is not None and load_torque is not None:
+        raise ValueError("--speed-rpm and --load-torque: give one, not both")
+    if load_torque is not None:
+        ops = [OperatingPoint(load_torque_Nm=load_torque)]
+    else:
+        text = str(engine.operation.speed_rpm) if speed_rpm is None else speed_rpm
+        ops = [OperatingPoint.from_rpm(v)
+               for v in parse_values(text, "--speed-rpm", positive=True)]
+    if len(ops) > 1 and (out or plot):
+        raise ValueError("--out and --plot: only with a single operating point")
+    options = {}
+    if method == "collocation":
+        if intervals is not None:
+            options["n_intervals"] = intervals
+        if degree is not None:
+            options["degree"] = degree
+    elif intervals is not None or degree is not None:
+        raise ValueError("--intervals/--degree: only for --method collocation")
+    solver = make_solver(build_model(engine), method, **options)
+    sols = list(continuation(solver, ops))
+    metrics = [compute_metrics(s) for s in sols]
+    failed = [s for s in sols if not s.converged]
+    if len(ops) == 1:
+        sol, m = sols[0], metrics[0]
+        if not sol.converged:
+            if as_json:
+                echo_json(m)
+            raise NotConverged(f"periodic solve at {sol.operating_point.label()} did not "
+                               f"converge: {sol.message}")
+        if out:
+            sol.samples().to_csv(out, index=False)
+        if plot:
+            from ..plotting.periodic import plot_periodic
+
+            plot_periodic(sol, plot)
+        if as_json:
+            echo_json(_jsonable(m))
+        else:
+            click.echo(f"periodic steady state ({method}, {sol.iterations} Newton "
+                       f"iterations, {sol.solve_time * 1e3:.0f} ms)")
+            click.echo(format_metrics(m))
+    else:
+        if as_json:
+            echo_json({"points": [_jsonable(m) for m in metrics]})
+        else:
+            rows = []
+            for m, op in zip(metrics, ops, strict=True):
+                row = {"speed_rpm": op.speed_rad_s * 30 / np.pi, "converged": m["converged"]}
+                for key, label, scale, unit in SUMMARY[1:]:
+                    if key not in COMPACT:
+                        continue
+                    row[f"{label} [{unit}]"] = m[key] * scale if m["converged"] else None
+                rows.append(row)
+            click.echo(pd.DataFrame(rows).to_string(index=False, float_format="%.5g",
+                                                    na_rep="-"))
+        if failed:
+            raise NotConverged(f"{len(failed)} of {len(ops)} operating points did not "
+                               "converge: " + "; ".join(
+                                   f"{s.operating_point.label()}: {s.message}"
+                                   for s in failed))
+
+
+def _jsonable(m: dict) -> dict:
+    return {k: (float(v) if isinstance(v, np.floating) else v) for k, v in m.items()}

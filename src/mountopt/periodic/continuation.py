@@ -1,0 +1,48 @@
+"""Walking a sequence of operating points, each solve warm-started from the last."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator
+
+import numpy as np
+
+from .solution import OperatingPoint, PeriodicSolution
+
+
+def continuation(solver, points: Iterable[OperatingPoint],
+                 params: np.ndarray | None = None, max_halvings: int = 4
+                 ) -> Iterator[PeriodicSolution]:
+    """Solve ``points`` in order, seeding each solve with the previous solution.
+
+    If a step fails from the previous solution, it is retried through intermediate
+    points (the step halved up to ``max_halvings`` times) before it is reported as
+    not converged; a failed point never seeds the next one.
+    """
+    prev: PeriodicSolution | None = None
+    for op in points:
+        sol = solver.solve(op, params=params, warm=prev)
+        if not sol.converged and prev is not None:
+            sol = _bridge(solver, prev, op, params, max_halvings) or sol
+        if not sol.converged and prev is not None:
+            cold = solver.solve(op, params=params)
+            sol = cold if cold.converged else sol
+        yield sol
+        if sol.converged:
+            prev = sol
+
+
+def _bridge(solver, prev, op, params, depth):
+    """Reach ``op`` from ``prev`` through midpoints (speed or load)."""
+    if depth == 0 or prev.operating_point.is_speed != op.is_speed:
+        return None
+    if op.is_speed:
+        mid = OperatingPoint(speed_rad_s=0.5 * (prev.mean_speed + op.speed_rad_s))
+    else:
+        mid = OperatingPoint(load_torque_Nm=0.5 * (prev.load_torque + op.load_torque_Nm))
+    half = solver.solve(mid, params=params, warm=prev)
+    if not half.converged:
+        half = _bridge(solver, prev, mid, params, depth - 1)
+        if half is None:
+            return None
+    sol = solver.solve(op, params=params, warm=half)
+    return sol if sol.converged else _bridge(solver, half, op, params, depth - 1)
