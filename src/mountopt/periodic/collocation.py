@@ -118,6 +118,23 @@ class CollocationSolver:
                                 "print_iteration": False})
             resf = ca.Function(f"residual_{mode}", [w, p, target], [g])
             self._modes[mode] = (rf, resf)
+        # The samples (collocation points) as functions of the unknowns, for NLPs that
+        # use this transcription (mountopt.optimize).
+        self.samples_function = ca.Function(
+            "samples", [w], [ca.vertcat(ca.DM(theta_col).T, Zc[:5, :]), Zc[5, :], w[-1]],
+            ["w"], ["x", "t", "last"])
+
+    def residual(self, mode: str = "speed") -> ca.Function:
+        """``g(w, p, target)``: the scaled collocation equations (zero at a solution).
+
+        ``target`` is the cycle time T (speed mode) or the load torque (load mode).
+        """
+        return self._modes[mode][1]
+
+    def variable_scale(self) -> np.ndarray:
+        """Typical magnitude of each unknown (for scaling NLP variables to order one)."""
+        z = np.array([1e-3, 1e-4, 300.0, 0.1, 0.01, 0.04])
+        return np.concatenate([np.tile(z, (self.d + 1) * self.N), [30.0]])
 
     @staticmethod
     def _scales(model: EngineModel) -> ca.DM:

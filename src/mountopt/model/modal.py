@@ -1,0 +1,73 @@
+"""Closed-form linear properties of the block on its mounts (crank locked to the block).
+
+Linearised about rest with the crank held relative to the block, the block's roll
+``phi`` and bounce ``y`` obey ``M q'' + C q' + K q = 0`` with (derivation in
+docs/model.md)::
+
+    K = [[(k_A + k_B)(D/2)^2, (k_A - k_B) D/2],      C likewise with c_A, c_B
+         [(k_A - k_B) D/2,     k_A + k_B      ]]
+
+    paper:      M = diag(I_C, m_e + 2 m_p)
+    consistent: M = diag(I_C + I_CR + 2 m_p (R + l)^2 + 2 I_B + 2 m_u R_u^2,
+                         m_e + 2 m_p + 2 m_u)
+
+Pure functions of the parameters: numbers in, numbers out; CasADi in, CasADi out.
+"""
+
+from __future__ import annotations
+
+from .params import Params
+
+
+def block_matrices(P: Params, formulation: str):
+    """(M, C, K) entries as ((m_rr, m_yy), (c_rr, c_ry, c_yy), (k_rr, k_ry, k_yy))."""
+    D = P["mounts.spacing"]
+    ka, kb, ca_, cb = P["mounts.k"], P["mounts.k_b"], P["mounts.c"], P["mounts.c_b"]
+    K = ((ka + kb) * (D / 2) ** 2, (ka - kb) * D / 2, ka + kb)
+    C = ((ca_ + cb) * (D / 2) ** 2, (ca_ - cb) * D / 2, ca_ + cb)
+    m_p = P["masses.reciprocating"]
+    if formulation == "paper":
+        M = (P["masses.block_roll_inertia"], P["masses.block_mass"] + 2 * m_p)
+    else:
+        R, l = P["geometry.crank_radius"], P["geometry.conrod_length"]
+        m_u, R_u = P["counterweights.mass"], P["counterweights.radius"]
+        M = (P["masses.block_roll_inertia"] + P["masses.crank_flywheel_inertia"]
+             + 2 * m_p * (R + l) ** 2 + 2 * P["masses.conrod_inertia"] + 2 * m_u * R_u**2,
+             P["masses.block_mass"] + 2 * m_p + 2 * m_u)
+    return M, C, K
+
+
+def natural_frequency_limit_terms(P: Params, formulation: str, omega_max):
+    """Entries of ``K - omega_max^2 M``; all eigenfrequencies <= omega_max iff
+    ``a_rr <= 0``, ``a_yy <= 0`` and ``a_rr a_yy - a_ry^2 >= 0`` (M diagonal)."""
+    M, _, K = block_matrices(P, formulation)
+    lam = omega_max**2
+    return K[0] - lam * M[0], K[1], K[2] - lam * M[1]
+
+
+def damping_ratios(P: Params, formulation: str):
+    """(zeta_roll, zeta_bounce) from the diagonal terms: c / (2 sqrt(k m))."""
+    M, C, K = block_matrices(P, formulation)
+    return C[0] / (2 * (K[0] * M[0]) ** 0.5), C[2] / (2 * (K[2] * M[1]) ** 0.5)
+
+
+def natural_frequencies(P: Params, formulation: str):
+    """Undamped natural frequencies (rad/s) of the (roll, bounce) system, ascending."""
+    import numpy as np
+
+    M, _, K = block_matrices(P, formulation)
+    Km = np.array([[float(K[0]), float(K[1])], [float(K[1]), float(K[2])]])
+    Mm = np.diag([float(M[0]), float(M[1])])
+    lam = np.linalg.eigvals(np.linalg.solve(Mm, Km))
+    return np.sqrt(np.sort(lam.real))
+
+
+def static_deflection(P: Params, load_torque):
+    """Static (roll rad, bounce m) of the block under the load torque on the crank.
+
+    The load acts on the crank's absolute rotation, so the mounts carry -M_Q in roll:
+    ``K [phi, y] = [-M_Q, 0]``.
+    """
+    _, _, K = block_matrices(P, "paper")
+    det = K[0] * K[2] - K[1] ** 2
+    return -load_torque * K[2] / det, load_torque * K[1] / det

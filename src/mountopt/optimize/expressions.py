@@ -1,0 +1,173 @@
+"""Cycle metrics as CasADi expressions of a collocation solution (for the NLP).
+
+These mirror :mod:`mountopt.metrics` term by term on the *same samples* (the
+collocation points) with the *same quadrature*: time mean = sum(w_theta g / omega)/T,
+amplitude = (max - min)/2 over the samples, RMS of the alternating part, order
+n/2 amplitude = 2 |c_n|. A test checks that every NLP metric at the optimum equals
+``compute_metrics`` of an independent periodic re-solve.
+
+Max/min are written in epigraph form: bound variables ``hi >= g_i``, ``lo <= g_i``
+at every sample, so that ``(hi - lo)/2`` is an upper bound of the amplitude that is
+tight at a minimiser. Such metrics may therefore be minimised or bounded above
+(``NAME<=VALUE``), never maximised or bounded below.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..metrics import FORCE_SIGNALS
+from ..periodic import CollocationSolver
+
+
+@dataclass
+class Extras:
+    """Epigraph variables and inequality constraints added while building metrics."""
+
+    x: list = field(default_factory=list)
+    x0: list = field(default_factory=list)
+    g: list = field(default_factory=list)   # each must be <= 0
+
+    def variable(self, name: str, guess: float) -> ca.MX:
+        v = ca.MX.sym(name)
+        self.x.append(v)
+        self.x0.append(float(guess))
+        return v
+
+
+class CycleExpressions:
+    """Metric expressions for one operating point's collocation unknowns ``w``."""
+
+    def __init__(self, solver: CollocationSolver, w: ca.MX, p: ca.MX, period: float,
+                 w_guess: np.ndarray, p_guess: np.ndarray, extras: Extras, tag: str):
+        self.solver, self.p, self.period, self.extras, self.tag = solver, p, period, extras, tag
+        X, t, last = solver.samples_function(w)
+        self.X, self.t, self.load = X, t, last
+        n = X.shape[1]
+        U = ca.vertcat(ca.repmat(last, 1, n), ca.DM.zeros(1, n))
+        self.Y = solver.model.outputs.map(n, "serial")(X, ca.repmat(p, 1, n), U)
+        self.names = solver.model.output_names
+        self.w_t = ca.DM(solver.col_weights).T / X[3, :]
+        # Numeric values at the guess, to initialise epigraph variables.
+        Xg, _, lg = solver.samples_function(w_guess)
+        Ug = np.vstack([np.full(n, float(lg)), np.zeros(n)])
+        Yg = solver.model.outputs.map(n)(Xg, p_guess, Ug)
+        self._Xg, self._Yg = np.array(Xg), np.array(Yg)
+        self._cache: dict[str, ca.MX] = {}
+
+    # -- signals -------------------------------------------------------------------
+    def signal(self, column: str) -> tuple[ca.MX, np.ndarray]:
+        states = {"roll_rad": 1, "bounce_m": 2, "crank_speed_rad_s": 3}
+        if column in states:
+            i = states[column]
+            return self.X[i, :], self._Xg[i]
+        i = self.names.index(column)
+        return self.Y[i, :], self._Yg[i]
+
+    def mean(self, g: ca.MX) -> ca.MX:
+        return ca.sum2(self.w_t * g) / self.period
+
+    def rms(self, g: ca.MX) -> ca.MX:
+        return ca.sqrt(self.mean((g - self.mean(g)) ** 2))
+
+    def bounds(self, column: str) -> tuple[ca.MX, ca.MX]:
+        """Epigraph (hi, lo) of a signal over the samples."""
+        key = f"bounds:{column}"
+        if key not in self._cache:
+            g, guess = self.signal(column)
+            hi = self.extras.variable(f"{self.tag}_{column}_hi", guess.max())
+            lo = self.extras.variable(f"{self.tag}_{column}_lo", guess.min())
+            scale = _scale(guess)
+            self.extras.g.append((g - hi).T / scale)
+            self.extras.g.append((lo - g).T / scale)
+            self._cache[key] = (hi, lo)
+        return self._cache[key]
+
+    def abs_peak(self, column: str) -> ca.MX:
+        g, guess = self.signal(column)
+        pk = self.extras.variable(f"{self.tag}_{column}_peak", np.abs(guess).max())
+        scale = _scale(guess)
+        self.extras.g.append((g - pk).T / scale)
+        self.extras.g.append((-g - pk).T / scale)
+        return pk
+
+    def amplitude(self, column: str) -> ca.MX:
+        hi, lo = self.bounds(column)
+        return (hi - lo) / 2
+
+    def order(self, column: str, order: float) -> ca.MX:
+        g, _ = self.signal(column)
+        arg = 2 * np.pi * 2 * order * self.t / self.period
+        re_ = ca.sum2(self.w_t * g * ca.cos(arg)) / self.period
+        im_ = ca.sum2(self.w_t * g * ca.sin(arg)) / self.period
+        return 2 * ca.sqrt(re_**2 + im_**2 + 1e-30)
+
+    # -- metrics by the names of compute_metrics -------------------------------------
+    def metric(self, name: str) -> tuple[ca.MX, bool]:
+        """(expression, is_upper_bound) of the metric ``name``.
+
+        ``is_upper_bound`` marks epigraph metrics (valid only minimised or in <=).
+        """
+        omega_mean = 4 * np.pi / self.period
+        simple = {
+            "load_torque_Nm": lambda: self.load,
+            "mean_speed_rad_s": lambda: ca.MX(omega_mean),
+            "mean_power_W": lambda: self.load * omega_mean,
+            "friction_loss_W": lambda: self.mean(self.signal("friction_power_W")[0]),
+            "roll_mean_rad": lambda: self.mean(self.X[1, :]),
+            "bounce_mean_m": lambda: self.mean(self.X[2, :]),
+        }
+        if name in simple:
+            return simple[name](), False
+        upper = {
+            "speed_fluctuation": lambda: 2 * self.amplitude("crank_speed_rad_s") / omega_mean,
+            "roll_amplitude_rad": lambda: self.amplitude("roll_rad"),
+            "bounce_amplitude_m": lambda: self.amplitude("bounce_m"),
+            "top_lateral_amplitude_m": lambda: self.amplitude("top_lateral_m"),
+            "top_vertical_amplitude_m": lambda: self.amplitude("top_vertical_m"),
+            "top_displacement_amplitude_m": lambda: ca.sqrt(
+                self.amplitude("top_lateral_m") ** 2 + self.amplitude("top_vertical_m") ** 2),
+            "crank_torque_range_Nm": lambda: 2 * self.amplitude("crank_inertia_torque_Nm"),
+            "crank_torque_max_Nm": lambda: self.bounds("crank_inertia_torque_Nm")[0],
+            "max_mount_force_amplitude_N": lambda: self._max_of(
+                self.amplitude("mount_a_force_N"), self.amplitude("mount_b_force_N")),
+        }
+        if name in upper:
+            return upper[name](), True
+        for sig, col in FORCE_SIGNALS.items():
+            if name == f"{sig}_mean_N":
+                return self.mean(self.signal(col)[0]), False
+            if name == f"{sig}_rms_N":
+                return self.rms(self.signal(col)[0]), False
+            if name == f"{sig}_amplitude_N":
+                return self.amplitude(col), True
+            if name == f"{sig}_peak_to_peak_N":
+                return 2 * self.amplitude(col), True
+            if name == f"{sig}_peak_N":
+                return self.abs_peak(col), True
+        m = re.fullmatch(r"(\w+)_order_([0-9.]+)", name)
+        if m:
+            from ..metrics import SPECTRUM_SIGNALS
+
+            if m.group(1) in SPECTRUM_SIGNALS:
+                return self.order(SPECTRUM_SIGNALS[m.group(1)], float(m.group(2))), False
+        raise ValueError(f"metric {name!r}: not available in the optimiser; see "
+                         "docs/optimize.md for the list")
+
+    def _max_of(self, a: ca.MX, b: ca.MX) -> ca.MX:
+        f = ca.Function("f", self.extras.x, [a, b])
+        av, bv = (float(v) for v in f(*self.extras.x0))
+        s = self.extras.variable(f"{self.tag}_max", max(av, bv))
+        scale = max(abs(av), abs(bv), 1e-12)
+        self.extras.g.append((a - s) / scale)
+        self.extras.g.append((b - s) / scale)
+        return s
+
+
+def _scale(guess: np.ndarray) -> float:
+    """Typical magnitude of a sampled signal (for constraint scaling)."""
+    return float(max(np.max(np.abs(guess)), 1e-12))
