@@ -444,13 +444,15 @@ def test_friction_smoothing_converges_to_exact(form):
         assert np.all((l1[2:-1] / l1[3:] > 9) & (l1[2:-1] / l1[3:] < 11))
         # The asymptotic constant itself: L1 / asymptote measured 1.0021 / 1.0015
         # (paper / consistent, 1e-5) and 1.00025 / 1.00018 (1e-6); the next term falls
-        # like eps log eps. The quadrature error is far below: refining the mesh (ratio 1.2, hmax 0.004, 10-point Gauss) moves
-        # L1 by 1.2e-5 relative at eps = 1e-2 and by < 3e-7 for eps <= 1e-4.
+        # like eps log eps. The quadrature error is far below: refining the mesh (ratio
+        # 1.2, hmax 0.004, 10-point Gauss) moves L1 by 1.2e-5 relative at eps = 1e-2 and
+        # by < 3e-6 for eps <= 1e-4, against the 1e-3 tolerance below.
         assert abs(ratio[-2] - 1) < 1e-2 and abs(ratio[-1] - 1) < 1e-3
         # The cycle-mean friction power converges faster (O(eps^2): v (sgn v - tanh)
         # is even about a crossing), measured 2.4e-5 W at 1e-4, 3.1e-7 W at 1e-5 (paper).
         assert np.all(np.diff(perr) < 0)
-        assert perr[-1] < 1e-6 * np.mean(np.abs(exact * v))
+        # and is negligible against the mean piston friction power (~200 W).
+        assert perr[-1] < 1e-9 * np.mean(np.abs(exact * v))
 
 
 @pytest.mark.parametrize("form", FORMS)

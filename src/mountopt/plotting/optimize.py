@@ -1,0 +1,47 @@
+"""Before/after plot of an optimisation: mount forces over the cycle and spectra."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..metrics import ORDERS, order_spectrum
+
+
+def plot_optimization(result, path: str | Path) -> None:
+    """Save a PNG with, per speed, F_A, F_B and F_A + F_B before/after and spectra."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    n = len(result.speeds_rpm)
+    fig = Figure(figsize=(12, 3.6 * n), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = np.atleast_2d(fig.subplots(n, 2))
+    for j, rpm in enumerate(result.speeds_rpm):
+        ax_t, ax_s = axes[j]
+        width = 0.18
+        for k, (label, sol) in enumerate((("baseline", result.baseline_solutions[j]),
+                                          ("optimum", result.optimum_solutions[j]))):
+            s = sol.samples()
+            deg = np.degrees(s["crank_angle_rad"])
+            style = "--" if label == "baseline" else "-"
+            for col, name in (("mount_a_force_N", "F_A"), ("mount_b_force_N", "F_B"),
+                              ("transmitted_force_N", "F_A + F_B")):
+                ax_t.plot(deg, s[col], style, lw=1.2, label=f"{name} {label}")
+            amps = order_spectrum(sol, s["transmitted_force_N"].to_numpy())
+            ax_s.bar(ORDERS + (k - 0.5) * width, amps, width=width,
+                     label=f"F_A + F_B {label}")
+        ax_t.set_xlim(0, 720)
+        ax_t.set_xlabel("crank angle (deg)")
+        ax_t.set_ylabel("mount force on block (N)")
+        ax_t.set_title(f"{rpm:g} r/min")
+        ax_t.legend(fontsize=7, ncol=2)
+        ax_t.grid(alpha=0.3)
+        ax_s.set_xlabel("engine order")
+        ax_s.set_ylabel("amplitude (N)")
+        ax_s.legend(fontsize=8)
+        ax_s.grid(alpha=0.3)
+    design = ", ".join(f"{k} = {v:.4g}" for k, v in result.design.items())
+    fig.suptitle(f"{result.target}: {design}")
+    fig.savefig(path, dpi=110)

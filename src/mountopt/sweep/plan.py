@@ -1,0 +1,387 @@
+"""The sweep plan: which points, in which chunks, with which inputs.
+
+A plan is pure data, fixed before any solve: the engine (as self-contained TOML
+text), the varied engine keys, the list of points (one row of input values and a
+speed each) and the *chunks*. A chunk is a short run of neighbouring points solved
+in order, each warm-started from the previous converged one; chunks are the unit of
+parallel work. Because the chunks depend only on the plan, a serial run, ``--jobs N``
+and a Dask cluster solve exactly the same sequences and give identical tables.
+
+Point order (the ``point`` column): speed is the outermost dimension, then the
+``--vary`` keys in the order given, the last one fastest (row-major, like
+:func:`itertools.product`). Grid chunks are the lines of the grid along that fastest
+key (along the speed when nothing is varied), split into pieces of at most
+:data:`MAX_CHUNK` points. A Latin hypercube sample is ordered, at each speed, along a
+greedy nearest-neighbour path through the sample, then cut into pieces the same way.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..engine import NUMERIC_SECTIONS, Engine, EngineError, engine_to_toml, load_engine
+from ..grids import parse_values
+from ..metrics import compute_metrics
+from ..periodic.collocation import DEFAULT_DEGREE, DEFAULT_INTERVALS, DEFAULT_SCHEME
+
+#: Longest chunk (points solved in sequence by one worker).
+MAX_CHUNK = 25
+#: Columns before the metric columns, after the input columns.
+STATUS_COLUMNS = ("converged", "message", "iterations", "solve_time_s")
+#: Plan format version, stored in the sidecar ``<out>.plan.json``.
+PLAN_FORMAT = "mountopt-sweep/1"
+#: Collocation settings every sweep uses (part of the plan hash).
+SOLVER_SETTINGS = {"method": "collocation", "n_intervals": DEFAULT_INTERVALS,
+                   "degree": DEFAULT_DEGREE, "scheme": DEFAULT_SCHEME, "tol": 1e-10}
+
+
+@dataclass
+class SweepPlan:
+    """Everything that fixes a sweep's table, before any solve.
+
+    Attributes
+    ----------
+    engine
+        The base engine, rebuilt from ``engine_toml`` (gas coefficients inline), so
+        workers on other machines need no files.
+    engine_toml
+        Self-contained TOML text of the base engine (also the workers' cache key).
+    keys
+        Varied engine keys (input columns, in order).
+    values
+        (n_points, len(keys)) input values of every point.
+    speeds_rpm
+        (n_points,) mean crank speed of every point, r/min.
+    chunks
+        Point indices of each chunk, in solve order; together every point once.
+    sample
+        ``"grid"`` or ``"lhs:N:seed"``.
+    spectra
+        Whether the engine-order spectra are metric columns too.
+    """
+
+    engine: Engine
+    engine_toml: str
+    keys: list[str]
+    values: np.ndarray
+    speeds_rpm: np.ndarray
+    chunks: list[list[int]]
+    sample: str = "grid"
+    spectra: bool = False
+    log_keys: list[str] = field(default_factory=list)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.speeds_rpm)
+
+    @property
+    def input_columns(self) -> list[str]:
+        return [*self.keys, "speed_rpm"]
+
+    @property
+    def columns(self) -> list[str]:
+        """Every column of the table, in order."""
+        return ["point", *self.input_columns, *STATUS_COLUMNS,
+                *metric_columns(self.spectra)]
+
+    def inputs(self, point: int) -> dict[str, float]:
+        """``{engine key: value, "speed_rpm": value}`` of one point."""
+        row = {k: float(v) for k, v in zip(self.keys, self.values[point], strict=True)}
+        row["speed_rpm"] = float(self.speeds_rpm[point])
+        return row
+
+    def describe(self) -> dict[str, Any]:
+        """The plan as JSON-able data (what the sidecar stores and the hash covers)."""
+        return {
+            "format": PLAN_FORMAT,
+            "engine_toml": self.engine_toml,
+            "keys": self.keys,
+            "log_keys": self.log_keys,
+            "sample": self.sample,
+            "spectra": self.spectra,
+            "solver": SOLVER_SETTINGS,
+            "columns": self.columns,
+            "values": [[float(v) for v in row] for row in self.values],
+            "speeds_rpm": [float(v) for v in self.speeds_rpm],
+            "chunks": self.chunks,
+        }
+
+    def part_hashes(self) -> dict[str, str]:
+        """A hash of each part of the plan (to say *what* differs on a resume)."""
+        d = self.describe()
+        parts = {"engine": d["engine_toml"], "inputs": [d["keys"], d["values"]],
+                 "speeds": d["speeds_rpm"], "sampling": [d["sample"], d["chunks"]],
+                 "columns": [d["columns"], d["spectra"]],
+                 "solver": [d["solver"], d["format"]]}
+        return {k: _hash(v) for k, v in parts.items()}
+
+    def plan_hash(self) -> str:
+        return _hash(self.part_hashes())
+
+
+def _hash(obj: Any) -> str:
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+# -- keys -------------------------------------------------------------------------------
+def sweepable_keys() -> list[str]:
+    """Engine keys of every numeric (float) value a sweep can vary, in file order.
+
+    Includes optional values (``mounts.k_b``) even when the engine leaves them unset;
+    ``operation.speed_rpm`` is excluded: the speed is its own dimension.
+    """
+    keys = []
+    for section in NUMERIC_SECTIONS:
+        for name, fld in Engine.model_fields[section].annotation.model_fields.items():
+            if fld.annotation in (float, float | None):
+                keys.append(f"{section}.{name}")
+    keys.remove("operation.speed_rpm")
+    return keys
+
+
+def check_key(key: str, option: str = "--vary") -> str:
+    """``key`` if a sweep can vary it, else a one-line :class:`EngineError`."""
+    allowed = sweepable_keys()
+    if key in allowed:
+        return key
+    listing = "numeric keys: " + ", ".join(allowed)
+    if key == "operation.speed_rpm":
+        raise EngineError(f"{option} {key}: the speed is its own dimension; use "
+                          "--speed-rpm (speeds_rpm= in Python)")
+    section, _, name = key.partition(".")
+    if section in Engine.model_fields and section != "source_dir" and name in (
+            Engine.model_fields[section].annotation.model_fields):
+        raise EngineError(f"{option} {key}: not a numeric engine value (sweeps vary "
+                          f"real numbers); {listing}")
+    raise EngineError(f"{option} {key}: unknown engine key; {listing}")
+
+
+# -- building a plan -----------------------------------------------------------------------
+def parse_sample(text: str | None, seed: int | None) -> tuple[str, int, int] | None:
+    """``--sample`` text (``full`` or ``lhs:N``) as ``None`` or ``("lhs", N, seed)``."""
+    if text is None or text.strip() in ("", "full", "grid"):
+        if seed is not None:
+            raise ValueError("--seed: only with --sample lhs:N")
+        return None
+    kind, _, count = text.strip().partition(":")
+    if kind != "lhs":
+        raise ValueError(f"--sample = {text!r}: must be 'full' or 'lhs:N', e.g. lhs:200")
+    try:
+        n = int(count)
+    except ValueError:
+        raise ValueError(f"--sample = {text!r}: N must be a whole number >= 1, "
+                         "e.g. lhs:200") from None
+    if n < 1:
+        raise ValueError(f"--sample = {text!r}: N must be >= 1")
+    return ("lhs", n, 0 if seed is None else int(seed))
+
+
+def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | str],
+              speeds_rpm: Sequence[float] | np.ndarray | None = None,
+              sample: tuple[str, int, int] | None = None,
+              log: Sequence[str] = (), spectra: bool = False) -> SweepPlan:
+    """Validate a sweep and fix its points and chunks.
+
+    Parameters
+    ----------
+    engine
+        Base engine; every point is this engine with the point's values applied.
+    vary
+        ``{engine key: values}``; values are a sequence of numbers or a grid text
+        (``"1e5:1e6:19"``, ``"1e5,2e5"``, parsed with :func:`mountopt.grids.parse_values`).
+        With ``sample`` the values only give each key's range (min to max).
+    speeds_rpm
+        Mean crank speeds, r/min (default ``operation.speed_rpm``); a full-factorial
+        extra dimension, also with a Latin hypercube sample.
+    sample
+        ``None`` (full factorial) or ``("lhs", n, seed)``.
+    log
+        Keys whose grid text is logarithmic (and sampled log-uniformly with ``lhs``).
+    spectra
+        Add the engine-order spectra to the metric columns.
+
+    Raises
+    ------
+    EngineError, ValueError
+        One line naming the key or option: unknown or non-numeric key, bad grid, or a
+        value (combination) the engine rejects, e.g. a negative stiffness.
+    """
+    log = list(log)
+    for key in log:
+        check_key(key, "--log")
+        if key not in vary:
+            raise ValueError(f"--log {key}: not one of the --vary keys")
+    keys, grids = [], []
+    for key, spec in vary.items():
+        check_key(key)
+        if isinstance(spec, str):
+            vals = parse_values(spec, f"--vary {key}", log=key in log)
+        else:
+            vals = np.asarray(spec, dtype=float).ravel()
+            if vals.size == 0:
+                raise ValueError(f"--vary {key}: no values")
+            if not np.all(np.isfinite(vals)):
+                raise ValueError(f"--vary {key}: every value must be a finite number")
+        keys.append(key)
+        grids.append(vals)
+    if speeds_rpm is None:
+        speeds = np.array([float(engine.operation.speed_rpm)])
+    elif isinstance(speeds_rpm, str):
+        speeds = parse_values(speeds_rpm, "--speed-rpm", positive=True)
+    else:
+        speeds = np.asarray(speeds_rpm, dtype=float).ravel()
+    if speeds.size == 0 or not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
+        raise ValueError("--speed-rpm: every speed must be a finite number > 0 r/min")
+    base = _self_contained(engine, keys, grids)
+    if sample is None:
+        inner, inner_chunks = _full_factorial(grids)
+        sample_text = "grid"
+    else:
+        kind, n, seed = sample
+        if kind != "lhs":
+            raise ValueError(f"sample = {kind!r}: must be 'lhs'")
+        if not keys:
+            raise ValueError("--sample lhs: needs at least one --vary key")
+        inner, inner_chunks = _latin_hypercube(grids, [k in log for k in keys], n, seed)
+        sample_text = f"lhs:{n}:{seed}"
+    _validate_points(base, keys, inner)
+    m = len(inner)
+    values = np.tile(inner, (len(speeds), 1))
+    point_speeds = np.repeat(speeds, m)
+    if keys:
+        chunks = [[s * m + i for i in c] for s in range(len(speeds)) for c in inner_chunks]
+    else:  # nothing varied: one continuation along the speeds
+        chunks = _split(list(range(len(speeds))))
+    return SweepPlan(engine=base, engine_toml=engine_to_toml(base), keys=keys,
+                     values=values, speeds_rpm=point_speeds, chunks=chunks,
+                     sample=sample_text, spectra=bool(spectra), log_keys=log)
+
+
+def _self_contained(engine: Engine, keys: list[str], grids: list[np.ndarray]) -> Engine:
+    """The engine re-read from its exported TOML (gas inline, no files needed).
+
+    An optional key the engine leaves unset (``mounts.k_b``) is set to its first
+    value so that the model has it as a parameter.
+    """
+    unset = {k: float(g[0]) for k, g in zip(keys, grids, strict=True)
+             if engine.get(k) is None}
+    if unset:
+        engine = engine.with_values(unset)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "engine.toml"
+        path.write_text(engine_to_toml(engine))
+        return load_engine(path)
+
+
+def _validate_points(base: Engine, keys: list[str], inner: np.ndarray) -> None:
+    """Apply every point's values to the engine, so bad values fail before any solve."""
+    for j, key in enumerate(keys):  # each key alone first: the clearest message
+        for v in np.unique(inner[:, j]):
+            try:
+                base.with_values({key: float(v)})
+            except EngineError as err:
+                raise EngineError(f"--vary {key}: {err}") from None
+    if len(keys) > 1:
+        for row in np.unique(inner, axis=0):
+            point = {k: float(v) for k, v in zip(keys, row, strict=True)}
+            try:
+                base.with_values(point)
+            except EngineError as err:
+                where = ", ".join(f"{k}={v:.6g}" for k, v in point.items())
+                raise EngineError(f"--vary: the point {where}: {err}") from None
+
+
+def _split(line: list[int]) -> list[list[int]]:
+    """A line of points cut into near-equal chunks of at most MAX_CHUNK."""
+    pieces = max(1, math.ceil(len(line) / MAX_CHUNK))
+    return [list(map(int, c)) for c in np.array_split(np.array(line, int), pieces)]
+
+
+def _full_factorial(grids: list[np.ndarray]) -> tuple[np.ndarray, list[list[int]]]:
+    if not grids:
+        return np.zeros((1, 0)), [[0]]
+    shape = [len(g) for g in grids]
+    idx = np.indices(shape).reshape(len(shape), -1).T  # row-major, last fastest
+    values = np.column_stack([g[idx[:, j]] for j, g in enumerate(grids)])
+    n_line = shape[-1]
+    chunks = []
+    for start in range(0, len(values), n_line):
+        chunks.extend(_split(list(range(start, start + n_line))))
+    return values, chunks
+
+
+def _latin_hypercube(grids: list[np.ndarray], logs: list[bool], n: int, seed: int
+                     ) -> tuple[np.ndarray, list[list[int]]]:
+    """``n`` points in the box spanned by each grid's min and max (log-uniform if log)."""
+    rng = np.random.default_rng(seed)
+    d = len(grids)
+    unit = np.empty((n, d))
+    for j in range(d):
+        unit[:, j] = (rng.permutation(n) + rng.random(n)) / n
+    values = np.empty((n, d))
+    for j, (g, lg) in enumerate(zip(grids, logs, strict=True)):
+        lo, hi = float(np.min(g)), float(np.max(g))
+        if lg:
+            values[:, j] = np.exp(np.log(lo) + unit[:, j] * (np.log(hi) - np.log(lo)))
+        else:
+            values[:, j] = lo + unit[:, j] * (hi - lo)
+    return values, _split(_nearest_neighbour_path(unit))
+
+
+def _nearest_neighbour_path(unit: np.ndarray) -> list[int]:
+    """Greedy tour from point 0, always to the nearest unvisited point (unit cube)."""
+    n = len(unit)
+    left = np.ones(n, bool)
+    order = [0]
+    left[0] = False
+    for _ in range(n - 1):
+        dist = np.sum((unit - unit[order[-1]]) ** 2, axis=1)
+        dist[~left] = np.inf
+        nxt = int(np.argmin(dist))
+        order.append(nxt)
+        left[nxt] = False
+    return order
+
+
+# -- metric columns ------------------------------------------------------------------------
+_METRIC_COLUMNS: dict[bool, list[str]] = {}
+
+
+def metric_columns(spectra: bool = False) -> list[str]:
+    """Names of the metric columns: the numeric keys of :func:`compute_metrics`.
+
+    Found by evaluating the metrics of a synthetic (converged, constant) solution, so
+    the table's header is fixed before any solve and follows ``compute_metrics``.
+    """
+    if spectra not in _METRIC_COLUMNS:
+        _METRIC_COLUMNS[spectra] = [
+            k for k in compute_metrics(_dummy_solution(), spectra=spectra)
+            if k not in ("converged", "message", "method")]
+    return _METRIC_COLUMNS[spectra]
+
+
+def _dummy_solution():
+    import pandas as pd
+
+    from ..model import OUTPUTS
+    from ..periodic import CYCLE, OperatingPoint, PeriodicSolution
+
+    n = 8
+    theta = np.linspace(0, CYCLE, n, endpoint=False)
+    states = np.ones((n, 6))
+    states[:, 0] = theta
+    return PeriodicSolution(
+        converged=True, message="", method="", operating_point=OperatingPoint(1.0),
+        theta=theta, weights=np.full(n, CYCLE / n), states=states,
+        outputs=pd.DataFrame(np.ones((n, len(OUTPUTS))), columns=list(OUTPUTS)),
+        time=theta, period=CYCLE, load_torque=1.0, params=np.zeros(1))

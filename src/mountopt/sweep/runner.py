@@ -1,0 +1,194 @@
+"""Solving a sweep's chunks: in this process, in local processes, or on Dask.
+
+A chunk is solved in order, each point warm-started from the previous converged
+point of the same chunk (the first point, and any point whose warm start fails, from
+the solver's own cold guess). Every worker builds the model and the collocation
+solver once per engine (a module-level cache keyed by the engine's TOML text and the
+JIT flag) and reuses them for every chunk it is given; only the parameter vector
+changes between points. All three runners call the same :func:`solve_chunk`, so
+they give the same rows.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import tempfile
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from typing import Any
+
+from ..engine import Engine
+from ..metrics import compute_metrics
+from ..model import EngineModel, build_model
+from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
+from .plan import SOLVER_SETTINGS, SweepPlan, metric_columns
+
+#: ``jit="auto"`` compiles the model when a sweep has at least this many points.
+#: On the reference 2-core machine a JIT build costs ~23 s per worker and saves
+#: ~0.35 s per point (0.4 s -> 0.03 s), so it pays from ~70 points per worker; the
+#: rule depends on the plan only (not on --jobs), so the table never depends on how
+#: it was run. See docs/sweeps.md, "Performance".
+JIT_MIN_POINTS = 150
+
+#: Called with finished rows and whether they complete their chunk.
+RecordFn = Callable[[list[dict], bool], None]
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """One chunk of a plan, self-contained and picklable (sent to workers)."""
+
+    engine: Engine
+    engine_toml: str
+    jit: bool
+    keys: tuple[str, ...]
+    points: tuple[int, ...]
+    values: tuple[tuple[float, ...], ...]
+    speeds_rpm: tuple[float, ...]
+    spectra: bool
+
+
+def make_tasks(plan: SweepPlan, chunks: Sequence[int], jit: bool) -> list[ChunkTask]:
+    """Tasks for the chunks numbered ``chunks`` of ``plan``."""
+    tasks = []
+    for c in chunks:
+        pts = plan.chunks[c]
+        tasks.append(ChunkTask(
+            engine=plan.engine, engine_toml=plan.engine_toml, jit=jit,
+            keys=tuple(plan.keys), points=tuple(pts),
+            values=tuple(tuple(float(v) for v in plan.values[i]) for i in pts),
+            speeds_rpm=tuple(float(plan.speeds_rpm[i]) for i in pts),
+            spectra=plan.spectra))
+    return tasks
+
+
+def resolve_jit(jit: bool | str, n_points: int) -> bool:
+    """The JIT decision: ``True``/``False`` as given, ``"auto"`` by :data:`JIT_MIN_POINTS`."""
+    if jit == "auto":
+        return n_points >= JIT_MIN_POINTS
+    if isinstance(jit, bool):
+        return jit
+    raise ValueError(f"jit = {jit!r}: must be True, False or 'auto'")
+
+
+# -- worker side ---------------------------------------------------------------------------
+_SOLVERS: dict[tuple[str, bool], tuple[EngineModel, CollocationSolver]] = {}
+
+
+def cached_solver(engine: Engine, engine_toml: str, jit: bool
+                  ) -> tuple[EngineModel, CollocationSolver]:
+    """This process's model and solver for an engine, built on first use."""
+    key = (engine_toml, jit)
+    if key not in _SOLVERS:
+        settings = {k: SOLVER_SETTINGS[k] for k in ("n_intervals", "degree", "scheme",
+                                                    "tol")}
+        if jit:  # the C compiler's temporary files go to a private directory
+            with tempfile.TemporaryDirectory(prefix="mountopt-jit-") as tmp, (
+                    contextlib.chdir(tmp)):
+                model = build_model(engine, jit=True)
+                solver = CollocationSolver(model, **settings)
+        else:
+            model = build_model(engine)
+            solver = CollocationSolver(model, **settings)
+        _SOLVERS[key] = (model, solver)
+    return _SOLVERS[key]
+
+
+def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
+    """Solve a chunk in order, yielding one table row per point as it finishes."""
+    model, solver = cached_solver(task.engine, task.engine_toml, task.jit)
+    columns = metric_columns(task.spectra)
+    prev: PeriodicSolution | None = None
+    for point, values, rpm in zip(task.points, task.values, task.speeds_rpm, strict=True):
+        inputs = dict(zip(task.keys, values, strict=True))
+        p = model.params(inputs)
+        op = OperatingPoint.from_rpm(rpm)
+        sol, iters, seconds, message = _attempt(solver, op, p, prev)
+        if not (sol is not None and sol.converged) and prev is not None:
+            cold, i2, s2, m2 = _attempt(solver, op, p, None)  # retry from a cold guess
+            iters, seconds = iters + i2, seconds + s2
+            if cold is not None and (cold.converged or sol is None):
+                sol, message = cold, m2
+        converged = sol is not None and sol.converged
+        row: dict[str, Any] = {"point": point, **inputs, "speed_rpm": rpm,
+                               "converged": converged, "message": message,
+                               "iterations": iters, "solve_time_s": seconds}
+        if converged:
+            metrics = compute_metrics(sol, spectra=task.spectra)
+            row.update({k: float(metrics[k]) for k in columns})
+            prev = sol
+        yield row
+
+
+def _attempt(solver: CollocationSolver, op: OperatingPoint, p, warm
+             ) -> tuple[PeriodicSolution | None, int, float, str]:
+    """One solve: (solution or None, Newton iterations, seconds, one-line message).
+
+    A solver exception becomes ``None`` with its text as the message, so one bad
+    point is a row saying why, not the end of the sweep.
+    """
+    try:
+        sol = solver.solve(op, params=p, warm=warm)
+    except (RuntimeError, ValueError, ArithmeticError) as err:
+        return None, 0, 0.0, "solver error: " + " ".join(str(err).split())[:200]
+    return sol, max(int(sol.iterations), 0), float(sol.solve_time), sol.message
+
+
+def solve_chunk(task: ChunkTask) -> list[dict[str, Any]]:
+    """Every row of a chunk (the unit of work sent to processes and Dask workers)."""
+    return list(solve_points(task))
+
+
+# -- runners -----------------------------------------------------------------------------
+def run_serial(tasks: Sequence[ChunkTask], record: RecordFn) -> None:
+    """Solve the chunks here, recording each row as it finishes."""
+    for task in tasks:
+        last = len(task.points) - 1
+        for i, row in enumerate(solve_points(task)):
+            record([row], i == last)
+
+
+def run_processes(tasks: Sequence[ChunkTask], jobs: int, record: RecordFn) -> None:
+    """Solve the chunks in ``jobs`` local worker processes, recording each chunk."""
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["mountopt.sweep.runner"])
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    try:
+        pending = {pool.submit(solve_chunk, t) for t in tasks}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                record(fut.result(), True)
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+
+
+def run_dask(tasks: Sequence[ChunkTask], scheduler: Any, record: RecordFn) -> None:
+    """Solve the chunks on a Dask cluster (address ``tcp://host:8786`` or a Client)."""
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise ValueError("--scheduler: needs dask[distributed] "
+                         "(pip install 'mountopt[dask]')") from None
+    own = not isinstance(scheduler, Client)
+    if own:
+        try:
+            client = Client(scheduler, timeout="20s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as err:
+            msg = " ".join(str(err).split())[:200]
+            raise ValueError(f"--scheduler {scheduler}: cannot connect ({msg})") from None
+    else:
+        client = scheduler
+    futures = []
+    try:
+        futures = client.map(solve_chunk, list(tasks), pure=False)
+        for fut in as_completed(futures):
+            record(fut.result(), True)
+    finally:
+        client.cancel(futures)  # no-op for finished ones; frees the rest on an error
+        if own:
+            client.close()
