@@ -96,7 +96,7 @@ def test_energy_conserved_consistent():
     dev, e0 = _energy_history("consistent")
     assert e0 > 3000  # ~3710 J, mostly crank kinetic energy
     # CVODES with rtol = atol = 1e-12 keeps each step's local error below ~1e-12 of the
-    # state; over the ~1e4 steps of ten revolutions the global error stays far below
+    # state; over the ~6500 steps of ten revolutions the global error stays far below
     # 1e-8 relative, so 1e-6 leaves a wide margin. Measured: 2.5e-11.
     assert np.max(np.abs(dev)) < 1e-6
 
@@ -330,13 +330,14 @@ EPS_LIST = (1e-2, 1e-3, 1e-4, 1e-5, 1e-6)
 W_FRICTION = 200.0  # rad/s
 
 
-def _graded_gauss(lo, hi, crossings, d0=1e-13, ratio=1.5, hmax=0.01, order=8):
+def _graded_gauss(lo, hi, crossings, d0=1e-11, ratio=2.0, hmax=0.02, order=8):
     """Composite Gauss-Legendre nodes/weights graded geometrically towards crossings.
 
     Each panel next to a crossing is as wide as (ratio - 1) times its distance from it,
-    down to 1e-13 rad; the regularised friction has its sharp layers there (width
-    eps V_REF / |dv/dth| >= 1e-6 / 8.8 rad at a dead centre), resolved by >= 20
-    panels; elsewhere panels <= 0.01 rad resolve the gas harmonics (<= 10 per radian).
+    down to 1e-11 rad; the regularised friction has its sharp layers there (width
+    eps V_REF / |dv/dth| >= 1e-6 / 8.8 = 1.1e-7 rad at a dead centre), each spread
+    over several panels of 8 Gauss points; elsewhere panels <= 0.02 rad resolve the gas
+    harmonics (<= 10 per radian: 0.2 rad of phase per 8-point panel).
     The exact sgn() and |.| break exactly at panel boundaries, so every panel
     integrand is smooth.
     """
@@ -445,8 +446,8 @@ def test_friction_smoothing_converges_to_exact(form):
         # The asymptotic constant itself: L1 / asymptote measured 1.0021 / 1.0015
         # (paper / consistent, 1e-5) and 1.00025 / 1.00018 (1e-6); the next term falls
         # like eps log eps. The quadrature error is far below: refining the mesh (ratio
-        # 1.2, hmax 0.004, 10-point Gauss) moves L1 by 1.2e-5 relative at eps = 1e-2 and
-        # by < 3e-6 for eps <= 1e-4, against the 1e-3 tolerance below.
+        # 1.2, hmax 0.004, 10-point Gauss) moves L1 by < 1.2e-5 relative at eps = 1e-2
+        # and by < 6e-6 for eps <= 1e-4, against the 1e-3 tolerance below.
         assert abs(ratio[-2] - 1) < 1e-2 and abs(ratio[-1] - 1) < 1e-3
         # The cycle-mean friction power converges faster (O(eps^2): v (sgn v - tanh)
         # is even about a crossing), measured 2.4e-5 W at 1e-4, 3.1e-7 W at 1e-5 (paper).
@@ -460,7 +461,7 @@ def test_friction_smoothing_startup_converges(form):
     """0.2 s of the start-up scenario: the final state converges as eps -> 0.
 
     CVODES at rtol 1e-11 / atol 1e-13: repeating at rtol 1e-12 moves the finest
-    (1e-5 vs 1e-6) crank-speed difference by 0.4 % (at rtol 1e-10 it would be 9 %),
+    (1e-5 vs 1e-6) differences by < 2 % (crank speed 0.3 %; at rtol 1e-10 up to 10 %),
     so the decade ratios below are physics, not integration noise. eps = 1e-2 is left
     out: it is outside the asymptotic range (the crank-angle difference 1e-2 -> 1e-3
     equals the 1e-3 -> 1e-4 one).
@@ -471,7 +472,7 @@ def test_friction_smoothing_startup_converges(form):
             "roll_rate_rad_s", "bounce_rate_m_s"]
     finals = []
     for eps in (1e-3, 1e-4, 1e-5, 1e-6):
-        r = simulate_startup(m, t_end=0.2, load_torque=0.0, dt_out=0.2, simulator=sim,
+        r = simulate_startup(m, t_end=0.2, load_torque=0.0, dt_out=5e-3, simulator=sim,
                              params=m.params({"model.friction_smoothing": eps}))
         assert r.table["time_s"].iloc[-1] == pytest.approx(0.2)
         finals.append(r.table[cols].to_numpy()[-1])
@@ -479,7 +480,7 @@ def test_friction_smoothing_startup_converges(form):
     print(f"\n{form}: |state(eps) - state(eps/10)| at t = 0.2 s, rows eps = 1e-3, 1e-4, "
           f"1e-5\n{diffs}\ndecade ratios\n{diffs[:-1] / diffs[1:]}")
     # Roughly linear in eps: every component's difference falls by 6.4 .. 8.3 per
-    # decade from 1e-3 and by 8.6 .. 8.8 from 1e-4 (measured); asserted > 4.
+    # decade from 1e-3 and by 8.6 .. 8.9 from 1e-4 (measured); asserted > 4.
     assert np.all(diffs[:-1] / diffs[1:] > 4)
     assert diffs[-1, 1] < 1e-6 * finals[-1][1]  # speed: 3e-6 of 173 rad/s
 

@@ -96,7 +96,8 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
     for c, r_p, f in zip(cyls, pistons, frictions, strict=True):
         a_p = acc(r_p)
         rod_acc = qdd[1] - c.beta_ddot
-        f_perp = -I_B * rod_acc / l
+        # Rod moment balance: big-end friction acts on the rod, +C_km (crank - rod).
+        f_perp = (P["friction.big_end_bearing"] * (qd[0] + c.beta_dot) - I_B * rod_acc) / l
         f_rod = (m_p * ca.dot(a_p, e_v) + c.gas_force - f - f_perp * ca.sin(c.beta)
                  ) / ca.cos(c.beta)
         sides.append(m_p * ca.dot(a_p, e_u) - f_rod * ca.sin(c.beta)

@@ -43,7 +43,9 @@ class CycleExpressions:
     """Metric expressions for one operating point's collocation unknowns ``w``."""
 
     def __init__(self, solver: CollocationSolver, w: ca.MX, p: ca.MX, period: float,
-                 w_guess: np.ndarray, p_guess: np.ndarray, extras: Extras, tag: str):
+                 w_guess: np.ndarray, p_guess: np.ndarray, extras: Extras | None, tag: str):
+        """``extras=None``: max/min written directly (``mmax``/``mmin``) instead of in
+        epigraph form -- for reduced-space functions of the design, not for NLPs."""
         self.solver, self.p, self.period, self.extras, self.tag = solver, p, period, extras, tag
         X, t, last = solver.samples_function(w)
         self.X, self.t, self.load = X, t, last
@@ -77,6 +79,9 @@ class CycleExpressions:
     def bounds(self, column: str) -> tuple[ca.MX, ca.MX]:
         """Epigraph (hi, lo) of a signal over the samples."""
         key = f"bounds:{column}"
+        if key not in self._cache and self.extras is None:
+            g, _ = self.signal(column)
+            self._cache[key] = (ca.mmax(g), ca.mmin(g))
         if key not in self._cache:
             g, guess = self.signal(column)
             hi = self.extras.variable(f"{self.tag}_{column}_hi", guess.max())
@@ -89,6 +94,8 @@ class CycleExpressions:
 
     def abs_peak(self, column: str) -> ca.MX:
         g, guess = self.signal(column)
+        if self.extras is None:
+            return ca.mmax(ca.fabs(g))
         pk = self.extras.variable(f"{self.tag}_{column}_peak", np.abs(guess).max())
         scale = _scale(guess)
         self.extras.g.append((g - pk).T / scale)
@@ -159,6 +166,8 @@ class CycleExpressions:
                          "docs/optimize.md for the list")
 
     def _max_of(self, a: ca.MX, b: ca.MX) -> ca.MX:
+        if self.extras is None:
+            return ca.fmax(a, b)
         f = ca.Function("f", self.extras.x, [a, b])
         av, bv = (float(v) for v in f(*self.extras.x0))
         s = self.extras.variable(f"{self.tag}_max", max(av, bv))
