@@ -26,17 +26,47 @@ from ..periodic import CollocationSolver
 
 @dataclass
 class Extras:
-    """Epigraph variables and inequality constraints added while building metrics."""
+    """Auxiliary NLP variables and constraints added while building metrics.
+
+    ``known`` holds (symbol, value) of the problem's other variables so that guesses
+    for new auxiliaries can be evaluated. ``g`` entries must be <= 0, ``eq`` == 0.
+    """
 
     x: list = field(default_factory=list)
     x0: list = field(default_factory=list)
-    g: list = field(default_factory=list)   # each must be <= 0
+    g: list = field(default_factory=list)
+    eq: list = field(default_factory=list)
+    known: list = field(default_factory=list)
 
     def variable(self, name: str, guess: float) -> ca.MX:
         v = ca.MX.sym(name)
         self.x.append(v)
         self.x0.append(float(guess))
         return v
+
+    def value(self, expr: ca.MX) -> float:
+        """Numeric value of ``expr`` at the current guesses."""
+        syms = [s for s, _ in self.known] + self.x
+        vals = [v for _, v in self.known] + self.x0
+        return float(ca.Function("value", syms, [expr], {"allow_free": True})(*vals))
+
+    def lift_sum(self, name: str, terms: ca.MX, block: int) -> ca.MX:
+        """A variable equal to ``sum(terms)``, built as a chain of partial sums.
+
+        Nonlinear functions of a sum over all samples (RMS, order amplitudes) would
+        make the Lagrangian Hessian dense, and one constraint row over all samples
+        would make the Jacobian's forward colouring need a colour per sample; partial
+        sums over ``block`` samples (one collocation interval) keep both sparse.
+        """
+        n = terms.shape[1] // block
+        scale = max(abs(self.value(ca.sum2(terms))), 1e-12)
+        prev = 0
+        for k in range(n):
+            part = prev + ca.sum2(terms[:, k * block:(k + 1) * block])
+            v = self.variable(f"{name}_{k}", self.value(part))
+            self.eq.append((v - part) / scale)
+            prev = v
+        return prev
 
 
 class CycleExpressions:
@@ -70,11 +100,14 @@ class CycleExpressions:
         i = self.names.index(column)
         return self.Y[i, :], self._Yg[i]
 
-    def mean(self, g: ca.MX) -> ca.MX:
-        return ca.sum2(self.w_t * g) / self.period
+    def mean(self, g: ca.MX, name: str = "mean") -> ca.MX:
+        terms = self.w_t * g / self.period
+        if self.extras is None:
+            return ca.sum2(terms)
+        return self.extras.lift_sum(f"{self.tag}_{name}", terms, self.solver.d)
 
     def rms(self, g: ca.MX) -> ca.MX:
-        return ca.sqrt(self.mean((g - self.mean(g)) ** 2))
+        return ca.sqrt(self.mean((g - self.mean(g)) ** 2, "msq"))
 
     def bounds(self, column: str) -> tuple[ca.MX, ca.MX]:
         """Epigraph (hi, lo) of a signal over the samples."""
@@ -109,8 +142,8 @@ class CycleExpressions:
     def order(self, column: str, order: float) -> ca.MX:
         g, _ = self.signal(column)
         arg = 2 * np.pi * 2 * order * self.t / self.period
-        re_ = ca.sum2(self.w_t * g * ca.cos(arg)) / self.period
-        im_ = ca.sum2(self.w_t * g * ca.sin(arg)) / self.period
+        re_ = self.mean(g * ca.cos(arg), f"re{order:g}")
+        im_ = self.mean(g * ca.sin(arg), f"im{order:g}")
         return 2 * ca.sqrt(re_**2 + im_**2 + 1e-30)
 
     # -- metrics by the names of compute_metrics -------------------------------------
@@ -168,8 +201,7 @@ class CycleExpressions:
     def _max_of(self, a: ca.MX, b: ca.MX) -> ca.MX:
         if self.extras is None:
             return ca.fmax(a, b)
-        f = ca.Function("f", self.extras.x, [a, b])
-        av, bv = (float(v) for v in f(*self.extras.x0))
+        av, bv = self.extras.value(a), self.extras.value(b)
         s = self.extras.variable(f"{self.tag}_max", max(av, bv))
         scale = max(abs(av), abs(bv), 1e-12)
         self.extras.g.append((a - s) / scale)

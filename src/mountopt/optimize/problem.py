@@ -164,6 +164,7 @@ def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = N
     formulation = engine.model.formulation
     extras = Extras()
     x_blocks, x0_blocks, g_eq = [s], [np.array([v.to_unit(v.baseline) for v in variables])], []
+    extras.known.append((s, x0_blocks[0]))
     g_in, report_names = [], []
     per_op_obj = []
     w_scale = solver.variable_scale()
@@ -173,6 +174,7 @@ def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = N
         w = wt * ca.DM(w_scale)
         x_blocks.append(wt)
         x0_blocks.append(sol.raw / w_scale)
+        extras.known.append((wt, x0_blocks[-1]))
         period = 4 * np.pi / op.speed_rad_s
         g_eq.append(solver.residual("speed")(w, p, period))
         ex = CycleExpressions(solver, w, p, period, sol.raw, model.p0, extras, f"op{j}")
@@ -181,7 +183,10 @@ def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = N
         for name, weight in terms:
             expr, _upper = ex.metric(name)
             base = base_metrics[j][name]
-            obj = obj + weight * expr / max(abs(base), 1e-12)
+            term = expr / max(abs(base), 1e-12)
+            # An order amplitude 2|c_n| is not differentiable where it vanishes (the
+            # counterweight optimum); its square has the same minimiser and is smooth.
+            obj = obj + weight * (term**2 if "_order_" in name else term)
         per_op_obj.append(obj)
         # Per-operating-point constraints.
         if spec.max_fluctuation is not None:
@@ -238,7 +243,7 @@ def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = N
 
     x = ca.vertcat(*x_blocks, *extras.x)
     x0 = np.concatenate(x0_blocks + [np.array(extras.x0)])
-    geq = ca.vertcat(*g_eq)
+    geq = ca.vertcat(*g_eq, *extras.eq)
     gin = ca.vertcat(*g_in, *extras.g) if (g_in or extras.g) else ca.MX.zeros(0, 1)
     n_eq, n_in = geq.shape[0], gin.shape[0]
     nlp = {"x": x, "f": objective, "g": ca.vertcat(geq, gin)}

@@ -198,7 +198,12 @@ class CollocationSolver:
         if ok and np.any(omega <= 0):
             ok, msg = False, "crank speed reached zero or reversed within the cycle"
         else:
-            status = stats.get("return_status") or "no convergence within max_iter"
+            # CasADi's Newton also stops early, with an empty status, once its step is
+            # below abstolStep (1e-12): the iteration stalled, max_iter was not reached.
+            status = stats.get("return_status") or (
+                "no convergence within max_iter"
+                if stats.get("iter_count", 0) >= self.max_iter
+                else "stalled: Newton step below 1e-12")
             msg = "converged" if ok else (
                 f"Newton stopped ({status}) with scaled residual {res:.2e} > tolerance "
                 f"{self.tol:.0e}")
