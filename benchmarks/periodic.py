@@ -1,6 +1,6 @@
 """Benchmark of the periodic steady-state solvers at 3000 r/min (built-in engine).
 
-Run as ``python benchmarks/periodic.py`` (about 2-3 minutes on 2 cores). Prints a
+Run as ``python benchmarks/periodic.py`` (1-2 minutes on 2 cores). Prints a
 table and writes ``results/benchmarks/periodic.csv``. Measured:
 
 * model build time (jit off / on) and CollocationSolver build time (with jit on the
@@ -22,15 +22,20 @@ table and writes ``results/benchmarks/periodic.csv``. Measured:
   transient. A missed target is followed by a breakdown of the Newton solve
   (Jacobian evaluation, residual evaluation, sparse LU, output packaging).
 
+Options: ``--n-intervals``, ``--degree``, ``--scheme`` benchmark another collocation
+mesh (default: the solver's defaults); ``--out`` another CSV.
+
 Timings on a shared machine are noisy; medians are reported and the load average at
 start is written to the CSV.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import platform
 import sys
+import tempfile
 import time
 from datetime import date
 from pathlib import Path
@@ -100,9 +105,9 @@ def collocation_parts(model, solver, sol, op):
     t_res, _ = timed(lambda: resf(w, p, target), 7)
     ls = ca.Linsol("ls", "csparse", J.sparsity())
     rhs = np.ones(solver.n_w)
+    ls.sfact(J)  # symbolic analysis once, as in the Newton solver
 
     def lu():
-        ls.sfact(J)
         ls.nfact(J)
         return ls.solve(J, rhs)
 
@@ -116,11 +121,14 @@ def explain(tab, label, parts, wall, newton, iters):
     """Attribute a solve's time to its parts (CasADi's Newton: one Jacobian+residual
     evaluation per iteration, one LU per iteration that takes a step)."""
     n_lu = max(iters - 1, 0)
-    est = {"Jacobian evaluation": iters * parts["jacobian"],
-           "sparse LU (CSparse)": n_lu * parts["lu"],
+    jac, lu = iters * parts["jacobian"], n_lu * parts["lu"]
+    share = newton / max(jac + lu, 1e-12)  # split the measured Newton time pro rata
+    est = {"Jacobian evaluation": jac * share,
+           "sparse LU (CSparse)": lu * share,
            "residual check + outputs": wall - newton}
     total = sum(est.values())
-    print(f"    breakdown of {label} ({iters} Newton iterations, wall {wall * 1e3:.1f} ms):")
+    print(f"    breakdown of {label} ({iters} Newton iterations = {iters} Jacobian "
+          f"evaluations + {n_lu} LU; wall {wall * 1e3:.1f} ms, Newton {newton * 1e3:.1f} ms):")
     for k, v in est.items():
         print(f"      {k:<28} {v * 1e3:8.1f} ms  ({100 * v / max(total, 1e-12):4.0f} %)")
     limiting = max(est, key=est.get)
@@ -174,7 +182,27 @@ def settle(model, ref, load, omega0, rtol, atol, extra_refs=()):
             "error": float(err.max()), "history": history, "extra_best": extra_best}
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="Benchmark of the periodic solvers.")
+    ap.add_argument("--n-intervals", type=int, help="collocation mesh (default: solver's)")
+    ap.add_argument("--degree", type=int, help="collocation degree (default: solver's)")
+    ap.add_argument("--scheme", choices=("radau", "legendre"), help="(default: solver's)")
+    ap.add_argument("--out", type=Path, default=OUT, help=f"CSV (default {OUT})")
+    args = ap.parse_args(argv)
+    mesh = {k: v for k, v in (("n_intervals", args.n_intervals), ("degree", args.degree),
+                              ("scheme", args.scheme)) if v is not None}
+    out = args.out.resolve()
+    # CasADi's JIT writes its C sources and objects to the working directory.
+    with tempfile.TemporaryDirectory(prefix="mountopt_bench_") as tmp:
+        cwd = os.getcwd()
+        os.chdir(tmp)
+        try:
+            return run(mesh, out)
+        finally:
+            os.chdir(cwd)
+
+
+def run(mesh: dict, out: Path) -> int:
     load_avg = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"mountopt periodic benchmark, {date.today()}, {platform.node()}, "
           f"{os.cpu_count()} cores, casadi {ca.__version__}, load average {load_avg:.2f}")
@@ -187,14 +215,19 @@ def main() -> int:
     op_n = OperatingPoint.from_rpm(NEIGHBOUR_RPM)
     results = {}
 
-    print("\n[collocation, default mesh: "
-          f"{CollocationSolver.__init__.__defaults__[:3]} (n_intervals, degree, scheme)]")
+    defaults = dict(zip(("n_intervals", "degree", "scheme"),
+                        CollocationSolver.__init__.__defaults__[:3], strict=True))
+    mesh = {**defaults, **mesh}
+    mesh_label = f"{mesh['n_intervals']} x {mesh['degree']} {mesh['scheme']}"
+    print(f"\n[collocation, mesh {mesh_label} (n_intervals x degree scheme)]")
+    tab.add("collocation mesh", "", mesh_label, "",
+            note="solver default" if mesh == defaults else "")
     for jit in (False, True):
         tag = f"jit {'on' if jit else 'off'}"
         t_model, model = timed(lambda jit=jit: build_model(engine, jit=jit),
                                1 if jit else 5)
         tab.add("model build", tag, t_model, "s", 1 if jit else 5)
-        t_solver, solver = timed(lambda model=model: CollocationSolver(model))
+        t_solver, solver = timed(lambda model=model: CollocationSolver(model, **mesh))
         tab.add("CollocationSolver build", tag, t_solver, "s",
                 note="includes the C compile" if jit else "")
         t_first, sol = timed(lambda solver=solver: solver.solve(op))
@@ -304,15 +337,15 @@ def main() -> int:
             tab.add("Jacobian evaluation", tag, parts["jacobian"], "s", 7,
                     f"{parts['nnz']} nonzeros")
             tab.add("residual evaluation", tag, parts["residual"], "s", 7)
-            tab.add("sparse LU, sym.+num. (CSparse)", tag, parts["lu"], "s", 7)
+            tab.add("sparse LU, numeric + solve (CSparse)", tag, parts["lu"], "s", 7)
             tab.add("outputs/packaging", tag, parts["package"], "s", 7)
             for ok, j, label, wall, newton, iters in verdicts:
                 if j == jit and not ok:
                     explain(tab, f"{label}, {tag}", parts, wall, newton, iters)
 
-    OUT.parent.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame(tab.rows).to_csv(OUT, index=False)
-    print(f"\nwrote {OUT}")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(tab.rows).to_csv(out, index=False)
+    print(f"\nwrote {out}")
     return 0
 
 

@@ -88,8 +88,12 @@ def metrics(form: str) -> dict:
     """
     model, sol = NUM.periodic(form)
     assert model.engine.model.formulation == form
+    from mountopt.periodic import collocation as col
+
     assert isinstance(sol.settings, dict) and sol.settings == {
-        "n_intervals": 120, "degree": 3, "scheme": "radau", "tol": 1e-10}
+        "n_intervals": col.DEFAULT_INTERVALS, "degree": col.DEFAULT_DEGREE,
+        "scheme": col.DEFAULT_SCHEME, "tol": 1e-10,
+        "samples_per_interval": col.DEFAULT_SAMPLES_PER_INTERVAL}
     assert sol.converged and sol.mean_speed == pytest.approx(3000.0 * np.pi / 30, rel=1e-12)
     return compute_metrics(sol, spectra=False)
 

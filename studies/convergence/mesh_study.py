@@ -1,6 +1,6 @@
 """Convergence of the collocation mesh: degree x scheme x n_intervals at two speeds.
 
-Run as ``python studies/convergence/mesh_study.py`` (about 5 minutes on 2 cores).
+Run as ``python studies/convergence/mesh_study.py`` (about 4 minutes on 2 cores).
 Writes ``results/convergence/mesh_study.csv`` and ``results/convergence/mesh_study.png``
 and prints the recommended default mesh.
 

@@ -77,18 +77,23 @@ class CycleExpressions:
         """``extras=None``: max/min written directly (``mmax``/``mmin``) instead of in
         epigraph form -- for reduced-space functions of the design, not for NLPs."""
         self.solver, self.p, self.period, self.extras, self.tag = solver, p, period, extras, tag
-        X, t, last = solver.samples_function(w)
-        self.X, self.t, self.load = X, t, last
-        n = X.shape[1]
+        # Outputs at the nodes, interpolated to the reporting samples by the interval
+        # polynomials (CollocationSolver evaluates them at the interpolated sample
+        # states instead; the two differ by the interpolation error, O(h^(d+1))).
+        Xn, tn, last = solver.nodes_function(w)
+        n = Xn.shape[1]
         U = ca.vertcat(ca.repmat(last, 1, n), ca.DM.zeros(1, n))
-        self.Y = solver.model.outputs.map(n, "serial")(X, ca.repmat(p, 1, n), U)
+        Yn = solver.model.outputs.map(n, "serial")(Xn, ca.repmat(p, 1, n), U)
+        self.X, self.t, self.Y = Xn @ solver.interp, tn @ solver.interp, Yn @ solver.interp
+        self.load = last
         self.names = solver.model.output_names
-        self.w_t = ca.DM(solver.col_weights).T / X[3, :]
+        self.w_t = ca.DM(solver.sample_weights).T / self.X[3, :]
         # Numeric values at the guess, to initialise epigraph variables.
-        Xg, _, lg = solver.samples_function(w_guess)
+        Xg, _, lg = solver.nodes_function(w_guess)
         Ug = np.vstack([np.full(n, float(lg)), np.zeros(n)])
         Yg = solver.model.outputs.map(n)(Xg, p_guess, Ug)
-        self._Xg, self._Yg = np.array(Xg), np.array(Yg)
+        self._Xg = solver.to_samples(np.array(Xg).T).T
+        self._Yg = solver.to_samples(np.array(Yg).T).T
         self._cache: dict[str, ca.MX] = {}
 
     # -- signals -------------------------------------------------------------------
@@ -104,7 +109,8 @@ class CycleExpressions:
         terms = self.w_t * g / self.period
         if self.extras is None:
             return ca.sum2(terms)
-        return self.extras.lift_sum(f"{self.tag}_{name}", terms, self.solver.d)
+        return self.extras.lift_sum(f"{self.tag}_{name}", terms,
+                                    self.X.shape[1] // self.solver.N)
 
     def rms(self, g: ca.MX) -> ca.MX:
         return ca.sqrt(self.mean((g - self.mean(g)) ** 2, "msq"))

@@ -129,210 +129,275 @@ def lowest_excitation_order(engine: Engine) -> float:
     return 1.0 if same_pin and even else 0.5
 
 
-def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
-             progress=None) -> OptimizationResult:
-    """Solve the design problem ``spec`` for ``engine``."""
-    t_start = _time.perf_counter()
-    if spec.aggregate not in ("max", "sum"):
-        raise ValueError(f"--aggregate {spec.aggregate!r}: must be max or sum")
-    if not spec.speeds_rpm:
-        raise ValueError("--speed-rpm: at least one speed")
-    if spec.starts < 1:
-        raise ValueError(f"--starts {spec.starts}: must be >= 1")
-    terms = objective_terms(spec)
-    variables, engine = resolve_free(spec.free, engine, spec.bounds)
-    model = build_model(engine)
-    solver = CollocationSolver(model, **({"n_intervals": n_intervals} if n_intervals else {}))
-    ops = [OperatingPoint.from_rpm(v) for v in spec.speeds_rpm]
-    baseline = list(continuation(solver, ops))
-    bad = [s for s in baseline if not s.converged]
-    if bad:
-        raise ValueError(f"baseline design: periodic solve at {bad[0].operating_point.label()}"
-                         f" did not converge ({bad[0].message})")
-    base_metrics = [compute_metrics(s) for s in baseline]
-    for name, _ in terms:
-        if name not in base_metrics[0]:
-            raise ValueError(f"--target: unknown metric {name!r}")
+class DesignProblem:
+    """The design NLP, built once; solved for one or many constraint values.
 
-    # -- symbolic design -> parameter vector ----------------------------------------
-    nv = len(variables)
-    s = ca.MX.sym("s", nv)
-    p = ca.MX(ca.DM(model.p0))
-    for i, var in enumerate(variables):
-        p[model.param_index(var.key)] = var.from_unit(s[i])
-    P = Params(model.param_keys, p)
-    formulation = engine.model.formulation
-    extras = Extras()
-    x_blocks, x0_blocks, g_eq = [s], [np.array([v.to_unit(v.baseline) for v in variables])], []
-    extras.known.append((s, x0_blocks[0]))
-    g_in, report_names = [], []
-    per_op_obj = []
-    w_scale = solver.variable_scale()
-    exprs_all = []
-    for j, (op, sol) in enumerate(zip(ops, baseline, strict=True)):
-        wt = ca.MX.sym(f"w{j}", solver.n_w)
-        w = wt * ca.DM(w_scale)
-        x_blocks.append(wt)
-        x0_blocks.append(sol.raw / w_scale)
-        extras.known.append((wt, x0_blocks[-1]))
-        period = 4 * np.pi / op.speed_rad_s
-        g_eq.append(solver.residual("speed")(w, p, period))
-        ex = CycleExpressions(solver, w, p, period, sol.raw, model.p0, extras, f"op{j}")
-        exprs_all.append(ex)
-        obj = 0
-        for name, weight in terms:
-            expr, _upper = ex.metric(name)
-            base = base_metrics[j][name]
-            term = expr / max(abs(base), 1e-12)
-            # An order amplitude 2|c_n| is not differentiable where it vanishes (the
-            # counterweight optimum); its square has the same minimiser and is smooth.
-            obj = obj + weight * (term**2 if "_order_" in name else term)
-        per_op_obj.append(obj)
-        # Per-operating-point constraints.
-        if spec.max_fluctuation is not None:
-            limit = (base_metrics[j]["speed_fluctuation"] if spec.max_fluctuation == "baseline"
-                     else float(spec.max_fluctuation))
-            fl, _ = ex.metric("speed_fluctuation")
-            g_in.append((fl - limit) / limit)
-            report_names.append((f"speed_fluctuation <= {limit:.6g} @ {op.label()}", limit))
-        phi_s, y_s = static_deflection(P, ex.load)
-        if spec.max_static_roll is not None:
-            lim = spec.max_static_roll
-            g_in.append((phi_s**2 - lim**2) / lim**2)
-            report_names.append((f"|static roll| <= {lim:g} rad @ {op.label()}", lim))
-        if spec.max_static_bounce is not None:
-            lim = spec.max_static_bounce
-            g_in.append((y_s**2 - lim**2) / lim**2)
-            report_names.append((f"|static bounce| <= {lim:g} m @ {op.label()}", lim))
-        for name, sense, value in spec.constraints:
-            expr, upper = ex.metric(name)
-            if upper and sense == ">=":
-                raise ValueError(f"--constraint {name}>={value}: {name} is a max/min metric; "
-                                 "it can only be bounded above (<=)")
-            scale = max(abs(value), abs(base_metrics[j].get(name, 0.0)), 1e-12)
-            g_in.append(((expr - value) if sense == "<=" else (value - expr)) / scale)
-            report_names.append((f"{name} {sense} {value:g} @ {op.label()}", value))
-    # Design-only constraints.
-    if spec.isolation:
-        order = lowest_excitation_order(engine)
-        f_exc = order * min(spec.speeds_rpm) / 60.0
-        omega_max = 2 * np.pi * f_exc / math.sqrt(2)
-        a_rr, a_ry, a_yy = natural_frequency_limit_terms(P, formulation, omega_max)
-        M0 = natural_frequency_limit_terms(Params(model.param_keys, model.p0), formulation, 0.0)
-        sc = [max(abs(float(M0[0])), 1e-12), max(abs(float(M0[2])), 1e-12)]
-        g_in += [a_rr / sc[0], a_yy / sc[1], -(a_rr * a_yy - a_ry**2) / (sc[0] * sc[1])]
-        lab = f"natural frequencies <= {omega_max / 2 / np.pi:.4g} Hz (order {order:g} at " \
-              f"{min(spec.speeds_rpm):g} r/min / sqrt 2)"
-        report_names += [(lab + " [roll]", 0), (lab + " [bounce]", 0), (lab + " [det]", 0)]
-    if spec.damping_ratio is not None:
-        lo, hi = spec.damping_ratio
-        if not 0 <= lo < hi:
-            raise ValueError(f"--damping-ratio {lo}:{hi}: need 0 <= LO < HI")
-        for z, label in zip(damping_ratios(P, formulation), ("roll", "bounce"), strict=True):
-            g_in += [(lo - z) / max(hi, 1e-3), (z - hi) / max(hi, 1e-3)]
-            report_names += [(f"damping ratio {label} >= {lo:g}", lo),
-                             (f"damping ratio {label} <= {hi:g}", hi)]
-    if spec.aggregate == "max" and len(ops) > 1:
-        t_agg = extras.variable("aggregate", 1.0)
-        for o in per_op_obj:
-            g_in.append(o - t_agg)
-            report_names.append(("aggregate epigraph", 0))
-        objective = t_agg
-    else:
-        objective = sum(per_op_obj) / len(per_op_obj)
+    The values of ``spec.constraints`` are NLP parameters, so an epsilon-constraint
+    front (:mod:`mountopt.pareto`) re-solves without rebuilding, each point
+    warm-started from its neighbour.
+    """
 
-    x = ca.vertcat(*x_blocks, *extras.x)
-    x0 = np.concatenate(x0_blocks + [np.array(extras.x0)])
-    geq = ca.vertcat(*g_eq, *extras.eq)
-    gin = ca.vertcat(*g_in, *extras.g) if (g_in or extras.g) else ca.MX.zeros(0, 1)
-    n_eq, n_in = geq.shape[0], gin.shape[0]
-    nlp = {"x": x, "f": objective, "g": ca.vertcat(geq, gin)}
-    lbx = np.full(x.shape[0], -np.inf)
-    ubx = np.full(x.shape[0], np.inf)
-    lbx[:nv], ubx[:nv] = 0.0, 1.0
-    lbg = np.concatenate([np.zeros(n_eq), np.full(n_in, -np.inf)])
-    ubg = np.zeros(n_eq + n_in)
-    opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.tol": spec.tol, "ipopt.max_iter": spec.max_iter,
-            "ipopt.acceptable_iter": 0, "ipopt.mu_strategy": "adaptive"}
-    nlpsol = ca.nlpsol("design", "ipopt", nlp, opts)
-    objective_fn = ca.Function("objective", [x], [objective])
-    base_obj = float(objective_fn(x0))
+    def __init__(self, engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
+                 warm_start: bool = False):
+        if spec.aggregate not in ("max", "sum"):
+            raise ValueError(f"--aggregate {spec.aggregate!r}: must be max or sum")
+        if not spec.speeds_rpm:
+            raise ValueError("--speed-rpm: at least one speed")
+        if spec.starts < 1:
+            raise ValueError(f"--starts {spec.starts}: must be >= 1")
+        self.t_start = _time.perf_counter()
+        self.spec = spec
+        self.terms = terms = objective_terms(spec)
+        self.variables, engine = resolve_free(spec.free, engine, spec.bounds)
+        variables = self.variables
+        self.engine = engine
+        self.model = model = build_model(engine)
+        self.solver = solver = CollocationSolver(
+            model, **({"n_intervals": n_intervals} if n_intervals else {}))
+        self.ops = ops = [OperatingPoint.from_rpm(v) for v in spec.speeds_rpm]
+        self.baseline = baseline = list(continuation(solver, ops))
+        bad = [s for s in baseline if not s.converged]
+        if bad:
+            raise ValueError(f"baseline design: periodic solve at "
+                             f"{bad[0].operating_point.label()} did not converge "
+                             f"({bad[0].message})")
+        self.base_metrics = base_metrics = [compute_metrics(s) for s in baseline]
+        for name, _ in terms:
+            if name not in base_metrics[0]:
+                raise ValueError(f"--target: unknown metric {name!r}")
+        for name, _, _ in spec.constraints:
+            if name not in base_metrics[0]:
+                raise ValueError(f"--constraint: unknown metric {name!r}")
 
-    # -- solve, optionally from several starts --------------------------------------
-    starts = [x0]
-    if spec.starts > 1:
-        rng = np.random.default_rng(spec.seed)
-        n = spec.starts - 1
-        lhs = (np.argsort(rng.random((n, nv)), axis=0) + rng.random((n, nv))) / n
-        for u in lhs:
-            pj = model.p0.copy()
-            for i, var in enumerate(variables):
-                pj[model.param_index(var.key)] = var.from_unit(u[i])
-            sols = [solver.solve(op, params=pj, warm=b) for op, b in zip(ops, baseline,
-                                                                          strict=True)]
-            if not all(sl.converged for sl in sols):
+        # -- symbolic design -> parameter vector ------------------------------------
+        self.nv = nv = len(variables)
+        s = ca.MX.sym("s", nv)
+        p = ca.MX(ca.DM(model.p0))
+        for i, var in enumerate(variables):
+            p[model.param_index(var.key)] = var.from_unit(s[i])
+        P = Params(model.param_keys, p)
+        formulation = engine.model.formulation
+        extras = Extras()
+        x_blocks = [s]
+        x0_blocks = [np.array([v.to_unit(v.baseline) for v in variables])]
+        g_eq = []
+        extras.known.append((s, x0_blocks[0]))
+        g_in, report_names = [], []
+        per_op_obj = []
+        self.w_scale = w_scale = solver.variable_scale()
+        # Values of the user constraints are parameters of the NLP.
+        self.n_user = len(spec.constraints)
+        eps = ca.MX.sym("constraint_values", self.n_user)
+        self.constraint_values = np.array([v for _, _, v in spec.constraints], float)
+        for j, (op, sol) in enumerate(zip(ops, baseline, strict=True)):
+            wt = ca.MX.sym(f"w{j}", solver.n_w)
+            w = wt * ca.DM(w_scale)
+            x_blocks.append(wt)
+            x0_blocks.append(sol.raw / w_scale)
+            extras.known.append((wt, x0_blocks[-1]))
+            period = 4 * np.pi / op.speed_rad_s
+            g_eq.append(solver.residual("speed")(w, p, period))
+            ex = CycleExpressions(solver, w, p, period, sol.raw, model.p0, extras, f"op{j}")
+            obj = 0
+            for name, weight in terms:
+                expr, _upper = ex.metric(name)
+                base = base_metrics[j][name]
+                term = expr / max(abs(base), 1e-12)
+                # An order amplitude 2|c_n| is not differentiable where it vanishes (the
+                # counterweight optimum); its square has the same minimiser and is smooth.
+                obj = obj + weight * (term**2 if "_order_" in name else term)
+            per_op_obj.append(obj)
+            if spec.max_fluctuation is not None:
+                limit = (base_metrics[j]["speed_fluctuation"]
+                         if spec.max_fluctuation == "baseline" else float(spec.max_fluctuation))
+                fl, _ = ex.metric("speed_fluctuation")
+                g_in.append((fl - limit) / limit)
+                report_names.append(f"speed_fluctuation <= {limit:.6g} @ {op.label()}")
+            phi_s, y_s = static_deflection(P, ex.load)
+            if spec.max_static_roll is not None:
+                lim = spec.max_static_roll
+                g_in.append((phi_s**2 - lim**2) / lim**2)
+                report_names.append(f"|static roll| <= {lim:g} rad @ {op.label()}")
+            if spec.max_static_bounce is not None:
+                lim = spec.max_static_bounce
+                g_in.append((y_s**2 - lim**2) / lim**2)
+                report_names.append(f"|static bounce| <= {lim:g} m @ {op.label()}")
+            for c, (name, sense, value) in enumerate(spec.constraints):
+                expr, upper = ex.metric(name)
+                if upper and sense == ">=":
+                    raise ValueError(f"--constraint {name}>={value}: {name} is a max/min "
+                                     "metric; it can only be bounded above (<=)")
+                scale = max(abs(value), abs(base_metrics[j][name]), 1e-12)
+                g_in.append(((expr - eps[c]) if sense == "<=" else (eps[c] - expr)) / scale)
+                report_names.append(f"{name} {sense} {{value:g}} @ {op.label()}#{c}")
+        if spec.isolation:
+            order = lowest_excitation_order(engine)
+            f_exc = order * min(spec.speeds_rpm) / 60.0
+            omega_max = 2 * np.pi * f_exc / math.sqrt(2)
+            a_rr, a_ry, a_yy = natural_frequency_limit_terms(P, formulation, omega_max)
+            M0 = natural_frequency_limit_terms(Params(model.param_keys, model.p0),
+                                               formulation, 0.0)
+            sc = [max(abs(float(M0[0])), 1e-12), max(abs(float(M0[2])), 1e-12)]
+            g_in += [a_rr / sc[0], a_yy / sc[1], -(a_rr * a_yy - a_ry**2) / (sc[0] * sc[1])]
+            lab = (f"natural frequencies <= {omega_max / 2 / np.pi:.4g} Hz (order {order:g} "
+                   f"at {min(spec.speeds_rpm):g} r/min / sqrt 2)")
+            report_names += [lab + " [roll]", lab + " [bounce]", lab + " [coupled]"]
+        if spec.damping_ratio is not None:
+            lo, hi = spec.damping_ratio
+            if not 0 <= lo < hi:
+                raise ValueError(f"--damping-ratio {lo}:{hi}: need 0 <= LO < HI")
+            for z, label in zip(damping_ratios(P, formulation), ("roll", "bounce"),
+                                strict=True):
+                g_in += [(lo - z) / max(hi, 1e-3), (z - hi) / max(hi, 1e-3)]
+                report_names += [f"damping ratio {label} >= {lo:g}",
+                                 f"damping ratio {label} <= {hi:g}"]
+        if spec.aggregate == "max" and len(ops) > 1:
+            t_agg = extras.variable("aggregate", max(extras.value(o) for o in per_op_obj))
+            for o in per_op_obj:
+                g_in.append(o - t_agg)
+                report_names.append("aggregate epigraph")
+            objective = t_agg
+        else:
+            objective = sum(per_op_obj) / len(per_op_obj)
+        self.report_names = report_names
+        x = ca.vertcat(*x_blocks, *extras.x)
+        self.x0 = np.concatenate(x0_blocks + [np.array(extras.x0)])
+        geq = ca.vertcat(*g_eq, *extras.eq)
+        gin = ca.vertcat(*g_in, *extras.g) if (g_in or extras.g) else ca.MX.zeros(0, 1)
+        self.n_eq, n_in = geq.shape[0], gin.shape[0]
+        nlp = {"x": x, "f": objective, "g": ca.vertcat(geq, gin), "p": eps}
+        self.lbx = np.full(x.shape[0], -np.inf)
+        self.ubx = np.full(x.shape[0], np.inf)
+        self.lbx[:nv], self.ubx[:nv] = 0.0, 1.0
+        self.lbg = np.concatenate([np.zeros(self.n_eq), np.full(n_in, -np.inf)])
+        self.ubg = np.zeros(self.n_eq + n_in)
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.tol": spec.tol, "ipopt.max_iter": spec.max_iter,
+                "ipopt.acceptable_iter": 0, "ipopt.mu_strategy": "adaptive"}
+        if warm_start:  # a walk through neighbouring problems (Pareto fronts)
+            opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                         "ipopt.warm_start_bound_push": 1e-7,
+                         "ipopt.warm_start_mult_bound_push": 1e-7})
+        self.nlpsol = ca.nlpsol("design", "ipopt", nlp, opts)
+        self.objective_fn = ca.Function("objective", [x, eps], [objective])
+        self.metric_fns = {}
+        self._x, self._eps, self._exprs = x, eps, None
+        self.base_objective = float(self.objective_fn(self.x0, self.constraint_values))
+
+    # -- solving -------------------------------------------------------------------------
+    def run(self, x0: np.ndarray | None = None, constraint_values=None,
+            warm: dict | None = None) -> dict:
+        """One IPOPT solve; ``warm`` (a previous run) also seeds the multipliers."""
+        vals = self.constraint_values if constraint_values is None else np.asarray(
+            constraint_values, float)
+        args = dict(x0=self.x0 if x0 is None else x0, lbx=self.lbx, ubx=self.ubx,
+                    lbg=self.lbg, ubg=self.ubg, p=vals)
+        if warm is not None:
+            args.update(x0=warm["x"], lam_x0=warm["lam_x"], lam_g0=warm["lam_g"])
+        sol = self.nlpsol(**args)
+        st = self.nlpsol.stats()
+        return {"x": np.array(sol["x"]).ravel(), "f": float(sol["f"]),
+                "lam_x": np.array(sol["lam_x"]).ravel(),
+                "lam_g": np.array(sol["lam_g"]).ravel(),
+                "success": bool(st["success"]), "status": st["return_status"],
+                "iterations": int(st["iter_count"]), "g": np.array(sol["g"]).ravel(),
+                "constraint_values": vals}
+
+    def start_points(self) -> list[np.ndarray]:
+        """The baseline start plus ``starts - 1`` Latin-hypercube designs (each with its
+        own periodic steady states as the starting collocation unknowns)."""
+        spec, nv, solver = self.spec, self.nv, self.solver
+        starts = [self.x0]
+        if spec.starts > 1:
+            rng = np.random.default_rng(spec.seed)
+            n = spec.starts - 1
+            lhs = (np.argsort(rng.random((n, nv)), axis=0) + rng.random((n, nv))) / n
+            for u in lhs:
+                pj = self.model.params({v.key: v.from_unit(u[i])
+                                        for i, v in enumerate(self.variables)})
+                sols = [solver.solve(op, params=pj, warm=b)
+                        for op, b in zip(self.ops, self.baseline, strict=True)]
+                if not all(sl.converged for sl in sols):
+                    continue
+                xs = self.x0.copy()
+                xs[:nv] = u
+                off = nv
+                for sl in sols:
+                    xs[off:off + solver.n_w] = sl.raw / self.w_scale
+                    off += solver.n_w
+                starts.append(xs)
+        return starts
+
+    def transfer(self, run: dict) -> np.ndarray:
+        """A starting point from another problem's run on the same design and speeds:
+        its design and periodic states, this problem's own auxiliary guesses."""
+        n = self.nv + len(self.ops) * self.solver.n_w
+        x0 = self.x0.copy()
+        x0[:n] = run["x"][:n]
+        return x0
+
+    def design_of(self, run: dict) -> dict[str, float]:
+        return {v.key: float(v.from_unit(np.clip(run["x"][i], 0, 1)))
+                for i, v in enumerate(self.variables)}
+
+    def result(self, best: dict, runs: list[dict] | None = None) -> OptimizationResult:
+        """Package a run: constraint report and an independent periodic re-solve."""
+        runs = runs or [best]
+        design = self.design_of(best)
+        report = []
+        gvals = best["g"][self.n_eq:self.n_eq + len(self.report_names)]
+        for label, val in zip(self.report_names, gvals, strict=True):
+            if label == "aggregate epigraph":
                 continue
-            xs = x0.copy()
-            xs[:nv] = u
-            off = nv
-            for sl in sols:
-                xs[off:off + solver.n_w] = sl.raw / w_scale
-                off += solver.n_w
-            starts.append(xs)
-    runs = []
-    for xs in starts:
-        sol = nlpsol(x0=xs, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        st = nlpsol.stats()
-        runs.append({"x": np.array(sol["x"]).ravel(), "f": float(sol["f"]),
-                     "success": bool(st["success"]), "status": st["return_status"],
-                     "iterations": int(st["iter_count"]),
-                     "g": np.array(sol["g"]).ravel()})
-    good = [r for r in runs if r["success"]]
-    best = min(good, key=lambda r: r["f"]) if good else runs[0]
-    xopt = best["x"]
-    design = {v.key: float(v.from_unit(np.clip(xopt[i], 0, 1))) for i, v in
-              enumerate(variables)}
-    report = []
-    gvals = best["g"][n_eq:n_eq + len(report_names)]
-    for (label, _), val in zip(report_names, gvals, strict=True):
-        if label != "aggregate epigraph":
+            if "#" in label:
+                label, c = label.rsplit("#", 1)
+                label = label.format(value=best["constraint_values"][int(c)])
             report.append({"constraint": label, "scaled_value": float(val),
                            "active": bool(abs(val) < 1e-5), "satisfied": bool(val <= 1e-6)})
+        result = OptimizationResult(
+            converged=bool(best["success"]), status=best["status"],
+            message="optimal" if best["success"] else f"IPOPT: {best['status']}",
+            iterations=best["iterations"], target=self.spec.target,
+            objective_metrics=[n for n, _ in self.terms],
+            objective_baseline=self.base_objective, objective_optimum=None,
+            variables=self.variables, design=design, speeds_rpm=list(self.spec.speeds_rpm),
+            metrics_baseline=self.base_metrics, metrics_optimum=None,
+            baseline_solutions=self.baseline, optimum_solutions=None,
+            engine_baseline=self.engine, engine_optimum=None,
+            solve_time=_time.perf_counter() - self.t_start,
+            starts=[{"objective": r["f"], "success": r["success"], "status": r["status"],
+                     "iterations": r["iterations"]} for r in runs],
+            constraint_report=report)
+        if not best["success"]:
+            return result
+        # Independent check: re-solve the periodic problem at the optimum design.
+        p_opt = self.model.params(design)
+        off = self.nv
+        resolved = []
+        for op in self.ops:
+            w_nlp = best["x"][off:off + self.solver.n_w] * self.w_scale
+            off += self.solver.n_w
+            resolved.append(self.solver.solve(op, params=p_opt, warm=w_nlp))
+        if not all(r.converged for r in resolved):
+            result.converged = False
+            result.message = "IPOPT converged but the periodic re-solve at the optimum failed"
+            return result
+        result.optimum_solutions = resolved
+        result.metrics_optimum = [compute_metrics(r) for r in resolved]
+        result.objective_optimum = best["f"]
+        result.engine_optimum = self.engine.with_values(design)
+        result.solve_time = _time.perf_counter() - self.t_start
+        return result
 
-    result = OptimizationResult(
-        converged=bool(best["success"]), status=best["status"],
-        message="optimal" if best["success"] else f"IPOPT: {best['status']}",
-        iterations=best["iterations"], target=spec.target,
-        objective_metrics=[n for n, _ in terms], objective_baseline=base_obj,
-        objective_optimum=None, variables=variables, design=design,
-        speeds_rpm=list(spec.speeds_rpm), metrics_baseline=base_metrics,
-        metrics_optimum=None, baseline_solutions=baseline, optimum_solutions=None,
-        engine_baseline=engine, engine_optimum=None,
-        solve_time=_time.perf_counter() - t_start,
-        starts=[{"objective": r["f"], "success": r["success"], "status": r["status"],
-                 "iterations": r["iterations"]} for r in runs],
-        constraint_report=report)
-    if not best["success"]:
-        return result
-    # Independent check: re-solve the periodic problem at the optimum design.
-    p_opt = model.params(design)
-    off = nv
-    resolved = []
-    for op in ops:
-        w_nlp = xopt[off:off + solver.n_w] * w_scale
-        off += solver.n_w
-        resolved.append(solver.solve(op, params=p_opt, warm=w_nlp))
-    if not all(r.converged for r in resolved):
-        result.converged = False
-        result.message = "IPOPT converged but the periodic re-solve at the optimum failed"
-        return result
-    result.optimum_solutions = resolved
-    result.metrics_optimum = [compute_metrics(r) for r in resolved]
-    result.objective_optimum = best["f"]
-    result.engine_optimum = engine.with_values(design)
-    result.solve_time = _time.perf_counter() - t_start
-    return result
+
+def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
+             progress=None) -> OptimizationResult:
+    """Solve the design problem ``spec`` for ``engine`` (multi-start if asked)."""
+    problem = DesignProblem(engine, spec, n_intervals)
+    runs = [problem.run(x0=xs) for xs in problem.start_points()]
+    good = [r for r in runs if r["success"]]
+    best = min(good, key=lambda r: r["f"]) if good else runs[0]
+    return problem.result(best, runs)
 
 
 def physical_objective(result: OptimizationResult, metrics: list[dict]) -> list[float]:

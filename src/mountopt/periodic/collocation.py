@@ -21,9 +21,11 @@ import pandas as pd
 from ..model import EngineModel
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
-DEFAULT_INTERVALS = 120
-DEFAULT_DEGREE = 3
-DEFAULT_SCHEME = "radau"
+DEFAULT_INTERVALS = 60
+DEFAULT_DEGREE = 4
+DEFAULT_SCHEME = "legendre"
+#: Gauss-Legendre points per interval at which solutions are reported.
+DEFAULT_SAMPLES_PER_INTERVAL = 8
 
 
 class CollocationSolver:
@@ -39,13 +41,20 @@ class CollocationSolver:
         docs/periodic.md.
     tol
         Newton stopping tolerance on the scaled residual (max-norm).
+    samples_per_interval
+        Solutions are reported at this many Gauss-Legendre points per interval,
+        states and outputs interpolated by the interval polynomials from their values
+        at the interval's nodes (start and collocation points). Max/min metrics are
+        taken over these points and means integrated with their Gauss weights, here
+        and in the optimiser alike.
     """
 
     method = "collocation"
 
     def __init__(self, model: EngineModel, n_intervals: int = DEFAULT_INTERVALS,
                  degree: int = DEFAULT_DEGREE, scheme: str = DEFAULT_SCHEME,
-                 tol: float = 1e-10, max_iter: int = 50):
+                 tol: float = 1e-10, max_iter: int = 50,
+                 samples_per_interval: int = DEFAULT_SAMPLES_PER_INTERVAL):
         if n_intervals < 4:
             raise ValueError(f"n_intervals = {n_intervals}: must be >= 4")
         if not 1 <= degree <= 9:
@@ -54,6 +63,8 @@ class CollocationSolver:
             raise ValueError(f"scheme = {scheme!r}: must be 'radau' or 'legendre'")
         self.model, self.N, self.d, self.scheme = model, n_intervals, degree, scheme
         self.tol, self.max_iter = tol, max_iter
+        if samples_per_interval < 1:
+            raise ValueError(f"samples_per_interval = {samples_per_interval}: must be >= 1")
         tau = ca.collocation_points(degree, scheme)
         C, D, B = (np.array(m) for m in ca.collocation_coeff(tau))
         self.tau = np.array(tau)
@@ -118,11 +129,41 @@ class CollocationSolver:
                                 "print_iteration": False})
             resf = ca.Function(f"residual_{mode}", [w, p, target], [g])
             self._modes[mode] = (rf, resf)
-        # The samples (collocation points) as functions of the unknowns, for NLPs that
-        # use this transcription (mountopt.optimize).
-        self.samples_function = ca.Function(
-            "samples", [w], [ca.vertcat(ca.DM(theta_col).T, Zc[:5, :]), Zc[5, :], w[-1]],
+        # Reporting samples: Gauss-Legendre points of each interval, values obtained
+        # from those at the interval's nodes by the interval's Lagrange polynomial.
+        m = samples_per_interval
+        gl, glw = np.polynomial.legendre.leggauss(m)
+        tau_s, w_s = (gl + 1) / 2, glw / 2
+        node_tau = np.concatenate([[0.0], self.tau])
+        L = np.zeros((d + 1, m))
+        for r in range(d + 1):
+            basis = np.ones(m)
+            for q in range(d + 1):
+                if q != r:
+                    basis *= (tau_s - node_tau[q]) / (node_tau[r] - node_tau[q])
+            L[r] = basis
+        rows, cols, vals = [], [], []
+        for k in range(N):
+            for r in range(d + 1):
+                for j in range(m):
+                    rows.append(k * (d + 1) + r)
+                    cols.append(k * m + j)
+                    vals.append(L[r, j])
+        self.interp = _triplet(rows, cols, vals, (d + 1) * N, m * N)
+        self._interp_np = np.array(ca.densify(self.interp)) if (d + 1) * N * m * N < 4e7 \
+            else None
+        self.sample_theta = np.concatenate([self.h * (k + tau_s) for k in range(N)])
+        self.sample_weights = np.tile(w_s * self.h, N)
+        # Node states as functions of the unknowns (for NLPs using this transcription).
+        self.nodes_function = ca.Function(
+            "nodes", [w], [ca.vertcat(ca.DM(self.theta_nodes).T, Z[:5, :]), Z[5, :], w[-1]],
             ["w"], ["x", "t", "last"])
+
+    def to_samples(self, node_values: np.ndarray) -> np.ndarray:
+        """Values at the reporting samples from values at the nodes (rows = nodes)."""
+        if self._interp_np is not None:
+            return self._interp_np.T @ node_values
+        return np.array(ca.mtimes(self.interp.T, ca.DM(node_values)))
 
     def residual(self, mode: str = "speed") -> ca.Function:
         """``g(w, p, target)``: the scaled collocation equations (zero at a solution).
@@ -211,21 +252,24 @@ class CollocationSolver:
 
     def _package(self, w, p, op, ok, msg, iters, res, elapsed) -> PeriodicSolution:
         Z = w[:-1].reshape(-1, 6)  # rows: all nodes (starts and collocation points)
-        idx = self.col_idx
-        Zc = Z[idx, :5]
-        theta = self.theta_nodes[idx]
-        states = np.column_stack([theta, Zc])
+        node_states = np.column_stack([self.theta_nodes, Z[:, :5]])
         if op.is_speed:
             load, period = w[-1], CYCLE / op.speed_rad_s
         else:
             load, period = op.load_torque_Nm, w[-1]
-        weights = self.col_weights
+        weights = self.sample_weights
+        theta = self.sample_theta
+        n = theta.size
         with np.errstate(all="ignore"):
-            t = Z[idx, 5]
-            outs = np.array(self.model.outputs.map(len(theta))(
-                states.T, p, np.vstack([np.full(len(theta), load), np.zeros(len(theta))])
+            states = self.to_samples(node_states)
+            states[:, 0] = theta
+            t = self.to_samples(Z[:, 5:6])[:, 0]
+            # Outputs evaluated at each interpolated sample state, so that every row
+            # of the table is consistent with its own state.
+            outs = np.array(self.model.outputs.map(n)(
+                states.T, p, np.vstack([np.full(n, load), np.zeros(n)])
             )).T if np.all(np.isfinite(states)) else np.full(
-                (len(theta), len(self.model.output_names)), np.nan)
+                (n, len(self.model.output_names)), np.nan)
         outputs = pd.DataFrame(outs, columns=self.model.output_names)
         return PeriodicSolution(
             converged=ok, message=msg, method=self.method, operating_point=op,
@@ -233,7 +277,7 @@ class CollocationSolver:
             period=float(period), load_torque=float(load), params=p, iterations=int(iters),
             residual=res, solve_time=elapsed, raw=w,
             settings={"n_intervals": self.N, "degree": self.d, "scheme": self.scheme,
-                      "tol": self.tol})
+                      "tol": self.tol, "samples_per_interval": len(theta) // self.N})
 
 
 def _triplet(rows: list, cols: list, vals: list, n_rows: int, n_cols: int) -> ca.DM:

@@ -247,9 +247,12 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
         inner, inner_chunks = _full_factorial(grids)
         sample_text = "grid"
     else:
+        if not (isinstance(sample, (tuple, list)) and len(sample) == 3
+                and sample[0] == "lhs" and isinstance(sample[1], (int, np.integer))
+                and sample[1] >= 1 and isinstance(sample[2], (int, np.integer))):
+            raise ValueError(f"sample = {sample!r}: must be None or ('lhs', N, seed) "
+                             "with whole numbers N >= 1 and seed")
         kind, n, seed = sample
-        if kind != "lhs":
-            raise ValueError(f"sample = {kind!r}: must be 'lhs'")
         if not keys:
             raise ValueError("--sample lhs: needs at least one --vary key")
         inner, inner_chunks = _latin_hypercube(grids, [k in log for k in keys], n, seed)
@@ -331,6 +334,8 @@ def _latin_hypercube(grids: list[np.ndarray], logs: list[bool], n: int, seed: in
     values = np.empty((n, d))
     for j, (g, lg) in enumerate(zip(grids, logs, strict=True)):
         lo, hi = float(np.min(g)), float(np.max(g))
+        if lg and lo <= 0:
+            raise ValueError(f"--log: a log-uniform sample needs values > 0, got {lo:g}")
         if lg:
             values[:, j] = np.exp(np.log(lo) + unit[:, j] * (np.log(hi) - np.log(lo)))
         else:

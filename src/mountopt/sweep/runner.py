@@ -11,8 +11,12 @@ they give the same rows.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
+import gc
 import multiprocessing
+import multiprocessing.util
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -75,6 +79,23 @@ def resolve_jit(jit: bool | str, n_points: int) -> bool:
 
 # -- worker side ---------------------------------------------------------------------------
 _SOLVERS: dict[tuple[str, bool], tuple[EngineModel, CollocationSolver]] = {}
+_JIT_DIRS: list[str] = []
+
+
+def _release() -> None:
+    """Free the cached solvers (CasADi then deletes its JIT files) and the JIT folders.
+
+    Registered with atexit (this process) and as a multiprocessing finalizer (worker
+    processes exit without running atexit handlers).
+    """
+    _SOLVERS.clear()
+    gc.collect()
+    while _JIT_DIRS:
+        shutil.rmtree(_JIT_DIRS.pop(), ignore_errors=True)
+
+
+atexit.register(_release)
+multiprocessing.util.Finalize(None, _release, exitpriority=10)
 
 
 def cached_solver(engine: Engine, engine_toml: str, jit: bool
@@ -84,9 +105,10 @@ def cached_solver(engine: Engine, engine_toml: str, jit: bool
     if key not in _SOLVERS:
         settings = {k: SOLVER_SETTINGS[k] for k in ("n_intervals", "degree", "scheme",
                                                     "tol")}
-        if jit:  # the C compiler's temporary files go to a private directory
-            with tempfile.TemporaryDirectory(prefix="mountopt-jit-") as tmp, (
-                    contextlib.chdir(tmp)):
+        if jit:  # the C compiler's files go to a private folder, not the working one
+            tmp = tempfile.mkdtemp(prefix="mountopt-jit-")
+            _JIT_DIRS.append(tmp)
+            with contextlib.chdir(tmp):
                 model = build_model(engine, jit=True)
                 solver = CollocationSolver(model, **settings)
         else:
@@ -186,8 +208,9 @@ def run_dask(tasks: Sequence[ChunkTask], scheduler: Any, record: RecordFn) -> No
     futures = []
     try:
         futures = client.map(solve_chunk, list(tasks), pure=False)
-        for fut in as_completed(futures):
-            record(fut.result(), True)
+        with client.as_current():
+            for fut in as_completed(futures):
+                record(fut.result(), True)
     finally:
         client.cancel(futures)  # no-op for finished ones; frees the rest on an error
         if own:

@@ -1,0 +1,120 @@
+"""``mountopt plot TABLE``: draw a result table (a sweep; more kinds to come).
+
+The kind of table is detected (:func:`table_kind`) and dispatched through
+:data:`PLOTTERS`. To add a kind (e.g. Pareto fronts from ``mountopt pareto``): make
+:func:`table_kind` recognise it and register ``PLOTTERS["pareto"] = fn`` with the
+same signature as :func:`plot_sweep_table`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import click
+import numpy as np
+import pandas as pd
+
+from ..sweep.recorder import EXACT_FLOATS
+from . import main
+
+
+def read_any_table(path: str | Path) -> pd.DataFrame:
+    """A CSV or Parquet table as pandas reads it (no kind-specific typing)."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".parquet":
+        return pd.read_parquet(path)
+    if suffix == ".csv":
+        return pd.read_csv(path, keep_default_na=False, na_values=[""], **EXACT_FLOATS)
+    raise ValueError(f"TABLE {str(path)!r}: must be a .csv or .parquet file")
+
+
+def table_kind(df: pd.DataFrame, path: str | Path) -> str:
+    """``"pareto"`` (a ``pareto_rank`` column or a ``<file>.pareto.json`` sidecar) or
+    ``"sweep"`` (a ``point`` and a ``converged`` column)."""
+    path = Path(path)
+    if "pareto_rank" in df.columns or path.with_name(path.name + ".pareto.json").exists():
+        return "pareto"
+    if {"point", "converged"} <= set(df.columns):
+        return "sweep"
+    raise ValueError(f"TABLE {str(path)!r}: not a mountopt sweep table (no 'point' and "
+                     "'converged' columns)")
+
+
+def plot_sweep_table(df: pd.DataFrame, path: Path, x: str | None, y: str | None,
+                     z: str | None, where: dict[str, float], out: Path) -> None:
+    """Contour (``x``, ``y``, ``z``) or lines (``x``, ``z``) of a sweep table."""
+    from ..plotting.sweep import input_columns, plot_sweep
+    from ..sweep.recorder import typed
+
+    df = typed(df)
+    inputs = input_columns(df)
+    metrics = [c for c in df.columns[df.columns.get_loc("converged"):]
+               if c not in ("converged", "message")]
+    if x is None or z is None:
+        raise ValueError("mountopt plot: a sweep table needs --x and --z (and --y for "
+                         "a contour)")
+    for option, col, allowed in (("--x", x, inputs), ("--y", y, inputs),
+                                 ("--z", z, metrics)):
+        if col is not None and col not in allowed:
+            kind = "input" if option != "--z" else "metric"
+            raise ValueError(f"{option} {col}: not an {kind} column of {path.name}; "
+                             f"{kind} columns: " + ", ".join(allowed))
+    if y is not None and y == x:
+        raise ValueError(f"--y {y}: must differ from --x")
+    df = _select(df, where, inputs, path)
+    plot_sweep(df, x, z, y=y, path=out)
+
+
+def _select(df: pd.DataFrame, where: dict[str, float], inputs: list[str],
+            path: Path) -> pd.DataFrame:
+    for col, value in where.items():
+        if col not in inputs:
+            raise ValueError(f"--where {col}: not an input column of {path.name}; input "
+                             "columns: " + ", ".join(inputs))
+        keep = np.isclose(df[col].to_numpy(float), value, rtol=1e-9, atol=0)
+        if not keep.any():
+            have = ", ".join(f"{v:.6g}" for v in np.unique(df[col])[:12])
+            raise ValueError(f"--where {col}={value:g}: no such value; the table has "
+                             f"{have}")
+        df = df[keep]
+    return df
+
+
+#: Plot functions by table kind (see the module docstring to add one).
+PLOTTERS: dict[str, Callable[..., None]] = {"sweep": plot_sweep_table}
+
+
+def parse_where(text: str) -> tuple[str, float]:
+    col, sep, value = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return col.strip(), float(value)
+    except ValueError:
+        raise ValueError(f"--where {text!r}: must be COLUMN=NUMBER, e.g. "
+                         "speed_rpm=3000") from None
+
+
+@main.command("plot")
+@click.argument("table", type=click.Path(exists=True, dir_okay=False))
+@click.option("--x", "x", default=None, metavar="COLUMN", help="Input column on the x axis.")
+@click.option("--y", "y", default=None, metavar="COLUMN",
+              help="Second input column: draw a contour map instead of lines.")
+@click.option("--z", "z", default=None, metavar="METRIC", help="Metric to draw.")
+@click.option("--where", "wheres", multiple=True, metavar="COLUMN=VALUE",
+              help="Keep only the rows with this input value (repeatable).")
+@click.option("--out", default=None, type=click.Path(dir_okay=False), metavar="FILE.png",
+              help="Image to write (default: TABLE with the extension .png).")
+def plot_cmd(table, x, y, z, wheres, out):
+    """Plot a sweep table: contour over --x and --y, or lines against --x."""
+    path = Path(table)
+    df = read_any_table(path)
+    kind = table_kind(df, path)
+    if kind not in PLOTTERS:
+        raise ValueError(f"TABLE {path.name}: plotting {kind} tables is not available yet")
+    out_path = Path(out) if out else path.with_suffix(".png")
+    where = dict(parse_where(w) for w in wheres)
+    PLOTTERS[kind](df, path, x, y, z, where, out_path)
+    click.echo(f"wrote {out_path}")

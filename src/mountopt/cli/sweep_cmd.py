@@ -1,0 +1,76 @@
+"""``mountopt sweep``: periodic steady states over a grid of engine values, to a table."""
+
+from __future__ import annotations
+
+import click
+
+from ..grids import parse_values
+from ..sweep import parse_sample, sweep
+from . import main
+from .common import engine_options, resolve_engine
+
+
+def parse_vary(text: str) -> tuple[str, str]:
+    """``--vary KEY=GRID`` as ``(key, grid text)``."""
+    key, sep, spec = text.partition("=")
+    if not sep or not key.strip() or not spec.strip():
+        raise ValueError(f"--vary {text!r}: must be section.key=GRID, e.g. "
+                         "mounts.k=1e5:1e6:19 or mounts.c=500,1000,2000")
+    return key.strip(), spec.strip()
+
+
+@main.command("sweep")
+@click.option("--vary", "varies", multiple=True, metavar="KEY=A:B:N|A,B,..",
+              help="An engine value and its grid (repeatable): N values from A to B, or "
+                   "a list. Full factorial over all --vary.")
+@click.option("--log", "log_keys", multiple=True, metavar="KEY",
+              help="Space this key's A:B:N grid logarithmically (repeatable).")
+@click.option("--speed-rpm", default=None, metavar="RPM|A:B:N|A,B",
+              help="Mean crank speed(s), r/min, an extra dimension "
+                   "(default operation.speed_rpm).")
+@click.option("--sample", default=None, metavar="full|lhs:N",
+              help="lhs:N: a Latin hypercube of N points in the --vary ranges instead of "
+                   "the full factorial (at every speed).")
+@click.option("--seed", type=int, default=None, help="Random seed of --sample lhs (default 0).")
+@click.option("--jobs", type=int, default=1, show_default=True,
+              help="Local worker processes.")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (instead of --jobs).")
+@click.option("--spectra", is_flag=True,
+              help="Also record engine-order spectra (orders 0.5..10) of forces and motions.")
+@click.option("--jit", type=click.Choice(["auto", "on", "off"]), default="auto",
+              show_default=True,
+              help="Compile the model in each worker (auto: for sweeps of 150+ points).")
+@click.option("--out", required=True, type=click.Path(dir_okay=False), metavar="FILE",
+              help="Table to write, .csv or .parquet; an existing one of the same sweep "
+                   "is resumed.")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar on stderr.")
+@engine_options
+def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectra, jit,
+              out, progress, engine_source, assignments):
+    """Sweep engine values (and speeds); one row per point in a CSV or Parquet table."""
+    engine = resolve_engine(engine_source, assignments)
+    vary: dict[str, str] = {}
+    for text in varies:
+        key, spec = parse_vary(text)
+        if key in vary:
+            raise ValueError(f"--vary {key}: given twice")
+        vary[key] = spec
+    speeds = None if speed_rpm is None else parse_values(speed_rpm, "--speed-rpm",
+                                                         positive=True)
+    df = sweep(engine, vary, speeds_rpm=speeds, sample=parse_sample(sample, seed),
+               jobs=jobs, scheduler=scheduler, out=out, progress=progress,
+               log=log_keys, spectra=spectra, jit={"auto": "auto", "on": True,
+                                                   "off": False}[jit])
+    click.echo(format_summary(df.attrs["sweep"], out))
+
+
+def format_summary(stats: dict, out: str) -> str:
+    """``sweep: N points: a solved, b not converged, c already in FILE; t s, r points/s``."""
+    parts = [f"{stats['solved']} solved", f"{stats['failed']} not converged"]
+    if stats["skipped"]:
+        parts.append(f"{stats['skipped']} skipped (already in {out})")
+    return (f"sweep: {stats['points']} points: " + ", ".join(parts)
+            + f"; {stats['elapsed_s']:.1f} s, {stats['points_per_s']:.2f} points/s "
+            f"({stats['runner']}{', jit' if stats['jit'] else ''}); wrote {out}")
