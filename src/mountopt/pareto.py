@@ -138,6 +138,9 @@ def _row(point: int, role: str, eps: dict, res, names: list[str]) -> dict:
         row[f"objective_{name}"] = metrics.get(name)
     for v in res.variables:
         row[v.key] = res.design[v.key] if ok else None
+    base = _worst(res.metrics_baseline)
+    for name in names:
+        row[f"baseline_objective_{name}"] = base[name]
     for k, val in metrics.items():
         if isinstance(val, float) and "_order_" not in k:
             row[k] = val

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..engine import Engine, EngineError
 
 #: alias -> engine key
@@ -42,18 +44,34 @@ DEFAULT_BOUNDS = {
 
 @dataclass(frozen=True)
 class DesignVariable:
-    """One free engine value with its bounds (SI units)."""
+    """One free engine value with its bounds (SI units).
+
+    IPOPT sees ``s`` in [0, 1]: linear over the bounds, or logarithmic when the bounds
+    are positive and span a factor of ten or more (mount stiffness and damping), which
+    makes the response closer to linear in ``s`` and the steps better behaved.
+    """
 
     key: str
     low: float
     high: float
     baseline: float
 
+    @property
+    def log(self) -> bool:
+        return self.low > 0 and self.high / self.low >= 10
+
     def to_unit(self, value):
         """Map a value to [0, 1] over the bounds (what IPOPT sees)."""
+        if self.log:
+            return math.log(value / self.low) / math.log(self.high / self.low)
         return (value - self.low) / (self.high - self.low)
 
     def from_unit(self, s):
+        if self.log:
+            import casadi as ca
+
+            lib = np if isinstance(s, float | int | np.floating | np.ndarray) else ca
+            return self.low * lib.exp(s * math.log(self.high / self.low))
         return self.low + s * (self.high - self.low)
 
 

@@ -31,7 +31,12 @@ import numpy as np
 from ..engine import NUMERIC_SECTIONS, Engine, EngineError, engine_to_toml, load_engine
 from ..grids import parse_values
 from ..metrics import compute_metrics
-from ..periodic.collocation import DEFAULT_DEGREE, DEFAULT_INTERVALS, DEFAULT_SCHEME
+from ..periodic.collocation import (
+    DEFAULT_DEGREE,
+    DEFAULT_INTERVALS,
+    DEFAULT_SAMPLES_PER_INTERVAL,
+    DEFAULT_SCHEME,
+)
 
 #: Longest chunk (points solved in sequence by one worker).
 MAX_CHUNK = 25
@@ -41,7 +46,8 @@ STATUS_COLUMNS = ("converged", "message", "iterations", "solve_time_s")
 PLAN_FORMAT = "mountopt-sweep/1"
 #: Collocation settings every sweep uses (part of the plan hash).
 SOLVER_SETTINGS = {"method": "collocation", "n_intervals": DEFAULT_INTERVALS,
-                   "degree": DEFAULT_DEGREE, "scheme": DEFAULT_SCHEME, "tol": 1e-10}
+                   "degree": DEFAULT_DEGREE, "scheme": DEFAULT_SCHEME, "tol": 1e-10,
+                   "samples_per_interval": DEFAULT_SAMPLES_PER_INTERVAL}
 
 
 @dataclass

@@ -16,6 +16,7 @@ import contextlib
 import gc
 import multiprocessing
 import multiprocessing.util
+import os
 import shutil
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
@@ -30,11 +31,15 @@ from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from .plan import SOLVER_SETTINGS, SweepPlan, metric_columns
 
 #: ``jit="auto"`` compiles the model when a sweep has at least this many points.
-#: On the reference 2-core machine a JIT build costs ~23 s per worker and saves
-#: ~0.35 s per point (0.4 s -> 0.03 s), so it pays from ~70 points per worker; the
-#: rule depends on the plan only (not on --jobs), so the table never depends on how
-#: it was run. See docs/sweeps.md, "Performance".
+#: Measured (benchmarks/sweep.py, 2 cores): a JIT build costs ~15-17 s of CPU per
+#: worker and cuts a point from ~0.225 s to ~0.029 s of CPU, so it pays from ~85
+#: points per worker: 150 is about break-even with 2 workers and a clear gain
+#: serially. The rule depends on the plan only (not on --jobs), so the table never
+#: depends on how it was run. See docs/sweeps.md, "Performance".
 JIT_MIN_POINTS = 150
+
+#: Engines whose model and solver a worker keeps (oldest dropped first).
+MAX_CACHED_ENGINES = 4
 
 #: Called with finished rows and whether they complete their chunk.
 RecordFn = Callable[[list[dict], bool], None]
@@ -94,8 +99,17 @@ def _release() -> None:
         shutil.rmtree(_JIT_DIRS.pop(), ignore_errors=True)
 
 
-atexit.register(_release)
-multiprocessing.util.Finalize(None, _release, exitpriority=10)
+_CLEANUP_PID: int | None = None
+
+
+def _register_cleanup() -> None:
+    """Arrange :func:`_release` at exit, once per process (worker processes clear
+    the multiprocessing finalizers they inherit, so this runs where the dir is made)."""
+    global _CLEANUP_PID
+    if _CLEANUP_PID != os.getpid():
+        atexit.register(_release)
+        multiprocessing.util.Finalize(None, _release, exitpriority=10)
+        _CLEANUP_PID = os.getpid()
 
 
 def cached_solver(engine: Engine, engine_toml: str, jit: bool
@@ -103,11 +117,13 @@ def cached_solver(engine: Engine, engine_toml: str, jit: bool
     """This process's model and solver for an engine, built on first use."""
     key = (engine_toml, jit)
     if key not in _SOLVERS:
-        settings = {k: SOLVER_SETTINGS[k] for k in ("n_intervals", "degree", "scheme",
-                                                    "tol")}
+        while len(_SOLVERS) >= MAX_CACHED_ENGINES:  # a long-lived worker: drop the oldest
+            _SOLVERS.pop(next(iter(_SOLVERS)))
+        settings = {k: v for k, v in SOLVER_SETTINGS.items() if k != "method"}
         if jit:  # the C compiler's files go to a private folder, not the working one
             tmp = tempfile.mkdtemp(prefix="mountopt-jit-")
             _JIT_DIRS.append(tmp)
+            _register_cleanup()
             with contextlib.chdir(tmp):
                 model = build_model(engine, jit=True)
                 solver = CollocationSolver(model, **settings)
