@@ -94,7 +94,7 @@ class Table:
 
 def collocation_parts(model, solver, sol, op):
     """Time the parts of one Newton solve: Jacobian, residual, LU, packaging."""
-    rf, resf = solver._modes["speed"]
+    rf, resf = solver.mode("speed")
     jac = rf.get_function("jac_g_x")
     target = CYCLE / op.speed_rad_s
     w, p = sol.raw, model.p0

@@ -7,7 +7,9 @@ numeric engine value in :func:`mountopt.model.params.parameter_keys` order.
 
 from __future__ import annotations
 
+import os
 import shutil
+import tempfile
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -83,8 +85,12 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     """
     if jit and shutil.which("gcc") is None and shutil.which("cc") is None:
         raise ValueError("jit = True: needs a C compiler (gcc or cc) on PATH; none found")
-    fopts = {"jit": True, "compiler": "shell", "jit_options": {"flags": ["-O1"]}} if (
-        jit) else {}
+    fopts = {}
+    if jit:
+        # Compiler files go to a private temporary folder, not the working directory.
+        tmp = tempfile.mkdtemp(prefix="mountopt-jit-")
+        fopts = {"jit": True, "compiler": "shell", "jit_temp_suffix": True,
+                 "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep}}
     keys = parameter_keys(engine)
     x = ca.SX.sym("x", 6)
     p = ca.SX.sym("p", len(keys))

@@ -29,7 +29,7 @@ def metric_function(solver: CollocationSolver, keys: list[str], metrics: list[st
     for i, key in enumerate(keys):
         p[model.param_index(key)] = v[i]
     period = 4 * np.pi / op.speed_rad_s
-    rf = solver._modes["speed"][0]
+    rf = solver.mode("speed")[0]
     w = rf(ca.DM(warm), ca.vertcat(p, period))
     ex = CycleExpressions(solver, w, p, period, warm, model.p0, None, "reduced")
     out = ca.vertcat(*[ex.metric(name)[0] for name in metrics])

@@ -106,7 +106,8 @@ class CollocationSolver:
         fmap = model.dynamics.map(N * d, "serial")
         unknown = w[-1]
         inv_scale = 1.0 / self._scales(model)
-        self._modes = {}
+        self._modes: dict[str, tuple[ca.Function, ca.Function]] = {}
+        self._g: dict[str, ca.MX] = {}
         for mode in ("speed", "load"):
             load = unknown if mode == "speed" else target
             X = ca.vertcat(ca.DM(theta_col).T, Zc[:5, :])
@@ -122,13 +123,7 @@ class CollocationSolver:
             wrap[5, N - 1] = 1.0
             cont = (Z @ Md - period * wrap) * ca.repmat(inv_scale, 1, N)
             g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[5, 0] / self._time_scale)
-            rf = ca.rootfinder(f"periodic_{mode}", "newton",
-                               {"x": w, "p": ca.vertcat(p, target), "g": g},
-                               {"linear_solver": "csparse", "abstol": tol,
-                                "max_iter": max_iter, "error_on_fail": False,
-                                "print_iteration": False})
-            resf = ca.Function(f"residual_{mode}", [w, p, target], [g])
-            self._modes[mode] = (rf, resf)
+            self._g[mode] = g
         # Reporting samples: Gauss-Legendre points of each interval, values obtained
         # from those at the interval's nodes by the interval's Lagrange polynomial.
         m = samples_per_interval
@@ -165,11 +160,27 @@ class CollocationSolver:
             return self._interp_np.T @ node_values
         return np.array(ca.mtimes(self.interp.T, ca.DM(node_values)))
 
+    def mode(self, mode: str) -> tuple[ca.Function, ca.Function]:
+        """(Newton rootfinder, residual Function) of a mode, built on first use."""
+        if mode not in self._modes:
+            w, p, target = self._w, self._p, self._target
+            g = self._g[mode]
+            rf = ca.rootfinder(f"periodic_{mode}", "newton",
+                               {"x": w, "p": ca.vertcat(p, target), "g": g},
+                               {"linear_solver": "csparse", "abstol": self.tol,
+                                "max_iter": self.max_iter, "error_on_fail": False,
+                                "print_iteration": False})
+            self._modes[mode] = (rf, ca.Function(f"residual_{mode}", [w, p, target], [g]))
+        return self._modes[mode]
+
     def residual(self, mode: str = "speed") -> ca.Function:
         """``g(w, p, target)``: the scaled collocation equations (zero at a solution).
 
         ``target`` is the cycle time T (speed mode) or the load torque (load mode).
         """
+        if mode not in self._modes:
+            return ca.Function(f"residual_{mode}", [self._w, self._p, self._target],
+                               [self._g[mode]])
         return self._modes[mode][1]
 
     def variable_scale(self) -> np.ndarray:
@@ -216,7 +227,7 @@ class CollocationSolver:
         """Periodic steady state at ``op``; warm-started from ``warm`` if given."""
         p = self.model.p0 if params is None else np.asarray(params, float)
         mode = "speed" if op.is_speed else "load"
-        rf, resf = self._modes[mode]
+        rf, resf = self.mode(mode)
         target = CYCLE / op.speed_rad_s if op.is_speed else op.load_torque_Nm
         if warm is None:
             w0 = self.initial_guess(op, p)
