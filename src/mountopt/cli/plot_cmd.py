@@ -83,7 +83,18 @@ def _select(df: pd.DataFrame, where: dict[str, float], inputs: list[str],
 
 
 #: Plot functions by table kind (see the module docstring to add one).
-PLOTTERS: dict[str, Callable[..., None]] = {"sweep": plot_sweep_table}
+def plot_pareto_table(df: pd.DataFrame, path: Path, x, y, z, where, out_path: Path) -> None:
+    """A ``mountopt pareto`` table: the front with the ends and the paper design."""
+    from ..plotting.pareto import plot_pareto
+
+    if any(v is not None for v in (x, y, z)) or where:
+        raise ValueError("--x/--y/--z/--where: not used for Pareto tables (the first two "
+                         "objectives are plotted)")
+    plot_pareto(df, out_path)
+
+
+PLOTTERS: dict[str, Callable[..., None]] = {"sweep": plot_sweep_table,
+                                            "pareto": plot_pareto_table}
 
 
 def parse_where(text: str) -> tuple[str, float]:
