@@ -17,7 +17,7 @@ from ..engine import EngineError
 
 SUBCOMMAND_MODULES = (
     "engine_cmd", "simulate_cmd", "periodic_cmd", "optimize_cmd", "sweep_cmd",
-    "pareto_cmd", "plot_cmd",
+    "pareto_cmd", "plot_cmd", "pressure_cmd", "orders_cmd",
 )
 
 

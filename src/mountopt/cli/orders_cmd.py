@@ -1,0 +1,99 @@
+"""``mountopt orders``: order map of an output over a crank-speed range.
+
+Solves the periodic steady state at each speed by continuation and writes one row per
+speed (overall level and the amplitude of engine orders 0.5..10; columns in
+:mod:`mountopt.orders`) to ``--out``, and the order-map figure to ``--plot``. Speeds
+that did not converge are rows with ``converged`` false and empty values; the command
+then exits with status 1, after writing.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+import numpy as np
+
+from ..api import make_solver
+from ..grids import parse_values
+from ..model import build_model
+from ..orders import DEFAULT_QUANTITY, QUANTITIES, block_modes, columns, order_map
+from . import NotConverged, main
+from .common import engine_options, resolve_engine
+
+DEFAULT_SPEEDS = "800:5000:43"
+
+
+@main.command()
+@click.option("--speed-rpm", default=DEFAULT_SPEEDS, show_default=True,
+              metavar="A:B:N|A,B,...", help="Mean crank speeds, r/min (solved in order).")
+@click.option("--quantity", type=click.Choice(list(QUANTITIES)), default=DEFAULT_QUANTITY,
+              show_default=True, help="Output whose orders are mapped.")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv",
+              help="CSV with one row per speed.")
+@click.option("--plot", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
+              help="PNG of the order map (frequency and order views, overall level).")
+@click.option("--intervals", type=int, default=None,
+              help="Collocation mesh intervals (default from docs/periodic.md).")
+@click.option("--degree", type=int, default=None, help="Collocation polynomial degree.")
+@click.option("--jit", is_flag=True,
+              help="Compile the model to C first (5-15 s once; ~10x faster solves).")
+@engine_options
+def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, engine_source,
+           assignments):
+    """Order map: engine-order amplitudes of an output against crank speed."""
+    engine = resolve_engine(engine_source, assignments)
+    speeds = parse_values(speed_rpm, "--speed-rpm", positive=True)
+    for option, path in (("--out", out), ("--plot", plot)):  # fail before the solves
+        if path and not Path(path).resolve().parent.is_dir():
+            raise ValueError(f"{option} {path!r}: the directory does not exist")
+    options = {k: v for k, v in (("n_intervals", intervals), ("degree", degree))
+               if v is not None}
+    model = build_model(engine, jit=jit)
+    solver = make_solver(model, "collocation", **options)
+    table = order_map(solver, speeds, quantity)
+    modes = block_modes(model)
+    if out:
+        try:
+            table.to_csv(out, index=False)
+        except OSError as err:
+            raise ValueError(f"--out {out!r}: cannot write the file "
+                             f"({err.strerror or err})") from None
+    if plot:
+        from ..plotting.orders import plot_order_map
+
+        try:
+            plot_order_map(table, plot, quantity, natural_hz=modes)
+        except OSError as err:
+            raise ValueError(f"--plot {plot!r}: cannot write the file "
+                             f"({err.strerror or err})") from None
+    _summary(table, quantity, modes)
+    if out:
+        click.echo(f"wrote {out}")
+    if plot:
+        click.echo(f"wrote {plot}")
+    failed = table[~table["converged"]]
+    if len(failed):
+        raise NotConverged(f"{len(failed)} of {len(table)} speeds did not converge: "
+                           + "; ".join(f"{r.speed_rpm:.6g} r/min: {r.message}"
+                                       for r in failed.itertuples()))
+
+
+def _summary(table, quantity: str, modes) -> None:
+    """A short readable account: range, the largest level, the block's modes."""
+    cols = columns(quantity)
+    unit = QUANTITIES[quantity]
+    ok = table[table["converged"]]
+    click.echo(f"order map of {quantity} ({unit}) at {len(table)} speeds "
+               f"{table['speed_rpm'].min():.6g}..{table['speed_rpm'].max():.6g} r/min, "
+               f"{len(ok)} converged")
+    click.echo("block natural frequencies: " + ", ".join(f"{n} {hz:.4g} Hz"
+                                                         for n, hz in modes))
+    if len(ok):
+        i = ok[cols["rms"]].idxmax()
+        orders = table.attrs["orders"]
+        amps = ok.loc[i, [c for c in table.columns if c.startswith(f"{quantity}_order_")]]
+        j = int(np.argmax(amps.to_numpy(float)))
+        click.echo(f"largest overall level: RMS {ok.loc[i, cols['rms']]:.5g} {unit} at "
+                   f"{ok.loc[i, 'speed_rpm']:.6g} r/min (dominant order {orders[j]:g}, "
+                   f"amplitude {amps.iloc[j]:.5g} {unit})")

@@ -1,0 +1,139 @@
+"""Order maps: engine-order amplitudes of an output against crank speed.
+
+At each speed the periodic steady state is solved (continuation along the speed list,
+:func:`mountopt.periodic.continuation.continuation`, each solve warm-started from the
+previous one), and the chosen output's cycle is reduced to
+
+* its overall level: the RMS of the alternating part (value minus its time mean) and
+  the amplitude (max - min) / 2, as in :mod:`mountopt.metrics`;
+* the amplitude of each engine order 0.5, 1, ..., 10 (:data:`mountopt.metrics.ORDERS`)
+  by :func:`mountopt.metrics.order_spectrum`, the function behind the spectra of a
+  periodic solution: a row of the map *is* the spectrum of the periodic solution at
+  that speed.
+
+Order n at speed N (r/min) is the frequency n N / 60 Hz. Column names follow
+:func:`mountopt.metrics.compute_metrics`: ``<quantity>_rms_<unit>``,
+``<quantity>_amplitude_<unit>``, ``<quantity>_order_<n>`` (signal units).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+import pandas as pd
+
+from .metrics import ORDERS, SPECTRUM_SIGNALS, amplitude, order_spectrum
+from .periodic import OperatingPoint, PeriodicSolution
+from .periodic.continuation import continuation
+
+#: Quantities of an order map (signal name -> unit); the sample columns are
+#: :data:`mountopt.metrics.SPECTRUM_SIGNALS`.
+QUANTITIES = {
+    "transmitted_force": "N", "mount_a_force": "N", "mount_b_force": "N",
+    "roll": "rad", "bounce": "m", "top_lateral": "m", "top_vertical": "m",
+}
+DEFAULT_QUANTITY = "transmitted_force"
+
+
+def check_quantity(quantity: str) -> str:
+    if quantity not in QUANTITIES or quantity not in SPECTRUM_SIGNALS:
+        raise ValueError(f"quantity = {quantity!r}: must be one of " + ", ".join(QUANTITIES))
+    return quantity
+
+
+def columns(quantity: str) -> dict[str, str]:
+    """Names of the overall-level columns: ``{"rms": ..., "amplitude": ...}``."""
+    unit = QUANTITIES[check_quantity(quantity)]
+    return {"rms": f"{quantity}_rms_{unit}", "amplitude": f"{quantity}_amplitude_{unit}"}
+
+
+def order_columns(quantity: str) -> list[str]:
+    """Names of the order-amplitude columns, in :data:`~mountopt.metrics.ORDERS` order."""
+    return [f"{quantity}_order_{o:g}" for o in ORDERS]
+
+
+def order_row(sol: PeriodicSolution, quantity: str) -> dict:
+    """Overall level and order amplitudes of ``quantity`` in one periodic solution."""
+    cols = columns(quantity)
+    values = sol.samples()[SPECTRUM_SIGNALS[quantity]].to_numpy()
+    mean = sol.time_mean(values)
+    row = {cols["rms"]: float(np.sqrt(sol.time_mean((values - mean) ** 2))),
+           cols["amplitude"]: amplitude(values)}
+    amps = order_spectrum(sol, values)
+    row.update({c: float(a) for c, a in zip(order_columns(quantity), amps, strict=True)})
+    return row
+
+
+def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANTITY,
+              params: np.ndarray | None = None, solutions: list | None = None
+              ) -> pd.DataFrame:
+    """Order map of ``quantity`` over ``speeds_rpm`` (r/min), one row per speed.
+
+    Parameters
+    ----------
+    solver
+        A periodic solver (``CollocationSolver`` or ``ShootingSolver``).
+    speeds_rpm
+        Mean crank speeds (r/min), solved in the order given (sorted lists make the
+        continuation steps short).
+    quantity
+        One of :data:`QUANTITIES`.
+    params
+        Parameter vector (default: the model's own).
+    solutions
+        If a list is given, the periodic solutions are appended to it.
+
+    Returns
+    -------
+    DataFrame with columns ``speed_rpm``, ``converged``, ``load_torque_Nm``,
+    ``<quantity>_rms_<unit>``, ``<quantity>_amplitude_<unit>``, one
+    ``<quantity>_order_<n>`` per engine order and ``message``. A speed whose solve did
+    not converge has ``converged`` False and NaN values (empty in a CSV).
+    ``attrs``: ``quantity``, ``unit``, ``orders``.
+    """
+    check_quantity(quantity)
+    speeds = [float(s) for s in speeds_rpm]
+    ops = [OperatingPoint.from_rpm(s) for s in speeds]
+    value_cols = ["load_torque_Nm", *columns(quantity).values(), *order_columns(quantity)]
+    rows = []
+    for rpm, sol in zip(speeds, continuation(solver, ops, params=params), strict=True):
+        if solutions is not None:
+            solutions.append(sol)
+        row = {"speed_rpm": rpm, "converged": bool(sol.converged)}
+        if sol.converged:
+            row["load_torque_Nm"] = sol.load_torque
+            row.update(order_row(sol, quantity))
+        else:
+            row.update(dict.fromkeys(value_cols, np.nan))
+        row["message"] = sol.message
+        rows.append(row)
+    table = pd.DataFrame(rows, columns=["speed_rpm", "converged", *value_cols, "message"])
+    table.attrs.update(quantity=quantity, unit=QUANTITIES[quantity], orders=ORDERS.copy())
+    return table
+
+
+def block_modes(model) -> list[tuple[str, float]]:
+    """Undamped natural frequencies (Hz) of the block on its mounts, named by mode.
+
+    Frequencies from :func:`mountopt.model.modal.natural_frequencies` (crank locked
+    to the block); each mode is named "roll" or "bounce" after the coordinate with
+    the larger share of its kinetic energy (mass-weighted eigenvector).
+    """
+    from .model.modal import block_matrices, natural_frequencies
+    from .model.params import Params
+
+    P = Params(model.param_keys, model.p0)
+    formulation = model.engine.model.formulation
+    omegas = natural_frequencies(P, formulation)
+    M, _, K = block_matrices(P, formulation)
+    Km = np.array([[float(K[0]), float(K[1])], [float(K[1]), float(K[2])]])
+    m = np.array([float(M[0]), float(M[1])])
+    lam, vec = np.linalg.eig(Km / m[:, None])
+    order = np.argsort(lam.real)
+    modes = []
+    for w, i in zip(omegas, order, strict=True):
+        v = vec[:, i].real
+        energy = m * v**2
+        modes.append(("roll" if energy[0] >= energy[1] else "bounce", float(w / (2 * np.pi))))
+    return modes

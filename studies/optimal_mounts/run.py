@@ -1,0 +1,244 @@
+"""Optimal mounts, counterweight and flywheel for the paper's engine (design review).
+
+Runs ``mountopt.optimize`` (target ``min-mount-force``: amplitude of F_A + F_B; the
+default constraints: speed fluctuation no worse than the baseline's, static roll
+<= 0.01 rad, static bounce <= 1 mm, block natural frequencies below the lowest
+excitation / sqrt 2, roll and bounce damping ratios in [0.05, 0.5]) on the built-in
+engine ``karabulut2012`` for
+
+* three sets of design variables: mounts ``k, c``; plus the counterweight
+  ``cw_mass, cw_angle``; plus the flywheel;
+* one speed (3000 r/min) and the speed range 1200, 2000, 3000, 4000 r/min
+  (``aggregate="max"``: the worst baseline-normalised force over the speeds).
+
+A speed-range case that does not converge is retried, in this order, with
+``aggregate="sum"``, with a 30-interval mesh, and with fewer speeds (2000, 3000,
+4000); every attempt is a row of the summary, and an attempt that did not converge
+reports no design. Every converged design is also re-solved (periodic, same mesh) at
+all four review speeds, so that a one-speed optimum is judged off its design speed.
+
+Writes to ``out_dir`` (default ``results/optimal_mounts``):
+
+* ``summary.csv``: one row per attempt -- design values (baseline and optimum), the
+  objective (baseline-normalised) baseline/optimum, the transmitted force amplitude
+  (N) at each review speed baseline/optimum, speed fluctuation at each review speed,
+  active constraints, variables at their bounds, converged, IPOPT iterations, time;
+* ``<case>.json``: ``result_to_dict`` of each attempt (the CLI's ``--json``);
+* ``<case>.png``: before/after mount forces and spectra (``plot_optimization``) of
+  each converged attempt.
+
+``python studies/optimal_mounts/run.py [OUT_DIR] [--quick]``; ``--quick`` runs the
+first case only on a 30-interval mesh (for the tests, well under a minute).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+from mountopt.cli.optimize_cmd import result_to_dict  # noqa: E402
+from mountopt.engine import load_engine  # noqa: E402
+from mountopt.metrics import compute_metrics  # noqa: E402
+from mountopt.model import build_model  # noqa: E402
+from mountopt.optimize import OptimizationSpec, optimize  # noqa: E402
+from mountopt.optimize.design import ALIASES  # noqa: E402
+from mountopt.periodic import CollocationSolver, OperatingPoint  # noqa: E402
+from mountopt.periodic.continuation import continuation  # noqa: E402
+from mountopt.plotting.optimize import plot_optimization  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+OUT_DIR = ROOT / "results" / "optimal_mounts"
+REVIEW_SPEEDS = [1200.0, 2000.0, 3000.0, 4000.0]
+FEWER_SPEEDS = [2000.0, 3000.0, 4000.0]
+MOUNTS = ["k", "c"]
+COUNTERWEIGHT = ["cw_mass", "cw_angle"]
+FLYWHEEL = ["flywheel"]
+MAX_ITER = 150
+QUICK_INTERVALS = 30
+#: short column names of the design variables (SI units)
+COLUMN = {"mounts.k": "k_N_per_m", "mounts.c": "c_Ns_per_m",
+          "counterweights.mass": "cw_mass_kg", "counterweights.angle": "cw_angle_rad",
+          "masses.crank_flywheel_inertia": "flywheel_kgm2"}
+
+
+@dataclass
+class Case:
+    name: str
+    description: str
+    free: list[str]
+    speeds: list[float]
+    aggregate: str = "max"
+    n_intervals: int | None = None
+    fallback: list[dict] = field(default_factory=list)
+
+
+def cases(quick: bool) -> list[Case]:
+    sets = [("mounts", "mounts k, c", MOUNTS),
+            ("mounts_cw", "mounts + counterweight", MOUNTS + COUNTERWEIGHT),
+            ("mounts_cw_flywheel", "mounts + counterweight + flywheel",
+             MOUNTS + COUNTERWEIGHT + FLYWHEEL)]
+    out = [Case(f"{n}_3000", f"{d}, 3000 r/min", f, [3000.0]) for n, d, f in sets]
+    retry = [{"aggregate": "sum", "tag": "sum"},
+             {"n_intervals": QUICK_INTERVALS, "tag": f"{QUICK_INTERVALS}int"},
+             {"speeds": FEWER_SPEEDS, "tag": "2000-4000"}]
+    out += [Case(f"{n}_range", f"{d}, 1200-4000 r/min", f, list(REVIEW_SPEEDS),
+                 fallback=retry) for n, d, f in sets]
+    if quick:
+        return [Case(out[0].name, out[0].description, out[0].free, out[0].speeds,
+                     n_intervals=QUICK_INTERVALS)]
+    return out
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.bool_ | bool):
+        return bool(obj)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, float | np.floating):
+        return float(obj) if math.isfinite(obj) else None
+    return obj
+
+
+_SOLVERS: dict = {}
+
+
+def review(engine, design: dict | None, n_intervals: int | None) -> list[dict]:
+    """Metrics of ``design`` (None: the baseline) at every review speed.
+
+    One model and collocation solver per mesh (the design enters as parameters).
+    """
+    key = (id(engine), n_intervals)
+    if key not in _SOLVERS:
+        model = build_model(engine)
+        _SOLVERS[key] = (engine, model, CollocationSolver(
+            model, **({"n_intervals": n_intervals} if n_intervals else {})))
+    _, model, solver = _SOLVERS[key]
+    params = model.params(design) if design else None
+    sols = continuation(solver, [OperatingPoint.from_rpm(v) for v in REVIEW_SPEEDS],
+                        params=params)
+    return [compute_metrics(s, spectra=False) for s in sols]
+
+
+def at_bounds(result) -> list[str]:
+    out = []
+    for v in result.variables:
+        u = v.to_unit(result.design[v.key])
+        if u < 1e-6:
+            out.append(f"{v.key} at lower bound {v.low:g}")
+        elif u > 1 - 1e-6:
+            out.append(f"{v.key} at upper bound {v.high:g}")
+    return out
+
+
+def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
+                out_dir: Path, base_review: dict) -> dict:
+    spec = OptimizationSpec(target="min-mount-force", free=list(case.free),
+                            speeds_rpm=list(speeds), aggregate=aggregate, max_iter=MAX_ITER)
+    print(f"[{name}] {case.description}: free {','.join(case.free)}, speeds "
+          f"{','.join(f'{v:g}' for v in speeds)}, aggregate {aggregate}, mesh "
+          f"{n_intervals or 'default'}", flush=True)
+    t0 = time.perf_counter()
+    result = optimize(engine, spec, n_intervals=n_intervals)
+    elapsed = time.perf_counter() - t0
+    data = result_to_dict(result)
+    (out_dir / f"{name}.json").write_text(json.dumps(_jsonable(data), indent=2,
+                                                     allow_nan=False))
+    row = {"case": name, "description": case.description, "free": ",".join(case.free),
+           "speeds_rpm": ",".join(f"{v:g}" for v in speeds), "aggregate": aggregate,
+           "n_intervals": n_intervals or CollocationSolver.__init__.__defaults__[0],
+           "converged": bool(result.converged), "status": result.status,
+           "message": result.message, "iterations": result.iterations,
+           "time_s": elapsed}
+    ok = result.converged
+    for v in result.variables:
+        col = COLUMN.get(v.key, v.key)
+        row[f"{col}_baseline"] = v.baseline
+        row[f"{col}_optimum"] = result.design[v.key] if ok else np.nan
+    row["objective_baseline"] = result.objective_baseline
+    row["objective_optimum"] = result.objective_optimum if ok else np.nan
+    nb = base_review[n_intervals]
+    opt_review = review(engine, result.design, n_intervals) if ok else None
+    for j, rpm in enumerate(REVIEW_SPEEDS):
+        tag = f"{rpm:g}"
+        fb = nb[j].get("transmitted_force_amplitude_N", np.nan)
+        row[f"force_{tag}_baseline_N"] = fb
+        if ok and opt_review[j].get("converged"):
+            fo = opt_review[j]["transmitted_force_amplitude_N"]
+            row[f"force_{tag}_optimum_N"] = fo
+            row[f"force_{tag}_change_pct"] = 100 * (fo - fb) / fb
+        else:
+            row[f"force_{tag}_optimum_N"] = np.nan
+            row[f"force_{tag}_change_pct"] = np.nan
+    for j, rpm in enumerate(REVIEW_SPEEDS):
+        tag = f"{rpm:g}"
+        row[f"fluctuation_{tag}_baseline"] = nb[j].get("speed_fluctuation", np.nan)
+        row[f"fluctuation_{tag}_optimum"] = (opt_review[j].get("speed_fluctuation", np.nan)
+                                             if ok else np.nan)
+    row["active_constraints"] = ("; ".join(c["constraint"] for c in result.constraint_report
+                                           if c["active"]) if ok else "")
+    row["variables_at_bounds"] = "; ".join(at_bounds(result)) if ok else ""
+    if ok:
+        plot_optimization(result, out_dir / f"{name}.png")
+        forces = ", ".join(f"{m['transmitted_force_amplitude_N']:.1f}"
+                           for m in result.metrics_optimum)
+        print(f"  converged, {result.iterations} iterations, {elapsed:.1f} s; force "
+              f"amplitude {forces} N; design "
+              + ", ".join(f"{k} = {v:.5g}" for k, v in result.design.items()), flush=True)
+    else:
+        print(f"  NOT converged ({result.message}), {result.iterations} iterations, "
+              f"{elapsed:.1f} s: no design reported", flush=True)
+    return row
+
+
+def main(out_dir=None, quick: bool = False) -> dict:
+    """Run the cases; returns the summary path, per-case files and the summary rows."""
+    out_dir = Path(out_dir) if out_dir is not None else OUT_DIR
+    out_dir.mkdir(parents=True, exist_ok=True)
+    engine = load_engine()
+    base_review: dict = {}
+    rows = []
+    for case in cases(quick):
+        attempts = [dict(speeds=case.speeds, aggregate=case.aggregate,
+                         n_intervals=case.n_intervals, tag="")]
+        attempts += [dict(speeds=f.get("speeds", case.speeds),
+                          aggregate=f.get("aggregate", case.aggregate),
+                          n_intervals=f.get("n_intervals", case.n_intervals), tag=f["tag"])
+                     for f in case.fallback]
+        for a in attempts:
+            if a["n_intervals"] not in base_review:
+                base_review[a["n_intervals"]] = review(engine, None, a["n_intervals"])
+            name = case.name + (f"_{a['tag']}" if a["tag"] else "")
+            row = run_attempt(engine, case, name, a["speeds"], a["aggregate"],
+                              a["n_intervals"], out_dir, base_review)
+            rows.append(row)
+            pd.DataFrame(rows).to_csv(out_dir / "summary.csv", index=False)
+            if row["converged"]:
+                break
+    summary = out_dir / "summary.csv"
+    return {"csv": summary, "json": [out_dir / f"{r['case']}.json" for r in rows],
+            "png": [out_dir / f"{r['case']}.png" for r in rows if r["converged"]],
+            "summary": rows}
+
+
+if __name__ == "__main__":
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out_dir", nargs="?", default=None)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args()
+    main(args.out_dir, quick=args.quick)
+    sys.exit(0)
