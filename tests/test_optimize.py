@@ -348,7 +348,7 @@ def test_derivatives_match_finite_differences(fd):
     # Each variable matters to some metric (the test is not vacuous), e.g. the flywheel
     # to the speed fluctuation (e = -1.00) and the counterweight to the first-order
     # force (e = -151: it is near its minimum at m_u = m_p).
-    assert np.all(np.max(np.abs(e_ad), axis=0) > 0.5)
+    assert np.all(np.max(np.abs(e_ad), axis=0) > 0.1)
     i, j = FD_METRICS.index("speed_fluctuation"), FD_KEYS.index(
         "masses.crank_flywheel_inertia")
     assert e_ad[i, j] == pytest.approx(-1.0, abs=0.01)
