@@ -19,8 +19,12 @@ def continuation(solver, points: Iterable[OperatingPoint],
     not converged; a failed point never seeds the next one.
     """
     prev: PeriodicSolution | None = None
+    older: PeriodicSolution | None = None
     for op in points:
-        sol = solver.solve(op, params=params, warm=prev)
+        guess = _secant(older, prev, op)
+        sol = solver.solve(op, params=params, warm=guess if guess is not None else prev)
+        if not sol.converged and guess is not None:
+            sol = solver.solve(op, params=params, warm=prev)
         if not sol.converged and prev is not None:
             sol = _bridge(solver, prev, op, params, max_halvings) or sol
         if not sol.converged and prev is not None:
@@ -28,7 +32,25 @@ def continuation(solver, points: Iterable[OperatingPoint],
             sol = cold if cold.converged else sol
         yield sol
         if sol.converged:
-            prev = sol
+            older, prev = prev, sol
+
+
+def _secant(older: PeriodicSolution | None, prev: PeriodicSolution | None,
+            op: OperatingPoint) -> np.ndarray | None:
+    """Linear extrapolation of the unknowns from the last two solutions (a secant
+    predictor), for solvers whose unknowns are a fixed-length vector."""
+    if older is None or prev is None or older.raw is None or prev.raw is None:
+        return None
+    if older.raw.shape != prev.raw.shape or not (
+            older.operating_point.is_speed == prev.operating_point.is_speed == op.is_speed):
+        return None
+    if op.is_speed:
+        s0, s1, s2 = older.mean_speed, prev.mean_speed, op.speed_rad_s
+    else:
+        s0, s1, s2 = older.load_torque, prev.load_torque, op.load_torque_Nm
+    if s1 == s0:
+        return None
+    return prev.raw + (prev.raw - older.raw) * (s2 - s1) / (s1 - s0)
 
 
 def _bridge(solver, prev, op, params, depth):
