@@ -21,7 +21,8 @@ Writes to ``out_dir`` (default ``results/optimal_mounts``):
 
 * ``summary.csv``: one row per attempt -- design values (baseline and optimum), the
   objective (baseline-normalised) baseline/optimum, the transmitted force amplitude
-  (N) at each review speed baseline/optimum, speed fluctuation at each review speed,
+  (N) at each review speed baseline/optimum, with its engine orders 1 and 2, the
+  speed fluctuation at each review speed,
   active constraints, variables at their bounds, converged, IPOPT iterations, time;
 * ``<case>.json``: ``result_to_dict`` of each attempt (the CLI's ``--json``);
 * ``<case>.png``: before/after mount forces and spectra (``plot_optimization``) of
@@ -36,7 +37,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -45,17 +45,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-os.environ.setdefault("MPLBACKEND", "Agg")
-
-from mountopt.cli.optimize_cmd import result_to_dict  # noqa: E402
-from mountopt.engine import load_engine  # noqa: E402
-from mountopt.metrics import compute_metrics  # noqa: E402
-from mountopt.model import build_model  # noqa: E402
-from mountopt.optimize import OptimizationSpec, optimize  # noqa: E402
-from mountopt.optimize.design import ALIASES  # noqa: E402
-from mountopt.periodic import CollocationSolver, OperatingPoint  # noqa: E402
-from mountopt.periodic.continuation import continuation  # noqa: E402
-from mountopt.plotting.optimize import plot_optimization  # noqa: E402
+from mountopt.cli.optimize_cmd import result_to_dict
+from mountopt.engine import load_engine
+from mountopt.metrics import compute_metrics
+from mountopt.model import build_model
+from mountopt.optimize import OptimizationSpec, optimize
+from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.periodic.continuation import continuation
+from mountopt.plotting.optimize import plot_optimization
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT_DIR = ROOT / "results" / "optimal_mounts"
@@ -66,6 +63,8 @@ COUNTERWEIGHT = ["cw_mass", "cw_angle"]
 FLYWHEEL = ["flywheel"]
 MAX_ITER = 150
 QUICK_INTERVALS = 30
+#: engine orders of F_A + F_B reported at every review speed
+ORDERS_REPORTED = (1.0, 2.0)
 #: short column names of the design variables (SI units)
 COLUMN = {"mounts.k": "k_N_per_m", "mounts.c": "c_Ns_per_m",
           "counterweights.mass": "cw_mass_kg", "counterweights.angle": "cw_angle_rad",
@@ -131,7 +130,7 @@ def review(engine, design: dict | None, n_intervals: int | None) -> list[dict]:
     params = model.params(design) if design else None
     sols = continuation(solver, [OperatingPoint.from_rpm(v) for v in REVIEW_SPEEDS],
                         params=params)
-    return [compute_metrics(s, spectra=False) for s in sols]
+    return [compute_metrics(s) for s in sols]
 
 
 def at_bounds(result) -> list[str]:
@@ -184,6 +183,12 @@ def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
         else:
             row[f"force_{tag}_optimum_N"] = np.nan
             row[f"force_{tag}_change_pct"] = np.nan
+    for order in ORDERS_REPORTED:
+        for j, rpm in enumerate(REVIEW_SPEEDS):
+            key, tag = f"transmitted_force_order_{order:g}", f"{rpm:g}"
+            row[f"force_order{order:g}_{tag}_baseline_N"] = nb[j].get(key, np.nan)
+            row[f"force_order{order:g}_{tag}_optimum_N"] = (
+                opt_review[j].get(key, np.nan) if ok else np.nan)
     for j, rpm in enumerate(REVIEW_SPEEDS):
         tag = f"{rpm:g}"
         row[f"fluctuation_{tag}_baseline"] = nb[j].get("speed_fluctuation", np.nan)

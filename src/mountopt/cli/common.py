@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Callable
 
 import click
@@ -20,9 +21,25 @@ def engine_options(f: Callable) -> Callable:
 
 
 def resolve_engine(engine_source: str | None, assignments: tuple[str, ...]) -> Engine:
-    """The engine named on the command line with every ``--set`` applied."""
+    """The engine named on the command line with every ``--set`` applied.
+
+    Warnings about what the model cannot represent for this engine go to stderr.
+    """
     overrides = dict(parse_assignment(a) for a in assignments)
-    return load_engine(engine_source, overrides)
+    engine = load_engine(engine_source, overrides)
+    for text in layout_warnings(engine):
+        click.echo(f"mountopt: warning: {text}", err=True)
+    return engine
+
+
+def layout_warnings(engine: Engine) -> list[str]:
+    """What the planar model leaves out for this crank layout (docs/model.md)."""
+    pin = engine.geometry.crank_pin_angle
+    if abs(math.remainder(pin, 2 * math.pi)) < 1e-9:
+        return []
+    return [f"geometry.crank_pin_angle = {pin:.6g} rad: the pins are not in phase, so "
+            "the two cylinders' inertia forces form a rocking couple about the lateral "
+            "axis (their axial offset); the planar model does not include it"]
 
 
 def echo_json(data: dict) -> None:
