@@ -144,7 +144,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     dynamics = ca.Function("dynamics", [x, p, u], [xdot], ["x", "p", "u"], ["xdot"],
                            fopts)
     outputs = ca.Function("outputs", [x, p, u], [ca.vertcat(*[at(v) for v in out.values()])],
-                          ["x", "p", "u"], ["y"])
+                          ["x", "p", "u"], ["y"], fopts)
     energy = None
     if "kinetic_energy" in internals:
         energy = ca.Function("energy", [x, p], [internals["kinetic_energy"]

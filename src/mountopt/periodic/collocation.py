@@ -277,7 +277,9 @@ class CollocationSolver:
             t = self.to_samples(Z[:, 5:6])[:, 0]
             # Outputs evaluated at each interpolated sample state, so that every row
             # of the table is consistent with its own state.
-            outs = np.array(self.model.outputs.map(n)(
+            if getattr(self, "_outputs_map", None) is None:
+                self._outputs_map = self.model.outputs.map(n)  # built once, reused
+            outs = np.array(self._outputs_map(
                 states.T, p, np.vstack([np.full(n, load), np.zeros(n)])
             )).T if np.all(np.isfinite(states)) else np.full(
                 (n, len(self.model.output_names)), np.nan)
