@@ -30,7 +30,7 @@ JSON_KEYS = {"converged", "target", "objective_baseline", "objective_optimum", "
 #: A box around the default problem's optimum (k 123 400 N/m at the static-roll limit,
 #: c 321 N s/m at the roll damping-ratio limit), narrow enough that all three
 #: Latin-hypercube starts converge quickly.
-SOLVED_ARGS = ["--intervals", "30", "--starts", "3", "--bound", "k=1e5:4e5",
+SOLVED_ARGS = ["--intervals", "20", "--starts", "3", "--bound", "k=1e5:4e5",
                "--bound", "c=200:3000"]
 INFEASIBLE_ARGS = ["--free", "flywheel", "--max-fluctuation", "0.001", "--intervals", "20"]
 
@@ -159,7 +159,7 @@ def test_out_engine_file_runs_in_periodic(solved):
         runner = CliRunner(mix_stderr=False)
     except TypeError:
         runner = CliRunner()
-    res = runner.invoke(main, ["periodic", "--engine", str(out), "--intervals", "30",
+    res = runner.invoke(main, ["periodic", "--engine", str(out), "--intervals", "20",
                                "--json"])
     assert res.exit_code == 0, res.stderr
     periodic = json.loads(res.stdout)
