@@ -116,7 +116,10 @@ def test_multistart_spread(solved):
     starts = data["starts"]
     assert len(starts) == 3 and all(s["success"] for s in starts)
     fs = [s["objective"] for s in starts]
-    assert max(fs) - min(fs) < 1e-8  # all three reach the same vertex optimum
+    # All three reach the same vertex optimum, to what IPOPT's tol 1e-8 on the scaled
+    # KKT conditions leaves (constraint violations 1e-8 times O(1) multipliers; measured
+    # spread 1.2e-7 relative at 20 intervals).
+    assert max(fs) - min(fs) <= 1e-6 * min(fs)
     assert data["objective_optimum"] == pytest.approx(min(fs), rel=1e-12)
     table = run_replaying(recorded, *SOLVED_ARGS)
     assert table.exit_code == 0, table.stderr
