@@ -32,7 +32,7 @@ JSON_KEYS = {"converged", "target", "objective_baseline", "objective_optimum", "
 #: Latin-hypercube starts converge quickly.
 SOLVED_ARGS = ["--intervals", "20", "--starts", "3", "--bound", "k=1e5:4e5",
                "--bound", "c=200:3000"]
-INFEASIBLE_ARGS = ["--free", "flywheel", "--max-fluctuation", "0.001", "--intervals", "20"]
+INFEASIBLE_ARGS = ["--free", "flywheel", "--max-fluctuation", "0.001", "--intervals", "12"]
 
 
 def run(*args: str):
@@ -182,9 +182,11 @@ def test_unreachable_fluctuation_limit_is_reported_not_faked(tmp_path):
     """The largest flywheel allowed (0.5 kg m^2) still leaves ~0.7 % fluctuation, so a
     0.1 % limit is infeasible: IPOPT says so, the CLI exits 1 with one line and
     reports no design (JSON: converged false, design null), writes no files."""
-    # The request is infeasible indeed (not a solver failure): at the upper bound.
+    # The request is infeasible indeed (not a solver failure): at the upper bound
+    # (0.67 % on the default 60-interval mesh; a 12-interval mesh keeps IPOPT's ~70
+    # iterations to infeasibility cheap and changes that by far less than 0.1 %).
     engine = load_engine(None, {"masses.crank_flywheel_inertia": 0.5})
-    sol = CollocationSolver(build_model(engine), n_intervals=20).solve(
+    sol = CollocationSolver(build_model(engine), n_intervals=12).solve(
         OperatingPoint.from_rpm(3000))
     from mountopt.metrics import compute_metrics
 

@@ -1,19 +1,29 @@
 """Pareto fronts by the epsilon-constraint method (IPOPT, warm-started walk).
 
 Two objectives f1, f2: the two single-objective optima are the ends of the front;
-between them, ``min f1 subject to f2 <= eps`` for eps stepping from f2 at the f1
-optimum down to the f2 optimum, each solve warm-started (primal and dual) from its
-neighbour, in one NLP built once (eps is an NLP parameter). Three objectives: a grid
-of (eps2, eps3). Every row is written to the CSV as it is solved; re-running the same
-command skips the rows already there.
+between them, ``min f1 subject to f2 <= eps`` for eps between f2 at the f1 optimum
+(point 2, loosest) and the f2 optimum (last point, tightest), in one NLP built once
+(eps is an NLP parameter). The walk starts at the f2 optimum's end and loosens eps
+step by step, so that every solution is feasible for the next eps; each solve is
+warm-started (primal and dual) from its neighbour. A point without a converged
+neighbour (the first, one after a failure, the first one left on a resume) starts
+from the f2 optimum in a second copy of the NLP with IPOPT's cold-start options
+(the warm-start options -- small barrier parameter, tiny bound push -- make IPOPT
+declare a problem infeasible from a primal-only start), then from the baseline.
+Three objectives: a grid of (eps2, eps3) walked in snake order from the f1 optimum's
+(loosest) corner. The user's own ``spec.constraints`` hold at the ends and on the
+front. Every row is written to the CSV as it is solved; re-running the same command
+skips the rows already there.
 """
 
 from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import math
+import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -22,6 +32,10 @@ import pandas as pd
 
 from .engine import Engine, engine_to_toml
 from .optimize.problem import FORCE_METRICS, DesignProblem, OptimizationSpec
+
+#: Read floats back bit for bit (pandas < 3 needs the round-trip parser).
+_EXACT_FLOATS = {} if int(pd.__version__.split(".")[0]) >= 3 else {
+    "float_precision": "round_trip"}
 
 OBJECTIVE_ALIASES = {
     "block-amplitude": "top_displacement_amplitude_m",
@@ -50,43 +64,83 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     if len(objectives) not in (2, 3) or len(set(objectives)) != len(objectives):
         raise ValueError(f"--objectives {','.join(objectives)}: give two or three "
                          "different metrics, e.g. mount-force,block-amplitude")
-    if points < 2:
-        raise ValueError(f"--points {points}: must be >= 2")
+    if points < len(objectives):
+        raise ValueError(f"--points {points}: must be >= {len(objectives)} (one point per "
+                         "single-objective optimum at least)")
     names = [objective_metric(o, spec.force_metric) for o in objectives]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--objectives {','.join(objectives)}: name the same metric twice")
     recorder = _Recorder(out, engine, names, spec, points)
     first, *rest = names
-    # One NLP per objective for the ends; the front's NLP carries the eps parameters.
+    user = list(spec.constraints)  # the user's constraints hold everywhere
+    user_values = np.array([v for _, _, v in user], float)
+    n_end = len(names)
+    ends = [recorder.rows.get(i) for i in range(n_end)]
+    resumed = all(r is not None and _true(r["converged"]) for r in ends)
     anchors = {}
-    for name in names:
-        sub = _spec(spec, target=f"min:{name}", constraints=[])
-        problem = DesignProblem(engine, sub, n_intervals)
-        run = problem.run()
-        anchors[name] = (problem, run, problem.result(run))
-    front_spec = _spec(spec, target=f"min:{first}",
-                       constraints=[(n, "<=", 0.0) for n in rest])
-    front = DesignProblem(engine, front_spec, n_intervals, warm_start=True)
-    eps_grid = _epsilon_grid(anchors, rest, points)
-    bar = _bar(progress, len(eps_grid) + len(names))
-    point = 0
-    for name in names:
+    if resumed:  # ends recorded: the eps grid from their rows, no anchor NLP solves
+        ranges = [(float(ends[0][f"objective_{n}"]), float(ends[1 + j][f"objective_{n}"]))
+                  for j, n in enumerate(rest)]
+    else:  # one NLP per objective for the ends
+        for name in names:
+            sub = _spec(spec, target=f"min:{name}")
+            problem = DesignProblem(engine, sub, n_intervals)
+            run = problem.run()
+            anchors[name] = (problem, run, problem.result(run))
+        ranges = _ranges(anchors, rest)
+    eps_grid = _epsilon_grid(ranges, points - n_end)
+    bar = _bar(progress, len(eps_grid) + n_end)
+    for point, name in enumerate(names):
         if not recorder.done(point):
             _, _, res = anchors[name]
             recorder.add(_row(point, f"optimum of {name}", {}, res, names))
-        point += 1
         bar()
+    todo = [i for i in range(len(eps_grid)) if not recorder.done(n_end + i)]
+    if not todo:
+        bar(close=True)
+        return recorder.finish(names)
+    # The front's NLP carries the eps parameters (after the user's constraint values);
+    # a second copy with IPOPT's cold-start options for points without a neighbour.
+    front_spec = _spec(spec, target=f"min:{first}",
+                       constraints=user + [(n, "<=", 0.0) for n in rest])
+    front = DesignProblem(engine, front_spec, n_intervals, warm_start=True)
+    cold = DesignProblem(engine, front_spec, n_intervals)
+    # Walk order: from the end whose optimum is feasible for every eps (two objectives:
+    # the f2 optimum, eps loosening); three objectives: from the f1 optimum's corner.
+    order = list(range(len(eps_grid)))
+    origin = 0
+    if len(rest) == 1:
+        order.reverse()
+        origin = 1
+    if resumed:
+        origin_x = _start_at(cold, {v.key: float(ends[origin][v.key]) for v in cold.variables})
+    else:
+        origin_run = anchors[names[origin]][1]
+        origin_x = cold.transfer(origin_run) if origin_run["success"] else None
     warm = None
-    start = front.transfer(anchors[first][1]) if anchors[first][1]["success"] else None
-    for eps in eps_grid:
-        if not recorder.done(point):
-            run = front.run(x0=start, constraint_values=eps, warm=warm)
-            if not run["success"]:  # a cold start from the baseline design
-                run = front.run(constraint_values=eps)
-            res = front.result(run)
-            recorder.add(_row(point, "front", dict(zip(rest, eps, strict=True)), res, names))
+    for i in order:
+        point, eps = len(names) + i, eps_grid[i]
+        if recorder.done(point):
+            warm = None  # the neighbour's solution is not stored
+            bar()
+            continue
+        values = np.concatenate([user_values, eps])
+        attempts = []  # (NLP, start): the first that converges is kept
+        if warm is not None:
+            attempts += [(front, {"warm": warm}), (cold, {"x0": warm["x"]})]
+        if origin_x is not None:
+            attempts.append((cold, {"x0": origin_x}))
+        attempts.append((cold, {"x0": None}))  # the baseline design
+        iterations = 0
+        for problem, start in attempts:
+            run = problem.run(constraint_values=values, **start)
+            iterations += run["iterations"]
             if run["success"]:
-                warm = run
-                start = None
-        point += 1
+                break
+        res = problem.result(run)
+        res.iterations = iterations  # all attempts
+        recorder.add(_row(point, "front", dict(zip(rest, eps, strict=True)), res, names))
+        warm = run if run["success"] else None
         bar()
     bar(close=True)
     return recorder.finish(names)
@@ -98,10 +152,13 @@ def _spec(spec: OptimizationSpec, **changes) -> OptimizationSpec:
     return OptimizationSpec(**data)
 
 
-def _epsilon_grid(anchors: dict, rest: list[str], points: int) -> list[np.ndarray]:
-    """Epsilon values between the anchors: for f2 (and f3), from its value at the f1
-    optimum (loosest) to its own optimum (tightest), ends excluded (they are the
-    anchors)."""
+def _true(value) -> bool:
+    return value if isinstance(value, bool) else str(value).lower() == "true"
+
+
+def _ranges(anchors: dict, rest: list[str]) -> list[tuple[float, float]]:
+    """(loosest, tightest) eps of f2 (and f3): its value at the f1 optimum and at its
+    own optimum (worst over the speeds, as in the rows' ``objective_*``)."""
     first = next(iter(anchors))
     ranges = []
     for name in rest:
@@ -113,8 +170,14 @@ def _epsilon_grid(anchors: dict, rest: list[str], points: int) -> list[np.ndarra
         hi = max(m[name] for m in at_first.metrics_optimum)
         lo = max(m[name] for m in own.metrics_optimum)
         ranges.append((hi, lo))
-    n_inner = points - len(anchors)
-    if len(rest) == 1:
+    return ranges
+
+
+def _epsilon_grid(ranges: list[tuple[float, float]], n_inner: int) -> list[np.ndarray]:
+    """Epsilon values between the anchors: for f2 (and f3), from its value at the f1
+    optimum (loosest) to its own optimum (tightest), ends excluded (they are the
+    anchors)."""
+    if len(ranges) == 1:
         hi, lo = ranges[0]
         return [np.array([v]) for v in np.linspace(hi, lo, n_inner + 2)[1:-1]]
     side = max(2, int(math.ceil(math.sqrt(max(n_inner, 1)))))
@@ -125,6 +188,22 @@ def _epsilon_grid(anchors: dict, rest: list[str], points: int) -> list[np.ndarra
         for e3 in (g3 if i % 2 == 0 else g3[::-1]):
             grid.append(np.array([e2, e3]))
     return grid
+
+
+def _start_at(problem: DesignProblem, design: dict[str, float]) -> np.ndarray | None:
+    """A starting point of ``problem`` at ``design``: its periodic steady states solved
+    afresh (warm from the baseline's), the problem's own auxiliary guesses."""
+    params = problem.model.params(design)
+    x0 = problem.x0.copy()
+    x0[:problem.nv] = [v.to_unit(design[v.key]) for v in problem.variables]
+    off, n_w = problem.nv, problem.solver.n_w
+    for op, base in zip(problem.ops, problem.baseline, strict=True):
+        sol = problem.solver.solve(op, params=params, warm=base)
+        if not sol.converged:
+            return None
+        x0[off:off + n_w] = sol.raw / problem.w_scale
+        off += n_w
+    return x0
 
 
 def _row(point: int, role: str, eps: dict, res, names: list[str]) -> dict:
@@ -175,10 +254,16 @@ def flag_dominated(df: pd.DataFrame, names: list[str], rtol: float = 1e-6) -> pd
 
 
 class _Recorder:
-    """Append rows to the CSV as they come; resume from an existing file."""
+    """Append rows to the CSV as they come; resume from an existing file.
+
+    Nothing is written before the first row (a run refused for a bad objective leaves
+    no files); a last line cut short by a kill is dropped (that point is solved again);
+    full rewrites go to a temporary file renamed over the table.
+    """
 
     def __init__(self, out, engine: Engine, names, spec: OptimizationSpec, points: int):
         self.rows: dict[int, dict] = {}
+        self.names = names
         self.path = Path(out) if out is not None else None
         if self.path is None:
             return
@@ -189,29 +274,40 @@ class _Recorder:
                          default=str)
         self.hash = hashlib.sha256(key.encode()).hexdigest()[:16]
         self.sidecar = self.path.with_name(self.path.name + ".pareto.json")
-        if self.path.exists() and self.sidecar.exists():
+        self.started = False
+        if self.path.exists() and not self.sidecar.exists():
+            raise ValueError(f"--out {str(out)!r}: exists without its "
+                             f"{self.sidecar.name}; remove it or choose another file")
+        if self.path.exists():
             stored = json.loads(self.sidecar.read_text())
             if stored.get("hash") != self.hash:
                 raise ValueError(f"--out {str(out)!r}: holds a different Pareto run; "
                                  "remove it or choose another file")
-            try:
-                done = pd.read_csv(self.path)
-            except pd.errors.EmptyDataError:
-                done = pd.DataFrame()
-            for rec in done.to_dict("records"):
-                if not (isinstance(rec.get("point"), float) and math.isnan(rec["point"])):
-                    self.rows[int(rec["point"])] = rec
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.sidecar.write_text(json.dumps({"hash": self.hash, "objectives": names}))
-        self.columns = None
+            text = self.path.read_text()
+            if text and not text.endswith("\n"):  # a row cut short by a kill
+                text = text[:text.rfind("\n") + 1]
+                self._replace(text)
+            if text.strip():
+                done = pd.read_csv(io.StringIO(text), **_EXACT_FLOATS)
+                for rec in done.to_dict("records"):
+                    if not (isinstance(rec.get("point"), float) and math.isnan(rec["point"])):
+                        self.rows[int(rec["point"])] = rec
 
     def done(self, point: int) -> bool:
         return point in self.rows
+
+    def _start(self) -> None:
+        if not self.started:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.sidecar.write_text(json.dumps({"hash": self.hash,
+                                                "objectives": self.names}))
+            self.started = True
 
     def add(self, row: dict) -> None:
         self.rows[row["point"]] = row
         if self.path is None:
             return
+        self._start()
         new_file = not self.path.exists() or self.path.stat().st_size == 0
         cols = list(row)
         if not new_file:
@@ -226,18 +322,25 @@ class _Recorder:
                 w.writerow(cols)
             w.writerow(["" if row[c] is None else row[c] for c in cols])
             fh.flush()
+            os.fsync(fh.fileno())
 
-    def _rewrite(self) -> None:
-        df = pd.DataFrame([self.rows[k] for k in sorted(self.rows)])
-        df.to_csv(self.path, index=False)
+    def _replace(self, text: str) -> None:
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, self.path)
+
+    def _rewrite(self, df: pd.DataFrame | None = None) -> None:
+        if df is None:
+            df = pd.DataFrame([self.rows[k] for k in sorted(self.rows)])
+        self._replace(df.to_csv(index=False))
 
     def finish(self, names: list[str]) -> pd.DataFrame:
         df = pd.DataFrame([self.rows[k] for k in sorted(self.rows)])
-        df["converged"] = df["converged"].map(
-            lambda v: v if isinstance(v, bool) else str(v).lower() == "true")
+        df["converged"] = df["converged"].map(_true)
         df = flag_dominated(df, names)
         if self.path is not None:
-            df.to_csv(self.path, index=False)
+            self._start()
+            self._rewrite(df)
         return df
 
 

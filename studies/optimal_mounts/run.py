@@ -12,10 +12,12 @@ engine ``karabulut2012`` for
   (``aggregate="max"``: the worst baseline-normalised force over the speeds).
 
 A speed-range case that does not converge is retried, in this order, with
-``aggregate="sum"``, with a 30-interval mesh, and with fewer speeds (2000, 3000,
-4000); every attempt is a row of the summary, and an attempt that did not converge
-reports no design. Every converged design is also re-solved (periodic, same mesh) at
-all four review speeds, so that a one-speed optimum is judged off its design speed.
+``aggregate="sum"``, with a 30-interval mesh, without the speed-fluctuation limit
+(``max_fluctuation=None``; the fluctuation reached is reported) and with fewer speeds
+(2000, 3000, 4000), stopping at the first that converges; every attempt is a row of
+the summary, and an attempt that did not converge reports no design. Every converged
+design is also re-solved (periodic, same mesh) at all four review speeds, so that a
+one-speed optimum is judged off its design speed.
 
 Writes to ``out_dir`` (default ``results/optimal_mounts``):
 
@@ -79,6 +81,7 @@ class Case:
     speeds: list[float]
     aggregate: str = "max"
     n_intervals: int | None = None
+    max_fluctuation: str | None = "baseline"
     fallback: list[dict] = field(default_factory=list)
 
 
@@ -90,6 +93,7 @@ def cases(quick: bool) -> list[Case]:
     out = [Case(f"{n}_3000", f"{d}, 3000 r/min", f, [3000.0]) for n, d, f in sets]
     retry = [{"aggregate": "sum", "tag": "sum"},
              {"n_intervals": QUICK_INTERVALS, "tag": f"{QUICK_INTERVALS}int"},
+             {"max_fluctuation": None, "tag": "nofluct"},
              {"speeds": FEWER_SPEEDS, "tag": "2000-4000"}]
     out += [Case(f"{n}_range", f"{d}, 1200-4000 r/min", f, list(REVIEW_SPEEDS),
                  fallback=retry) for n, d, f in sets]
@@ -145,12 +149,13 @@ def at_bounds(result) -> list[str]:
 
 
 def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
-                out_dir: Path, base_review: dict) -> dict:
+                max_fluctuation, out_dir: Path, base_review: dict) -> dict:
     spec = OptimizationSpec(target="min-mount-force", free=list(case.free),
-                            speeds_rpm=list(speeds), aggregate=aggregate, max_iter=MAX_ITER)
+                            speeds_rpm=list(speeds), aggregate=aggregate, max_iter=MAX_ITER,
+                            max_fluctuation=max_fluctuation)
     print(f"[{name}] {case.description}: free {','.join(case.free)}, speeds "
           f"{','.join(f'{v:g}' for v in speeds)}, aggregate {aggregate}, mesh "
-          f"{n_intervals or 'default'}", flush=True)
+          f"{n_intervals or 'default'}, fluctuation limit {max_fluctuation}", flush=True)
     t0 = time.perf_counter()
     result = optimize(engine, spec, n_intervals=n_intervals)
     elapsed = time.perf_counter() - t0
@@ -160,6 +165,7 @@ def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
     row = {"case": name, "description": case.description, "free": ",".join(case.free),
            "speeds_rpm": ",".join(f"{v:g}" for v in speeds), "aggregate": aggregate,
            "n_intervals": n_intervals or CollocationSolver.__init__.__defaults__[0],
+           "max_fluctuation": max_fluctuation or "none",
            "converged": bool(result.converged), "status": result.status,
            "message": result.message, "iterations": result.iterations,
            "time_s": elapsed}
@@ -194,6 +200,8 @@ def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
         row[f"fluctuation_{tag}_baseline"] = nb[j].get("speed_fluctuation", np.nan)
         row[f"fluctuation_{tag}_optimum"] = (opt_review[j].get("speed_fluctuation", np.nan)
                                              if ok else np.nan)
+        row[f"fluctuation_{tag}_change_pct"] = 100 * (
+            row[f"fluctuation_{tag}_optimum"] / row[f"fluctuation_{tag}_baseline"] - 1)
     row["active_constraints"] = ("; ".join(c["constraint"] for c in result.constraint_report
                                            if c["active"]) if ok else "")
     row["variables_at_bounds"] = "; ".join(at_bounds(result)) if ok else ""
@@ -218,18 +226,15 @@ def main(out_dir=None, quick: bool = False) -> dict:
     base_review: dict = {}
     rows = []
     for case in cases(quick):
-        attempts = [dict(speeds=case.speeds, aggregate=case.aggregate,
-                         n_intervals=case.n_intervals, tag="")]
-        attempts += [dict(speeds=f.get("speeds", case.speeds),
-                          aggregate=f.get("aggregate", case.aggregate),
-                          n_intervals=f.get("n_intervals", case.n_intervals), tag=f["tag"])
-                     for f in case.fallback]
+        first = dict(speeds=case.speeds, aggregate=case.aggregate,
+                     n_intervals=case.n_intervals, max_fluctuation=case.max_fluctuation)
+        attempts = [dict(first, tag="")] + [{**first, **f} for f in case.fallback]
         for a in attempts:
             if a["n_intervals"] not in base_review:
                 base_review[a["n_intervals"]] = review(engine, None, a["n_intervals"])
             name = case.name + (f"_{a['tag']}" if a["tag"] else "")
             row = run_attempt(engine, case, name, a["speeds"], a["aggregate"],
-                              a["n_intervals"], out_dir, base_review)
+                              a["n_intervals"], a["max_fluctuation"], out_dir, base_review)
             rows.append(row)
             pd.DataFrame(rows).to_csv(out_dir / "summary.csv", index=False)
             if row["converged"]:

@@ -269,16 +269,6 @@ class DesignProblem:
         self.lbx = np.full(x.shape[0], -np.inf)
         self.ubx = np.full(x.shape[0], np.inf)
         self.lbx[:nv], self.ubx[:nv] = 0.0, 1.0
-        # Keep IPOPT's iterates where the periodic equations mean something: a crank
-        # speed between 1/4 and 4 times the mean (the equations divide by it), roll
-        # within 0.5 rad, bounce within 0.1 m. Far from binding at any solution.
-        off = nv
-        for op in ops:
-            lo, hi = self._state_box(op.speed_rad_s)
-            n_nodes = (solver.n_w - 1) // 6
-            self.lbx[off:off + solver.n_w - 1] = np.tile(lo, n_nodes) / w_scale[:-1]
-            self.ubx[off:off + solver.n_w - 1] = np.tile(hi, n_nodes) / w_scale[:-1]
-            off += solver.n_w
         self.lbg = np.concatenate([np.zeros(self.n_eq), np.full(n_in, -np.inf)])
         self.ubg = np.zeros(self.n_eq + n_in)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
@@ -293,14 +283,6 @@ class DesignProblem:
         self.metric_fns = {}
         self._x, self._eps, self._exprs = x, eps, None
         self.base_objective = float(self.objective_fn(self.x0, self.constraint_values))
-
-    @staticmethod
-    def _state_box(omega: float) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of (phi, y, omega, phi_dot, y_dot, t) at every collocation node."""
-        period = 4 * np.pi / omega
-        lo = np.array([-0.5, -0.1, 0.25 * omega, -np.inf, -np.inf, -0.1 * period])
-        hi = np.array([0.5, 0.1, 4.0 * omega, np.inf, np.inf, 1.1 * period])
-        return lo, hi
 
     # -- solving -------------------------------------------------------------------------
     def run(self, x0: np.ndarray | None = None, constraint_values=None,
