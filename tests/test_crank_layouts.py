@@ -1,4 +1,6 @@
-"""Crank layouts (gas-force phasing is tested in test_kinematics_gas.py): free vertical inertia forces against the textbook balance results.
+"""Crank layouts: free vertical inertia forces against textbook balance results.
+
+(Gas-force phasing by the firing interval is tested in test_kinematics_gas.py.)
 
 Two in-line cylinders with pins ``eta`` apart (pin 2 lagging) have the free vertical
 force ``m_p sum_i a(theta - eta_i)``. With the exact piston acceleration a(theta), whose

@@ -32,6 +32,7 @@ import pandas as pd
 
 from .engine import Engine, engine_to_toml
 from .optimize.problem import FORCE_METRICS, DesignProblem, OptimizationSpec
+from .periodic.collocation import DEFAULT_INTERVALS
 
 #: Read floats back bit for bit (pandas < 3 needs the round-trip parser).
 _EXACT_FLOATS = {} if int(pd.__version__.split(".")[0]) >= 3 else {
@@ -70,7 +71,7 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     names = [objective_metric(o, spec.force_metric) for o in objectives]
     if len(set(names)) != len(names):
         raise ValueError(f"--objectives {','.join(objectives)}: name the same metric twice")
-    recorder = _Recorder(out, engine, names, spec, points)
+    recorder = _Recorder(out, engine, names, spec, points, n_intervals)
     first, *rest = names
     user = list(spec.constraints)  # the user's constraints hold everywhere
     user_values = np.array([v for _, _, v in user], float)
@@ -84,7 +85,14 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     else:  # one NLP per objective for the ends
         for name in names:
             sub = _spec(spec, target=f"min:{name}")
-            problem = DesignProblem(engine, sub, n_intervals)
+            try:
+                problem = DesignProblem(engine, sub, n_intervals)
+            except ValueError as err:  # name it as the option the user gave
+                if not str(err).startswith("--target: unknown metric"):
+                    raise
+                raise ValueError(f"--objectives: unknown metric {name!r}; use "
+                                 "mount-force, block-amplitude, speed-fluctuation or a "
+                                 "metric name of docs/metrics.md") from None
             run = problem.run()
             anchors[name] = (problem, run, problem.result(run))
         ranges = _ranges(anchors, rest)
@@ -261,7 +269,8 @@ class _Recorder:
     full rewrites go to a temporary file renamed over the table.
     """
 
-    def __init__(self, out, engine: Engine, names, spec: OptimizationSpec, points: int):
+    def __init__(self, out, engine: Engine, names, spec: OptimizationSpec, points: int,
+                 n_intervals: int | None = None):
         self.rows: dict[int, dict] = {}
         self.names = names
         self.path = Path(out) if out is not None else None
@@ -270,7 +279,9 @@ class _Recorder:
         if self.path.suffix.lower() != ".csv":
             raise ValueError(f"--out {str(out)!r}: must end with .csv")
         key = json.dumps({"engine": engine_to_toml(engine), "objectives": names,
-                          "spec": asdict(spec), "points": points}, sort_keys=True,
+                          "spec": asdict(spec), "points": points,
+                          "n_intervals": n_intervals or DEFAULT_INTERVALS},
+                         sort_keys=True,
                          default=str)
         self.hash = hashlib.sha256(key.encode()).hexdigest()[:16]
         self.sidecar = self.path.with_name(self.path.name + ".pareto.json")

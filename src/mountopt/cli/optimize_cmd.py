@@ -166,16 +166,19 @@ def result_to_dict(result) -> dict:
         "design": result.design if ok else None,
         "design_baseline": {v.key: v.baseline for v in result.variables},
         "bounds": {v.key: [v.low, v.high] for v in result.variables},
-        "metrics_baseline": [_clean(m) for m in result.metrics_baseline],
-        "metrics_optimum": [_clean(m) for m in result.metrics_optimum] if ok else None,
+        "metrics_baseline": [_clean(m, result.objective_metrics)
+                             for m in result.metrics_baseline],
+        "metrics_optimum": [_clean(m, result.objective_metrics)
+                            for m in result.metrics_optimum] if ok else None,
         "constraints": result.constraint_report if ok else None,
         "starts": result.starts,
         "solve_time_s": result.solve_time,
     }
 
 
-def _clean(m: dict) -> dict:
-    return {k: v for k, v in m.items() if "_order_" not in k}
+def _clean(m: dict, keep: list[str]) -> dict:
+    """Metrics without the order spectra, except those that are the target."""
+    return {k: v for k, v in m.items() if "_order_" not in k or k in keep}
 
 
 def format_result(result) -> str:

@@ -3,8 +3,12 @@
 These mirror :mod:`mountopt.metrics` term by term on the *same samples* (the
 collocation points) with the *same quadrature*: time mean = sum(w_theta g / omega)/T,
 amplitude = (max - min)/2 over the samples, RMS of the alternating part, order
-n/2 amplitude = 2 |c_n|. A test checks that every NLP metric at the optimum equals
-``compute_metrics`` of an independent periodic re-solve.
+n/2 amplitude = 2 |c_n|. The outputs are interpolated to the samples from their
+values at the collocation nodes (compute_metrics evaluates them at the interpolated
+states): exact for outputs linear in the states (the mount forces), within the
+interpolation error O(h^(d+1)) otherwise (friction loss: 1.6e-6 relative on the
+default mesh). Tests check the NLP's objective against ``compute_metrics`` of an
+independent periodic re-solve.
 
 Max/min are written in epigraph form: bound variables ``hi >= g_i``, ``lo <= g_i``
 at every sample, so that ``(hi - lo)/2`` is an upper bound of the amplitude that is

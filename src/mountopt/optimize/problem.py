@@ -299,7 +299,10 @@ class DesignProblem:
         return {"x": np.array(sol["x"]).ravel(), "f": float(sol["f"]),
                 "lam_x": np.array(sol["lam_x"]).ravel(),
                 "lam_g": np.array(sol["lam_g"]).ravel(),
-                "success": bool(st["success"]), "status": st["return_status"],
+                # Only a solve to the requested tolerance counts: IPOPT's "acceptable
+                # level" (which CasADi reports as success) may stop short of the optimum.
+                "success": st["return_status"] == "Solve_Succeeded",
+                "status": st["return_status"],
                 "iterations": int(st["iter_count"]), "g": np.array(sol["g"]).ravel(),
                 "constraint_values": vals}
 
