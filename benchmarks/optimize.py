@@ -1,14 +1,15 @@
 """Benchmark of the design optimiser (IPOPT through CasADi) on the built-in engine.
 
-Run as ``python benchmarks/optimize.py`` (about 5-10 minutes on 2 cores; ``--cases``
-picks a subset). Prints a table and writes ``results/benchmarks/optimize.csv`` (one row
+Run as ``python benchmarks/optimize.py`` (about 5 minutes on 2 cores when idle;
+``--cases`` picks a subset). Prints a table and writes ``results/benchmarks/optimize.csv`` (one row
 per run). Target ``min-mount-force`` (amplitude of F_A + F_B, normalised by its baseline
 value), the default constraints unless stated:
 
 * (a) ``k, c`` free at 3000 r/min -- target 2 s;
 * (b) five variables ``k, c, cw_mass, cw_angle, flywheel`` at 3000 r/min -- target 5 s;
 * (c) the five variables at 1200, 2000, 3000, 4000 r/min (``aggregate="max"``) --
-  target 20 s; with ``--alternatives`` also ``aggregate="sum"`` and a 30-interval mesh;
+  target 20 s; also (unless ``--no-alternatives``) with ``aggregate="sum"`` and with a
+  30-interval mesh, the two usual remedies when a multi-speed problem converges poorly;
 * (d) the constraint-free one-speed problem (no fluctuation, static, isolation or
   damping-ratio constraints; box k in [5e4, 1e6] N/m, c in [1e2, 5e3] N s/m), IPOPT
   against Nelder-Mead (``scipy.optimize.minimize``) over (log k, log c) with the box as
@@ -62,6 +63,21 @@ NM_MAX_WALL = 240.0  # s
 FREE_BOX = {"mounts.k": (5.0e4, 1.0e6), "mounts.c": (100.0, 5000.0)}
 UNCONSTRAINED = dict(max_fluctuation=None, max_static_roll=None, max_static_bounce=None,
                      isolation=False, damping_ratio=None)
+
+
+def code_version() -> str:
+    """Git commit of the code measured (``+dirty`` if src/ has uncommitted changes)."""
+    import subprocess
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root,
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
 
 
 class Clock:
@@ -248,14 +264,17 @@ def main(argv=None) -> int:
     ap.add_argument("--cases", default="a,b,c,d", help="subset of a,b,c,d")
     ap.add_argument("--max-iter", type=int, default=100, help="IPOPT cap, one speed")
     ap.add_argument("--max-iter-multi", type=int, default=60, help="IPOPT cap, case c")
-    ap.add_argument("--alternatives", action="store_true",
-                    help="case c also with aggregate=sum and with 30 intervals")
+    ap.add_argument("--no-alternatives", dest="alternatives", action="store_false",
+                    help="case c only as specified (not also with aggregate=sum and with "
+                         "30 intervals)")
     ap.add_argument("--out", type=Path, default=OUT, help=f"CSV (default {OUT})")
     args = ap.parse_args(argv)
     cases = {c.strip() for c in args.cases.split(",") if c.strip()}
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    version = code_version()
     print(f"mountopt optimize benchmark, {date.today()}, {platform.node()}, "
-          f"{os.cpu_count()} cores, casadi {ca.__version__}, load average {load:.2f}")
+          f"{os.cpu_count()} cores, casadi {ca.__version__}, code {version}, "
+          f"load average {load:.2f}")
     engine = load_engine()
     rows, lines = [], []
     t_all = time.perf_counter()
@@ -310,6 +329,8 @@ def main(argv=None) -> int:
     cols = ["case", "method", "label", "status", "iterations", "periodic_solves",
             "build_wall_s", "solve_wall_s", "total_wall_s", "objective"]
     table = pd.DataFrame(rows)
+    table["code_version"] = version
+    table["date"] = str(date.today())
     print("\n[summary]")
     with pd.option_context("display.width", 200, "display.max_columns", 20,
                            "display.float_format", "{:.4g}".format):

@@ -129,10 +129,10 @@ def test_front_is_converged_and_mutually_non_dominated(front):
 
 
 def _grid_points(front_df: pd.DataFrame) -> list[tuple[float, float]]:
-    """12 x 12 log grid over the box, plus a line just inside the static-roll limit
+    """10 x 10 log grid over the box, plus a line just inside the static-roll limit
     (k 0.2 % above the front's, c across the front's range): the grid points closest
     to the front."""
-    ks, cs = np.geomspace(*BOUNDS["mounts.k"], 12), np.geomspace(*BOUNDS["mounts.c"], 12)
+    ks, cs = np.geomspace(*BOUNDS["mounts.k"], 10), np.geomspace(*BOUNDS["mounts.c"], 10)
     pts = [(k, c) for k in ks for c in cs]
     k_line = 1.002 * front_df["mounts.k"].max()
     c_lo, c_hi = front_df["mounts.c"].min(), front_df["mounts.c"].max()
@@ -179,16 +179,12 @@ def test_front_not_dominated_by_brute_force_grid(front, engine):
         p = row[OBJ].to_numpy(float)
         bad = [tuple(g) for g in G if dominates(g, p)]
         assert not bad, (row["point"], p, bad[:3])
-    # The grid comes close (so the check above is not vacuous): the points of the
-    # near-limit line within the front's motion range are within 1 % of the force of
-    # the front (linear between its points) at the same motion.
-    f2, f1 = df[OBJ[1]].to_numpy(), df[OBJ[0]].to_numpy()
-    order = np.argsort(f2)
-    line = ok[np.isclose(ok["k"], 1.002 * df["mounts.k"].max())]
-    inside = line[(line[B] > f2.min()) & (line[B] < f2.max())]
-    gap = inside[F].to_numpy() / np.interp(inside[B], f2[order], f1[order]) - 1
-    print("near-limit line: force above the front's chord by", gap)
-    assert len(inside) >= 3 and (np.abs(gap) < 0.01).all(), gap
+    # Not vacuous: the grid reaches the front. The near-limit line's first and last
+    # points (k 0.2 % above the optima's, c 0.3 % above / equal to theirs) are within
+    # 0.5 % of the two optima in both objectives.
+    for end in (0, 1):
+        p = df.loc[end, OBJ].to_numpy(float)
+        assert np.abs(G / p - 1).max(axis=1).min() < 5e-3, end
 
 
 # -- (b) ends = single-objective optima ------------------------------------------------

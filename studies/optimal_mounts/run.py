@@ -103,6 +103,20 @@ def cases(quick: bool) -> list[Case]:
     return out
 
 
+def code_version() -> str:
+    """Git commit of the code run (``+dirty`` if src/ has uncommitted changes)."""
+    import subprocess
+
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT,
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "src"], cwd=ROOT,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
 def _jsonable(obj):
     if isinstance(obj, dict):
         return {str(k): _jsonable(v) for k, v in obj.items()}
@@ -205,6 +219,7 @@ def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
     row["active_constraints"] = ("; ".join(c["constraint"] for c in result.constraint_report
                                            if c["active"]) if ok else "")
     row["variables_at_bounds"] = "; ".join(at_bounds(result)) if ok else ""
+    row["code_version"] = code_version()
     if ok:
         plot_optimization(result, out_dir / f"{name}.png")
         forces = ", ".join(f"{m['transmitted_force_amplitude_N']:.1f}"
