@@ -12,8 +12,9 @@ timed by wrapping ``DesignProblem`` and the front's recorder; nothing in the lib
 is changed. Writes ``results/benchmarks/pareto.csv``: one row per NLP build
 (``kind = build``), per IPOPT solve (``solve``), per front point (``point``: the wall
 time from the previous row to this one -- every attempt, the periodic re-solve and
-the CSV write) and one ``total`` row per run, with the verdict against the target (a
-25-point front in <= 15 s on this machine).
+the CSV write, less any NLP build in between) and one ``total`` row per run, with the
+verdict against the target (a 25-point front in <= 15 s on this machine); ``t`` is
+the time of an event from the start of the run, s.
 """
 
 from __future__ import annotations
@@ -114,18 +115,20 @@ def run(points: int, n_intervals: int | None, expand: bool) -> list[dict]:
     rows = []
     for e in events:
         rows.append({"case": case, **e})
-    # per front point: from the previous recorded row to this one
-    rec = [e for e in events if e["kind"] == "row"]
+    # per front point: from the previous recorded row to this one, less NLP builds
+    builds = [e for e in events if e["kind"] == "build"]
     last_t = None
-    for e in rec:
+    for e in events:
+        if e["kind"] != "row":
+            continue
         if e["role"] != "front":
             last_t = e["t"]
             continue
-        rows.append({"case": case, "kind": "point", "point": e["point"],
-                     "role": "front", "wall_s": e["t"] - last_t, "iterations": e["iterations"],
-                     "success": e["converged"]})
+        built = sum(b["wall_s"] for b in builds if last_t <= b["t"] < e["t"])
+        rows.append({"case": case, "kind": "point", "point": e["point"], "role": "front",
+                     "t": e["t"], "wall_s": e["t"] - last_t - built,
+                     "iterations": e["iterations"], "success": e["converged"]})
         last_t = e["t"]
-    builds = [e for e in events if e["kind"] == "build"]
     solves = [e for e in events if e["kind"] == "solve"]
     anchors = [e for e in solves if e["role"].startswith("anchor")]
     front_pts = [r for r in rows if r["kind"] == "point"]
@@ -177,8 +180,7 @@ def main() -> None:
     rows: list[dict] = []
     for expand in ([False, True] if args.expand else [False]):
         rows += run(args.points, args.intervals, expand)
-        pd.DataFrame([{**common, **r} for r in rows]).drop(columns=["t"], errors="ignore") \
-            .to_csv(args.out, index=False)
+        pd.DataFrame([{**common, **r} for r in rows]).to_csv(args.out, index=False)
         s = rows[-1]
         print(f"{s['case']}: {s['wall_s']:.1f} s total ({s['verdict']} the {TARGET_S:.0f} s "
               f"target; load {s['load_avg_1min']:.1f})\n"
