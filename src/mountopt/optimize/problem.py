@@ -33,6 +33,8 @@ FORCE_METRICS = {
     "peak": "transmitted_force_peak_N",
     "max-mount": "max_mount_force_amplitude_N",
 }
+#: Default fluctuation limit relative to the baseline's own value.
+BASELINE_MARGIN = 1.001
 WEIGHT_TERMS = {"force": None, "block": "top_displacement_amplitude_m",
                 "fluctuation": "speed_fluctuation"}
 
@@ -208,7 +210,9 @@ class DesignProblem:
                 obj = obj + weight * (term**2 if "_order_" in name else term)
             per_op_obj.append(obj)
             if spec.max_fluctuation is not None:
-                limit = (base_metrics[j]["speed_fluctuation"]
+                # "baseline": the baseline's own value (to 0.1 %: an exactly active limit
+                # at every speed makes the multi-speed problem degenerate for IPOPT).
+                limit = (BASELINE_MARGIN * base_metrics[j]["speed_fluctuation"]
                          if spec.max_fluctuation == "baseline" else float(spec.max_fluctuation))
                 fl, _ = ex.metric("speed_fluctuation")
                 g_in.append((fl - limit) / limit)
