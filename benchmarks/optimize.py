@@ -1,15 +1,16 @@
 """Benchmark of the design optimiser (IPOPT through CasADi) on the built-in engine.
 
-Run as ``python benchmarks/optimize.py`` (about 5 minutes on 2 cores when idle;
-``--cases`` picks a subset). Prints a table and writes ``results/benchmarks/optimize.csv`` (one row
+Run as ``python benchmarks/optimize.py`` (about 5 minutes on 2 cores when idle, 9 with
+``--alternatives``; ``--cases`` picks a subset). Prints a table and writes ``results/benchmarks/optimize.csv`` (one row
 per run). Target ``min-mount-force`` (amplitude of F_A + F_B, normalised by its baseline
 value), the default constraints unless stated:
 
 * (a) ``k, c`` free at 3000 r/min -- target 2 s;
 * (b) five variables ``k, c, cw_mass, cw_angle, flywheel`` at 3000 r/min -- target 5 s;
 * (c) the five variables at 1200, 2000, 3000, 4000 r/min (``aggregate="max"``) --
-  target 20 s; also (unless ``--no-alternatives``) with ``aggregate="sum"`` and with a
-  30-interval mesh, the two usual remedies when a multi-speed problem converges poorly;
+  target 20 s; with ``--alternatives`` also with ``aggregate="sum"`` and with a
+  30-interval mesh, the two usual remedies when a multi-speed problem converges poorly
+  (the committed CSV is from a run with ``--alternatives``);
 * (d) the constraint-free one-speed problem (no fluctuation, static, isolation or
   damping-ratio constraints; box k in [5e4, 1e6] N/m, c in [1e2, 5e3] N s/m), IPOPT
   against Nelder-Mead (``scipy.optimize.minimize``) over (log k, log c) with the box as
@@ -27,8 +28,9 @@ Wall and CPU (process) time are both recorded: the machine is shared, and the CP
 is the fairer measure when other jobs compete for the cores. PASS/MISS is judged on
 wall time (what a user waits), the factor being measured / target (> 1 = slower).
 
-Every case is capped by IPOPT's ``max_iter`` (``--max-iter``; 60 for the multi-speed
-case) and an unconverged run is reported as such, with no optimum.
+Every case is capped by IPOPT's ``max_iter`` (``--max-iter``, 100; ``--max-iter-multi``,
+100, for the multi-speed case) and an unconverged run is reported as such, with no
+optimum.
 """
 
 from __future__ import annotations
@@ -263,10 +265,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark of the design optimiser.")
     ap.add_argument("--cases", default="a,b,c,d", help="subset of a,b,c,d")
     ap.add_argument("--max-iter", type=int, default=100, help="IPOPT cap, one speed")
-    ap.add_argument("--max-iter-multi", type=int, default=60, help="IPOPT cap, case c")
-    ap.add_argument("--no-alternatives", dest="alternatives", action="store_false",
-                    help="case c only as specified (not also with aggregate=sum and with "
-                         "30 intervals)")
+    ap.add_argument("--max-iter-multi", type=int, default=100, help="IPOPT cap, case c")
+    ap.add_argument("--alternatives", action="store_true",
+                    help="case c also with aggregate=sum and with 30 intervals (adds "
+                         "about 4 minutes)")
     ap.add_argument("--out", type=Path, default=OUT, help=f"CSV (default {OUT})")
     args = ap.parse_args(argv)
     cases = {c.strip() for c in args.cases.split(",") if c.strip()}

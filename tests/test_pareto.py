@@ -15,7 +15,9 @@ checked: (a) no point dominated by another or by a brute-force grid over the sam
 with the same constraints (periodic solves on the same mesh); (b) its ends equal
 ``optimize()`` with ``min:<metric>``; (c) a run interrupted after three rows and run
 again ends with the same rows; (d) CLI input errors, the plot, and the flags of failed
-and dominated rows. About 1.5-2 minutes on an idle 2-core machine.
+and dominated rows. About 100 s on 2 cores (150 s with another job running): the two
+single-objective NLPs are solved three times (the CLI run, the interrupted run and
+``optimize``) and dominate the cost.
 """
 
 from __future__ import annotations

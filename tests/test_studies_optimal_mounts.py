@@ -62,3 +62,8 @@ def test_quick_run_is_an_improvement_at_the_limits(quick_run):
     assert row["objective_optimum"] < 0.4 * row["objective_baseline"]
     assert 2e4 < row["k_N_per_m_optimum"] < 2.5e5 and 50 < row["c_Ns_per_m_optimum"] < 2000
     assert "static roll" in row["active_constraints"]
+    # ... and it is the static roll at the design speed that sits on its 0.01 rad limit;
+    # under the larger load torque at 1200 r/min the one-speed design exceeds it.
+    assert abs(abs(row["static_roll_3000_optimum_rad"]) - 0.01) < 1e-4
+    assert abs(row["static_roll_1200_optimum_rad"]) > 0.01
+    assert not row["static_roll_limit_met_at_all_review_speeds"]

@@ -6,7 +6,8 @@
    steady states on the default mesh (``mountopt.sweep.sweep``). Each row is also
    checked against the optimiser's default practitioner constraints (static roll
    <= 0.01 rad, static bounce <= 1 mm, natural frequencies <= order 1 / sqrt 2,
-   damping ratios 0.05..0.5, speed fluctuation <= the paper design's): columns
+   damping ratios 0.05..0.5, speed fluctuation <= the paper design's times
+   ``BASELINE_MARGIN``): columns
    ``static_roll_rad``, ``natural_frequency_max_Hz``, ``damping_ratio_roll``,
    ``damping_ratio_bounce``, ``feasible`` (all but the fluctuation bound) and
    ``fluctuation_ok``. Contour maps of the transmitted force F_A + F_B, mount A's
@@ -19,8 +20,8 @@
    (``mountopt.pareto.pareto_front``, 25 points), where there is a trade-off: order 1
    (20 Hz) lies above the natural frequencies (isolation), so damping lowers the block
    motion a little and raises the transmitted force a lot. The speed-fluctuation
-   bound is dropped there (at 1200 r/min it ties k to the paper's value and IPOPT
-   needs 140+ iterations per solve); its effect is reported (``fluctuation_*``).
+   bound is dropped there (the mounts change the fluctuation by less than 3e-4
+   relative; README.md); the two ends with the bound are reported (``fluctuation_*``).
 
     python studies/mount_sweeps/run.py [OUTDIR] [--quick]
 
@@ -47,6 +48,11 @@ from mountopt.model.modal import damping_ratios, natural_frequencies, static_def
 from mountopt.model.params import Params
 from mountopt.optimize import OptimizationSpec, optimize
 from mountopt.optimize.problem import lowest_excitation_order
+
+try:  # "baseline" fluctuation limit: the baseline's value times this margin
+    from mountopt.optimize.problem import BASELINE_MARGIN
+except ImportError:  # before the margin was introduced: the value itself
+    BASELINE_MARGIN = 1.0
 from mountopt.pareto import pareto_front
 from mountopt.sweep import sweep
 
@@ -108,7 +114,7 @@ def add_constraints(df: pd.DataFrame, engine) -> pd.DataFrame:
                                 and abs(bounce) <= spec.max_static_bounce and f_max <= f_lim
                                 and lo <= z_roll <= hi and lo <= z_bounce <= hi)
         cols["fluctuation_ok"].append(
-            ok and row["speed_fluctuation"] <= paper_fluct[row["speed_rpm"]] * (1 + 1e-9))
+            ok and row["speed_fluctuation"] <= paper_fluct[row["speed_rpm"]] * BASELINE_MARGIN)
     out = df.copy()
     for name, vals in cols.items():
         out[name] = vals
@@ -208,7 +214,8 @@ def optima_3000(engine, n_intervals: int | None) -> pd.DataFrame:
 
 
 def fluctuation_check(engine, n_intervals: int | None) -> dict:
-    """The 1200 r/min ends with the speed-fluctuation bound (<= the paper design's)."""
+    """The 1200 r/min ends with the default speed-fluctuation bound (<= the paper
+    design's, times ``BASELINE_MARGIN``)."""
     out = {}
     for tag, metric in (("force", F), ("motion", B)):
         t0 = time.perf_counter()
@@ -258,7 +265,7 @@ def main(out_dir=None, quick: bool = False) -> dict:
         plot_sweep_maps(df, rpm, outdir / f"sweep_{rpm:.0f}rpm.png",
                         ok_front if rpm == FRONT_RPM else None)
 
-    summary = {"quick": quick, **timings}
+    summary = {"quick": quick, "baseline_margin": BASELINE_MARGIN, **timings}
     best = best_points(df)
     pd.DataFrame(best).to_csv(outdir / "best_points.csv", index=False)
     for b in best:

@@ -24,8 +24,9 @@ Writes to ``out_dir`` (default ``results/optimal_mounts``):
 * ``summary.csv``: one row per attempt -- design values (baseline and optimum), the
   objective (baseline-normalised) baseline/optimum, the transmitted force amplitude
   (N) at each review speed baseline/optimum, with its engine orders 1 and 2, the
-  speed fluctuation at each review speed,
-  active constraints, variables at their bounds, converged, IPOPT iterations, time;
+  speed fluctuation, the load torque and the static roll under it at each review
+  speed (and whether the 0.01 rad limit holds at all of them), active constraints,
+  variables at their bounds, converged, IPOPT iterations, time, code version;
 * ``<case>.json``: ``result_to_dict`` of each attempt (the CLI's ``--json``);
 * ``<case>.png``: before/after mount forces and spectra (``plot_optimization``) of
   each converged attempt.
@@ -51,6 +52,8 @@ from mountopt.cli.optimize_cmd import result_to_dict
 from mountopt.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
+from mountopt.model.modal import static_deflection
+from mountopt.model.params import Params
 from mountopt.optimize import OptimizationSpec, optimize
 from mountopt.periodic import CollocationSolver, OperatingPoint
 from mountopt.periodic.continuation import continuation
@@ -65,6 +68,8 @@ COUNTERWEIGHT = ["cw_mass", "cw_angle"]
 FLYWHEEL = ["flywheel"]
 MAX_ITER = 150
 QUICK_INTERVALS = 30
+#: the default static-roll limit of OptimizationSpec (rad), checked at every review speed
+STATIC_ROLL_LIMIT = OptimizationSpec().max_static_roll
 #: engine orders of F_A + F_B reported at every review speed
 ORDERS_REPORTED = (1.0, 2.0)
 #: short column names of the design variables (SI units)
@@ -148,7 +153,14 @@ def review(engine, design: dict | None, n_intervals: int | None) -> list[dict]:
     params = model.params(design) if design else None
     sols = continuation(solver, [OperatingPoint.from_rpm(v) for v in REVIEW_SPEEDS],
                         params=params)
-    return [compute_metrics(s) for s in sols]
+    out = []
+    for sol in sols:
+        m = compute_metrics(sol)
+        if sol.converged:  # the static roll under this speed's load torque (a constraint)
+            phi, _ = static_deflection(Params(model.param_keys, sol.params), sol.load_torque)
+            m["static_roll_rad"] = float(phi)
+        out.append(m)
+    return out
 
 
 def at_bounds(result) -> list[str]:
@@ -163,7 +175,7 @@ def at_bounds(result) -> list[str]:
 
 
 def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
-                max_fluctuation, out_dir: Path, base_review: dict) -> dict:
+                max_fluctuation, out_dir: Path, base_review: dict, version: str) -> dict:
     spec = OptimizationSpec(target="min-mount-force", free=list(case.free),
                             speeds_rpm=list(speeds), aggregate=aggregate, max_iter=MAX_ITER,
                             max_fluctuation=max_fluctuation)
@@ -216,10 +228,22 @@ def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
                                              if ok else np.nan)
         row[f"fluctuation_{tag}_change_pct"] = 100 * (
             row[f"fluctuation_{tag}_optimum"] / row[f"fluctuation_{tag}_baseline"] - 1)
+    for j, rpm in enumerate(REVIEW_SPEEDS):
+        tag = f"{rpm:g}"
+        row[f"load_torque_{tag}_Nm"] = nb[j].get("load_torque_Nm", np.nan)
+        row[f"static_roll_{tag}_baseline_rad"] = nb[j].get("static_roll_rad", np.nan)
+        row[f"static_roll_{tag}_optimum_rad"] = (opt_review[j].get("static_roll_rad", np.nan)
+                                                 if ok else np.nan)
+    if ok:
+        worst = max(abs(row[f"static_roll_{rpm:g}_optimum_rad"]) for rpm in REVIEW_SPEEDS)
+        row["static_roll_limit_met_at_all_review_speeds"] = bool(
+            worst <= STATIC_ROLL_LIMIT * (1 + 1e-6))
+    else:
+        row["static_roll_limit_met_at_all_review_speeds"] = np.nan
     row["active_constraints"] = ("; ".join(c["constraint"] for c in result.constraint_report
                                            if c["active"]) if ok else "")
     row["variables_at_bounds"] = "; ".join(at_bounds(result)) if ok else ""
-    row["code_version"] = code_version()
+    row["code_version"] = version
     if ok:
         plot_optimization(result, out_dir / f"{name}.png")
         forces = ", ".join(f"{m['transmitted_force_amplitude_N']:.1f}"
@@ -238,6 +262,7 @@ def main(out_dir=None, quick: bool = False) -> dict:
     out_dir = Path(out_dir) if out_dir is not None else OUT_DIR
     out_dir.mkdir(parents=True, exist_ok=True)
     engine = load_engine()
+    version = code_version()  # the code imported by this run (read once, at its start)
     base_review: dict = {}
     rows = []
     for case in cases(quick):
@@ -249,7 +274,8 @@ def main(out_dir=None, quick: bool = False) -> dict:
                 base_review[a["n_intervals"]] = review(engine, None, a["n_intervals"])
             name = case.name + (f"_{a['tag']}" if a["tag"] else "")
             row = run_attempt(engine, case, name, a["speeds"], a["aggregate"],
-                              a["n_intervals"], a["max_fluctuation"], out_dir, base_review)
+                              a["n_intervals"], a["max_fluctuation"], out_dir, base_review,
+                              version)
             rows.append(row)
             pd.DataFrame(rows).to_csv(out_dir / "summary.csv", index=False)
             if row["converged"]:
