@@ -57,8 +57,17 @@ class Mounts(_Section):
     spacing: float = Field(gt=0, description="m, distance between mounts A and B (D)")
     k_b: float | None = Field(None, gt=0, description="N/m, mount B stiffness if not k")
     c_b: float | None = Field(None, ge=0, description="N s/m, mount B damping if not c")
-    k_lateral: float = Field(250000.0, gt=0, description="N/m, lateral stiffness per mount")
-    c_lateral: float = Field(2000.0, ge=0, description="N s/m, lateral damping per mount")
+    k_lateral: float = Field(250000.0, gt=0,
+                             description="N/m, lateral stiffness of mount A (B too unless "
+                                         "k_lateral_b); used when model.lateral")
+    c_lateral: float = Field(2000.0, ge=0,
+                             description="N s/m, lateral damping of mount A (B too unless "
+                                         "c_lateral_b); used when model.lateral")
+    k_lateral_b: float | None = Field(None, gt=0, description="N/m, mount B lateral stiffness")
+    c_lateral_b: float | None = Field(None, ge=0, description="N s/m, mount B lateral damping")
+    height: float = Field(0.0, ge=-2.0, le=2.0,
+                          description="m, height of both mounts above the crank centre: the "
+                                      "lateral forces' moment arm about it (0: the paper)")
 
 
 class Geometry(_Section):

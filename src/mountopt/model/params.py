@@ -20,7 +20,8 @@ class Params(Mapping):
     """Read-only ``{engine key: expression}`` over a parameter vector.
 
     Derived entries: ``mounts.k_b``/``mounts.c_b`` follow ``mounts.k``/``mounts.c``
-    when the engine does not set them.
+    (and ``mounts.k_lateral_b``/``mounts.c_lateral_b`` follow ``mounts.k_lateral``/
+    ``mounts.c_lateral``) when the engine does not set them.
     """
 
     def __init__(self, keys: list[str], vector: ca.SX | ca.MX | np.ndarray):
@@ -29,6 +30,8 @@ class Params(Mapping):
         self._d = {k: vector[i] for i, k in enumerate(keys)}
         self._d.setdefault("mounts.k_b", self._d["mounts.k"])
         self._d.setdefault("mounts.c_b", self._d["mounts.c"])
+        self._d.setdefault("mounts.k_lateral_b", self._d["mounts.k_lateral"])
+        self._d.setdefault("mounts.c_lateral_b", self._d["mounts.c_lateral"])
 
     def __getitem__(self, key: str):
         return self._d[key]
