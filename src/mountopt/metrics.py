@@ -23,10 +23,28 @@ FORCE_SIGNALS = {
     "mount_b_force": "mount_b_force_N",
     "transmitted_force": "transmitted_force_N",
 }
+#: ... and those of a model with lateral block motion (``model.lateral``).
+LATERAL_FORCE_SIGNALS = {
+    "mount_a_lateral_force": "mount_a_lateral_force_N",
+    "mount_b_lateral_force": "mount_b_lateral_force_N",
+    "transmitted_lateral_force": "transmitted_lateral_force_N",
+    "lateral_free_force": "lateral_free_force_N",
+}
 SPECTRUM_SIGNALS = {
     **FORCE_SIGNALS, "roll": "roll_rad", "bounce": "bounce_m",
     "top_lateral": "top_lateral_m", "top_vertical": "top_vertical_m",
 }
+LATERAL_SPECTRUM_SIGNALS = {**LATERAL_FORCE_SIGNALS, "lateral": "lateral_m"}
+
+
+def force_signals(lateral: bool) -> dict[str, str]:
+    """Force signals of a 3-DOF (``lateral`` False) or 4-DOF model."""
+    return {**FORCE_SIGNALS, **(LATERAL_FORCE_SIGNALS if lateral else {})}
+
+
+def spectrum_signals(lateral: bool) -> dict[str, str]:
+    """Signals whose engine-order spectra are reported."""
+    return {**SPECTRUM_SIGNALS, **(LATERAL_SPECTRUM_SIGNALS if lateral else {})}
 
 
 def amplitude(values: np.ndarray) -> float:
@@ -75,6 +93,7 @@ def compute_metrics(sol: PeriodicSolution, spectra: bool = True) -> dict:
     if not sol.converged:
         return out
     samples = sol.samples()
+    lateral = "lateral_m" in samples
     omega = samples["crank_speed_rad_s"].to_numpy()
     mean_speed = sol.mean_speed
     mean = sol.time_mean
@@ -96,7 +115,7 @@ def compute_metrics(sol: PeriodicSolution, spectra: bool = True) -> dict:
     out["top_lateral_amplitude_m"] = amplitude(samples["top_lateral_m"].to_numpy())
     out["top_vertical_amplitude_m"] = amplitude(samples["top_vertical_m"].to_numpy())
     out["top_displacement_amplitude_m"] = top_displacement_amplitude(sol)
-    for name, col in FORCE_SIGNALS.items():
+    for name, col in force_signals(lateral).items():
         v = samples[col].to_numpy()
         m = mean(v)
         out[f"{name}_mean_N"] = m
@@ -106,12 +125,23 @@ def compute_metrics(sol: PeriodicSolution, spectra: bool = True) -> dict:
         out[f"{name}_peak_N"] = float(np.max(np.abs(v)))
     out["max_mount_force_amplitude_N"] = max(out["mount_a_force_amplitude_N"],
                                              out["mount_b_force_amplitude_N"])
+    if lateral:
+        v = samples["lateral_m"].to_numpy()
+        out["lateral_mean_m"] = mean(v)
+        out["lateral_amplitude_m"] = amplitude(v)
+        fv, fl = (samples[c].to_numpy() for c in
+                  ("transmitted_force_N", "transmitted_lateral_force_N"))
+        # The transmitted force as a vector in the crank plane (docs/metrics.md).
+        out["transmitted_force_vector_rms_N"] = float(np.hypot(
+            out["transmitted_force_rms_N"], out["transmitted_lateral_force_rms_N"]))
+        out["transmitted_force_vector_amplitude_N"] = float(np.max(np.hypot(
+            fv - out["transmitted_force_mean_N"], fl - out["transmitted_lateral_force_mean_N"])))
     torque = samples["crank_inertia_torque_Nm"].to_numpy()
     out["crank_torque_min_Nm"] = float(torque.min())
     out["crank_torque_max_Nm"] = float(torque.max())
     out["crank_torque_range_Nm"] = float(np.ptp(torque))
     if spectra:
-        for name, col in SPECTRUM_SIGNALS.items():
+        for name, col in spectrum_signals(lateral).items():
             amps = order_spectrum(sol, samples[col].to_numpy())
             for order, a in zip(ORDERS, amps, strict=True):
                 out[f"{name}_order_{order:g}"] = float(a)

@@ -14,11 +14,16 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from .model import STATE_NAMES, EngineModel
+from .model import EngineModel
 
-SIM_COLUMNS = {  # output table columns -> (source, index or name)
+SIM_COLUMNS = {  # output table columns -> state index (3-DOF model)
     "crank_angle_rad": 0, "roll_rad": 1, "bounce_m": 2,
     "crank_speed_rad_s": 3, "roll_rate_rad_s": 4, "bounce_rate_m_s": 5,
+}
+LATERAL_SIM_COLUMNS = {  # ... and with model.lateral
+    "crank_angle_rad": 0, "roll_rad": 1, "bounce_m": 2, "lateral_m": 3,
+    "crank_speed_rad_s": 4, "roll_rate_rad_s": 5, "bounce_rate_m_s": 6,
+    "lateral_rate_m_s": 7,
 }
 
 
@@ -49,7 +54,7 @@ class Simulator:
     def __init__(self, model: EngineModel, rtol: float = 1e-8, atol: float = 1e-10):
         self.model = model
         self.rtol, self.atol = rtol, atol
-        x = ca.SX.sym("x", 6)
+        x = ca.SX.sym("x", model.n_x)
         pu = ca.SX.sym("pu", len(model.p0) + 2)
         dt = ca.SX.sym("dt")
         f = model.dynamics(x, pu[:-2], pu[-2:])
@@ -75,7 +80,7 @@ class Simulator:
 
     def advance(self, x0: np.ndarray, duration: float, p: np.ndarray, u: np.ndarray,
                 n_out: int) -> np.ndarray:
-        """States at ``n_out`` equal steps over ``duration`` s (shape (n_out, 6))."""
+        """States at ``n_out`` equal steps over ``duration`` s (shape (n_out, n_x))."""
         pu = np.concatenate([p, u])
         res = self._grid(n_out)(x0=x0, p=np.concatenate([pu, [duration]]))
         return np.array(res["xf"]).T
@@ -143,7 +148,7 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     p = model.p0 if params is None else np.asarray(params, float)
     e = model.engine
     ms = e.operation.startup_moment
-    x0 = np.zeros(6)
+    x0 = np.zeros(model.n_x)
     t_up, x_up = sim.until_angle(x0, e.operation.startup_angle, p, np.array([0.0, ms]),
                                  dt_out)
     t_s, x_s = t_up[-1], x_up[-1]
@@ -175,7 +180,7 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     Y = np.vstack([sim.outputs(X[:n_up - 1], p, np.array([0.0, ms])),
                    _outputs_blocks(sim, X[n_up - 1:], p, M_q[n_up - 1:])])
     table = pd.DataFrame({"time_s": time})
-    for name, i in SIM_COLUMNS.items():
+    for name, i in (LATERAL_SIM_COLUMNS if model.lateral else SIM_COLUMNS).items():
         table[name] = X[:, i]
     table["load_torque_Nm"] = M_q
     for j, name in enumerate(model.output_names):
@@ -183,7 +188,7 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     return SimulationResult(table=table, startup_end_s=t_s, load_torque_Nm=load_torque,
                             load_at_s=load_at,
                             settings={"rtol": rtol, "atol": atol, "dt_out": dt_out,
-                                      "states": STATE_NAMES})
+                                      "states": model.state_names})
 
 
 def _outputs_blocks(sim: Simulator, X: np.ndarray, p: np.ndarray, M_q: np.ndarray

@@ -1,5 +1,14 @@
 """The engine model: physics as pure CasADi expressions, assembled in :mod:`.system`."""
 
-from .system import FORMULATIONS, OUTPUTS, STATE_NAMES, EngineModel, build_model
+from .system import (
+    FORMULATIONS,
+    LATERAL_OUTPUTS,
+    LATERAL_STATE_NAMES,
+    OUTPUTS,
+    STATE_NAMES,
+    EngineModel,
+    build_model,
+)
 
-__all__ = ["FORMULATIONS", "OUTPUTS", "STATE_NAMES", "EngineModel", "build_model"]
+__all__ = ["FORMULATIONS", "LATERAL_OUTPUTS", "LATERAL_STATE_NAMES", "OUTPUTS",
+           "STATE_NAMES", "EngineModel", "build_model"]

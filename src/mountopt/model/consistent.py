@@ -7,7 +7,9 @@ pins), conrod rotation (``I_B``) and counterweights (point masses) is written ex
 mounts enter through their potential and Rayleigh dissipation; gas, friction, load and
 start-up act through their virtual work. Nothing is linearised except the mounts'
 small-angle displacement ``y +/- (D/2) phi``, so with friction, damping, gas and load
-off the total energy is conserved. See docs/model.md.
+off the total energy is conserved. With ``model.lateral`` ``q`` has a fourth entry,
+the block's lateral translation ``x`` (+right): the crank centre is at ``(x, y)``, and
+the mounts' lateral springs and dampers enter like the vertical ones. See docs/model.md.
 """
 
 from __future__ import annotations
@@ -17,7 +19,12 @@ import casadi as ca
 from .counterweights import counterweight_position
 from .cylinders import Cylinder
 from .friction import piston_friction
-from .mounts import mount_forces, mount_potential
+from .mounts import (
+    lateral_mount_forces,
+    lateral_mount_potential,
+    mount_forces,
+    mount_potential,
+)
 from .params import Params
 
 
@@ -35,11 +42,12 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
     (N, +u) implied by ``qdd``.
     """
     phi, y = q[1], q[2]
+    lateral = q.numel() == 4
     l = P["geometry.conrod_length"]
     m_p, I_B = P["masses.reciprocating"], P["masses.conrod_inertia"]
     m_u = P["counterweights.mass"]
     eps = P["model.friction_smoothing"]
-    crank_centre = ca.vertcat(0, y)
+    crank_centre = ca.vertcat(q[3] if lateral else 0, y)
 
     def vel(r):
         return ca.jtimes(r, q, qd)
@@ -48,7 +56,7 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
         v = vel(r)
         return ca.jtimes(v, q, qd) + ca.jacobian(r, q) @ qdd
 
-    T = (0.5 * P["masses.block_mass"] * qd[2] ** 2
+    T = (0.5 * P["masses.block_mass"] * ca.sumsqr(qd[2:])
          + 0.5 * P["masses.block_roll_inertia"] * qd[1] ** 2
          + 0.5 * P["masses.crank_flywheel_inertia"] * (qd[0] + qd[1]) ** 2)
     pistons, weights = [], []
@@ -71,6 +79,19 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
     damp_a = f_a + k_a * (y + D / 2 * phi)
     damp_b = f_b + k_b * (y - D / 2 * phi)
     Q = ca.vertcat(0, D / 2 * (damp_a - damp_b), damp_a + damp_b)
+    extra = {}
+    if lateral:
+        h = P["mounts.height"]
+        kx_a, kx_b = P["mounts.k_lateral"], P["mounts.k_lateral_b"]
+        V += lateral_mount_potential(q[3], phi, h, kx_a, kx_b)
+        fx_a, fx_b = lateral_mount_forces(q[3], phi, qd[3], qd[1], h, kx_a,
+                                          P["mounts.c_lateral"], kx_b, P["mounts.c_lateral_b"])
+        damp_x = fx_a + fx_b + (kx_a + kx_b) * (q[3] - h * phi)
+        Q = ca.vertcat(Q, damp_x)
+        Q[1] += -h * damp_x
+        # Mass that moves rigidly with the block sideways: body, pistons, counterweights.
+        extra = {"mount_a_lateral_force": fx_a, "mount_b_lateral_force": fx_b,
+                 "lateral_mass": P["masses.block_mass"] + len(cyls) * (m_p + m_u)}
 
     frictions = []
     for c, n_guess in zip(cyls, side_guess, strict=True):
@@ -108,6 +129,6 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
         power += -f * c.s_dot + P["friction.big_end_bearing"] * (qd[0] + c.beta_dot) ** 2
     internals = {
         "mount_a_force": f_a, "mount_b_force": f_b, "piston_frictions": frictions,
-        "friction_power": power, "kinetic_energy": T, "potential_energy": V,
+        "friction_power": power, "kinetic_energy": T, "potential_energy": V, **extra,
     }
     return residual, sides, internals

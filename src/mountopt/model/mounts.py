@@ -25,3 +25,31 @@ def mount_potential(y: Expr, phi: Expr, D: Expr, k_a: Expr, k_b: Expr) -> Expr:
     """Elastic energy (J) stored in the two mounts."""
     y_a, y_b = mount_displacements(y, phi, D)
     return 0.5 * k_a * y_a**2 + 0.5 * k_b * y_b**2
+
+
+def lateral_mount_displacement(x: Expr, phi: Expr, height: Expr) -> Expr:
+    """Rightward displacement (m) of both mount points: ``x - h phi`` (small roll).
+
+    The mounts sit ``h = mounts.height`` above the crank centre; a counter-clockwise
+    roll moves a point above the centre to the left.
+    """
+    return x - height * phi
+
+
+def lateral_mount_forces(x: Expr, phi: Expr, x_dot: Expr, phi_dot: Expr, height: Expr,
+                         k_a: Expr, c_a: Expr, k_b: Expr, c_b: Expr
+                         ) -> tuple[Expr, Expr]:
+    """Lateral forces (N) of mounts A and B **on the block**, positive right (+X).
+
+    ``F_Ax = -k_A,lat (x - h phi) - c_A,lat (x' - h phi')``; their moment about the
+    crank centre is ``-h (F_Ax + F_Bx)`` (counter-clockwise positive).
+    """
+    d = lateral_mount_displacement(x, phi, height)
+    v = lateral_mount_displacement(x_dot, phi_dot, height)
+    return -k_a * d - c_a * v, -k_b * d - c_b * v
+
+
+def lateral_mount_potential(x: Expr, phi: Expr, height: Expr, k_a: Expr, k_b: Expr) -> Expr:
+    """Elastic energy (J) of the two mounts' lateral springs."""
+    d = lateral_mount_displacement(x, phi, height)
+    return 0.5 * (k_a + k_b) * d**2

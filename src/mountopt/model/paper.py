@@ -14,22 +14,30 @@ relative to the block. What the paper does, and this function keeps:
   reactions and the starter reaction;
 * bounce (23) with ``m_e``: conrod forces, gas and crankcase forces on the head,
   piston friction reactions, counterweight centrifugal forces ``m_u R_u theta'^2``.
+
+With ``model.lateral`` (not in the paper) ``q`` has a fourth entry, the block's
+lateral translation ``x``, written in the same spirit (docs/model.md, section 12):
+``(m_e + n m_p) x'' = sum of the counterweights' horizontal centrifugal forces +
+F_Ax + F_Bx`` (the pistons ride with the block sideways; their liner reaction's roll
+moment is neglected like the paper's other horizontal piston inertia), and the
+lateral mount forces add ``-h (F_Ax + F_Bx)`` to the roll moment.
 """
 
 from __future__ import annotations
 
 import casadi as ca
 
-from .counterweights import counterweight_vertical_force
+from .counterweights import counterweight_lateral_force, counterweight_vertical_force
 from .cylinders import Cylinder
 from .friction import piston_friction
-from .mounts import mount_forces
+from .mounts import lateral_mount_forces, mount_forces
 from .params import Params
 
 
 def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cylinder],
               P: Params, load: ca.SX, startup: ca.SX) -> tuple[ca.SX, list, dict]:
-    """Residual of eqs (19), (20), (23), affine in qdd for a fixed side-force guess.
+    """Residual of eqs (19), (20), (23) (and the lateral equation when ``q`` has four
+    entries), affine in qdd for a fixed side-force guess.
 
     Returns ``(residual, side_forces(qdd), internals)`` like the consistent formulation.
     """
@@ -74,16 +82,30 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
                             P["mounts.c"], P["mounts.k_b"], P["mounts.c_b"])
     roll_rhs += P["mounts.spacing"] / 2 * (f_a - f_b)
     bounce_rhs += f_a + f_b
+    lateral = {}
+    if q.numel() == 4:
+        fx_a, fx_b = lateral_mount_forces(
+            q[3], phi, qd[3], qd[1], P["mounts.height"], P["mounts.k_lateral"],
+            P["mounts.c_lateral"], P["mounts.k_lateral_b"], P["mounts.c_lateral_b"])
+        roll_rhs += -P["mounts.height"] * (fx_a + fx_b)
+        free = sum(counterweight_lateral_force(
+            c.theta + phi, P["counterweights.mass"], P["counterweights.radius"],
+            P["counterweights.angle"], qd[0]) for c in cyls)
+        m_lat = P["masses.block_mass"] + len(cyls) * m_p
+        lateral = {"mount_a_lateral_force": fx_a, "mount_b_lateral_force": fx_b,
+                   "lateral_mass": m_lat}
     residual = ca.vertcat(
         P["masses.crank_flywheel_inertia"] * qdd[0] - crank_rhs,
         P["masses.block_roll_inertia"] * qdd[1] - roll_rhs,
         P["masses.block_mass"] * qdd[2] - bounce_rhs,
     )
+    if lateral:
+        residual = ca.vertcat(residual, m_lat * qdd[3] - (free + fx_a + fx_b))
     power = C_m * qd[0] ** 2
     for c, f, M_n in zip(cyls, frictions, big_end, strict=True):
         power += -f * c.s_dot + M_n * qd[0]
     internals = {
         "mount_a_force": f_a, "mount_b_force": f_b, "piston_frictions": frictions,
-        "friction_power": power,
+        "friction_power": power, **lateral,
     }
     return residual, sides, internals

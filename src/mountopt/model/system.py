@@ -1,8 +1,10 @@
 """Assemble the engine model: CasADi Functions for the dynamics and every output.
 
-State ``x = (theta, phi, y, theta_dot, phi_dot, y_dot)`` (rad, rad, m, rad/s, rad/s,
-m/s); inputs ``u = (load_torque, startup_moment)`` (N m); parameters ``p`` = every
-numeric engine value in :func:`mountopt.model.params.parameter_keys` order.
+State ``x = (q, q_dot)`` with ``q = (theta, phi, y)`` (rad, rad, m) or, with
+``model.lateral``, ``q = (theta, phi, y, x)`` (x: lateral translation of the crank
+centre, m, +right); inputs ``u = (load_torque, startup_moment)`` (N m); parameters
+``p`` = every numeric engine value in :func:`mountopt.model.params.parameter_keys`
+order.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from .params import Params, parameter_keys, parameter_values
 
 FORMULATIONS = {"paper": paper.equations, "consistent": consistent.equations}
 STATE_NAMES = ("theta", "phi", "y", "theta_dot", "phi_dot", "y_dot")
+LATERAL_STATE_NAMES = ("theta", "phi", "y", "x", "theta_dot", "phi_dot", "y_dot", "x_dot")
 INPUT_NAMES = ("load_torque", "startup_moment")
 
 #: Model outputs (name -> unit); defined once here, used by every solver and table.
@@ -42,6 +45,15 @@ OUTPUTS = {
     "phi_ddot": "rad/s^2",
     "y_ddot": "m/s^2",
 }
+#: Outputs added by ``model.lateral``. The free force is the lateral force the crank
+#: train exerts on the block, ``M_lat x'' - (F_Ax + F_Bx)`` (docs/model.md, section 12).
+LATERAL_OUTPUTS = {
+    "mount_a_lateral_force_N": "N",
+    "mount_b_lateral_force_N": "N",
+    "transmitted_lateral_force_N": "N",
+    "lateral_free_force_N": "N",
+    "x_ddot": "m/s^2",
+}
 
 
 @dataclass
@@ -59,6 +71,21 @@ class EngineModel:
     outputs: ca.Function
     energy: ca.Function | None = None
     output_names: list[str] = field(default_factory=lambda: list(OUTPUTS))
+    state_names: tuple[str, ...] = STATE_NAMES
+
+    @property
+    def n_q(self) -> int:
+        """Degrees of freedom: 3, or 4 with ``model.lateral``."""
+        return len(self.state_names) // 2
+
+    @property
+    def n_x(self) -> int:
+        """State dimension ``2 n_q``."""
+        return len(self.state_names)
+
+    @property
+    def lateral(self) -> bool:
+        return self.n_q == 4
 
     def params(self, overrides: dict[str, float] | None = None) -> np.ndarray:
         """Parameter vector with ``{engine key: value}`` overrides applied."""
@@ -94,12 +121,15 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
         fopts.update({"jit": True, "compiler": "shell", "jit_temp_suffix": True,
                       "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep}})
     keys = parameter_keys(engine)
-    x = ca.SX.sym("x", 6)
+    lateral = engine.model.lateral
+    names = LATERAL_STATE_NAMES if lateral else STATE_NAMES
+    n_q = len(names) // 2
+    x = ca.SX.sym("x", 2 * n_q)
     p = ca.SX.sym("p", len(keys))
     u = ca.SX.sym("u", 2)
     P = Params(keys, p)
-    q, qd = x[:3], x[3:]
-    qdd = ca.SX.sym("qdd", 3)
+    q, qd = x[:n_q], x[n_q:]
+    qdd = ca.SX.sym("qdd", n_q)
     gas_a, gas_b = engine.gas_coefficients()
     equations = FORMULATIONS[engine.model.formulation]
     cyls = cylinders(q[0], qd[0], qdd[0], P, gas_a, gas_b)
@@ -107,7 +137,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     def solve(side_guess):
         res, sides, internals = equations(q, qd, qdd, side_guess, cyls, P, u[0], u[1])
         J = ca.jacobian(res, qdd)
-        acc = ca.solve(J, -ca.substitute(res, qdd, ca.DM.zeros(3)))
+        acc = ca.solve(J, -ca.substitute(res, qdd, ca.DM.zeros(n_q)))
         subs = [ca.substitute(s, qdd, acc) for s in sides]
         return acc, subs, internals, sides
 
@@ -135,13 +165,22 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
         "piston_friction_1_N": internals["piston_frictions"][0],
         "piston_friction_2_N": internals["piston_frictions"][1],
         "friction_power_W": internals["friction_power"],
-        "top_lateral_m": -h * ca.sin(phi),
+        "top_lateral_m": (q[3] if lateral else 0) - h * ca.sin(phi),
         "top_vertical_m": y + h * (ca.cos(phi) - 1),
         "theta_ddot": acc[0],
         "phi_ddot": acc[1],
         "y_ddot": acc[2],
     }
     assert list(out) == list(OUTPUTS)
+    if lateral:
+        fx = internals["mount_a_lateral_force"] + internals["mount_b_lateral_force"]
+        out.update({
+            "mount_a_lateral_force_N": internals["mount_a_lateral_force"],
+            "mount_b_lateral_force_N": internals["mount_b_lateral_force"],
+            "transmitted_lateral_force_N": fx,
+            "lateral_free_force_N": internals["lateral_mass"] * acc[3] - fx,
+            "x_ddot": acc[3],
+        })
     xdot = ca.vertcat(qd, acc)
     dynamics = ca.Function("dynamics", [x, p, u], [xdot], ["x", "p", "u"], ["xdot"],
                            fopts)
@@ -153,4 +192,5 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
                                                 + internals["potential_energy"]],
                              ["x", "p"], ["E"])
     return EngineModel(engine=engine, param_keys=keys, p0=parameter_values(engine, keys),
-                       dynamics=dynamics, outputs=outputs, energy=energy)
+                       dynamics=dynamics, outputs=outputs, energy=energy,
+                       output_names=list(out), state_names=names)

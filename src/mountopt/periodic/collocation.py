@@ -1,8 +1,9 @@
 """Periodic steady state by direct collocation in crank angle.
 
 With the crank angle as independent variable (d/dt = theta_dot d/dtheta) the period
-in theta is fixed at 4 pi. Unknowns: the five states z = (phi, y, theta_dot,
-phi_dot, y_dot) at the mesh and collocation points of ``n_intervals`` equal intervals
+in theta is fixed at 4 pi. Unknowns: the states other than theta, z = (phi, y,
+theta_dot, phi_dot, y_dot) (with ``model.lateral`` also x and x_dot, in the model's
+state order), and the time t at the mesh and collocation points of ``n_intervals`` equal intervals
 (Radau or Legendre points of ``degree``) plus the load torque (speed given) -- the
 cycle time T = integral dtheta / theta_dot is fixed by the target speed. Equations:
 collocation, continuity, periodicity z(4 pi) = z(0) and the speed condition. Solved
@@ -69,7 +70,11 @@ class CollocationSolver:
         C, D, B = (np.array(m) for m in ca.collocation_coeff(tau))
         self.tau = np.array(tau)
         self.h = CYCLE / n_intervals
-        nz, N, d = 6, n_intervals, degree
+        # z = (states without theta, time t): time is the last row, crank speed row
+        # n_q - 1; the model's state order is kept.
+        nz, N, d = model.n_x, n_intervals, degree
+        self.nz, self._iw = nz, model.n_q - 1
+        nm = nz - 1  # mechanical rows of z
         # Unknown layout: per interval [z_k (start), z_k1..z_kd], then M_Q (or T).
         self.n_per = nz * (d + 1)
         self.n_w = self.n_per * N + 1
@@ -110,19 +115,19 @@ class CollocationSolver:
         self._g: dict[str, ca.MX] = {}
         for mode in ("speed", "load"):
             load = unknown if mode == "speed" else target
-            X = ca.vertcat(ca.DM(theta_col).T, Zc[:5, :])
+            X = ca.vertcat(ca.DM(theta_col).T, Zc[:nm, :])
             U = ca.vertcat(ca.repmat(load, 1, N * d), ca.DM.zeros(1, N * d))
             xdot = fmap(X, ca.repmat(p, 1, N * d), U)
-            omega = Zc[2, :]
-            # Time is the sixth state (dt/dtheta = 1/omega): keeps the Jacobian banded.
+            omega = Zc[self._iw, :]
+            # Time is the last row of z (dt/dtheta = 1/omega): keeps the Jacobian banded.
             dz = ca.vertcat(xdot[1:, :], ca.DM.ones(1, N * d)) / ca.repmat(omega, nz, 1)
             col = (Z @ Mc - self.h * dz) * ca.repmat(inv_scale, 1, N * d)
-            # Periodic in the five mechanical states; time runs from 0 to T.
+            # Periodic in the mechanical states; time runs from 0 to T.
             period = target if mode == "speed" else unknown
             wrap = ca.DM.zeros(nz, N)
-            wrap[5, N - 1] = 1.0
+            wrap[nm, N - 1] = 1.0
             cont = (Z @ Md - period * wrap) * ca.repmat(inv_scale, 1, N)
-            g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[5, 0] / self._time_scale)
+            g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[nm, 0] / self._time_scale)
             self._g[mode] = g
         # Reporting samples: Gauss-Legendre points of each interval, values obtained
         # from those at the interval's nodes by the interval's Lagrange polynomial.
@@ -151,7 +156,7 @@ class CollocationSolver:
         self.sample_weights = np.tile(w_s * self.h, N)
         # Node states as functions of the unknowns (for NLPs using this transcription).
         self.nodes_function = ca.Function(
-            "nodes", [w], [ca.vertcat(ca.DM(self.theta_nodes).T, Z[:5, :]), Z[5, :], w[-1]],
+            "nodes", [w], [ca.vertcat(ca.DM(self.theta_nodes).T, Z[:nm, :]), Z[nm, :], w[-1]],
             ["w"], ["x", "t", "last"])
 
     def to_samples(self, node_values: np.ndarray) -> np.ndarray:
@@ -185,13 +190,13 @@ class CollocationSolver:
 
     def variable_scale(self) -> np.ndarray:
         """Typical magnitude of each unknown (for scaling NLP variables to order one)."""
-        z = np.array([1e-3, 1e-4, 300.0, 0.1, 0.01, 0.04])
+        z = _z_scale(self.model)
         return np.concatenate([np.tile(z, (self.d + 1) * self.N), [30.0]])
 
     @staticmethod
     def _scales(model: EngineModel) -> ca.DM:
         """Residual scaling so Newton's tolerance means the same for every state."""
-        return ca.DM([1e-3, 1e-4, 300.0, 0.1, 0.01, 0.04]) / 300.0
+        return ca.DM(_z_scale(model)) / 300.0
 
     _time_scale = 0.04 / 300.0
 
@@ -204,17 +209,18 @@ class CollocationSolver:
         k = p[keys.index("mounts.k")]
         D = p[keys.index("mounts.spacing")]
         phi0 = -load / (2 * k * (D / 2) ** 2)
-        z = np.array([phi0, 0.0, omega, 0.0, 0.0, 0.0])
+        z = np.zeros(self.nz)
+        z[0], z[self._iw] = phi0, omega
         w = np.tile(z, (self.d + 1) * self.N)
-        w[5::6] = self.theta_nodes / omega
+        w[self.nz - 1::self.nz] = self.theta_nodes / omega
         last = load if op.is_speed else CYCLE / omega
         return np.concatenate([w, [last]])
 
     def _load_guess(self, p: np.ndarray, omega: float) -> float:
         """Mean gas torque minus mean friction torque at constant speed (N m)."""
         th = np.linspace(0, CYCLE, 721)[:-1]
-        X = np.vstack([th, np.zeros((2, th.size)), np.full(th.size, omega),
-                       np.zeros((2, th.size))])
+        X = np.zeros((self.model.n_x, th.size))
+        X[0], X[self.model.n_q] = th, omega
         Y = np.array(self.model.outputs.map(th.size)(X, p, np.zeros((2, th.size))))
         names = self.model.output_names
         gas = Y[names.index("gas_torque_Nm")].mean()
@@ -246,7 +252,7 @@ class CollocationSolver:
         res = float(np.max(np.abs(np.array(resf(w, p, target)))))
         ok = bool(stats.get("success", False)) and np.all(np.isfinite(w)) and res < 1e3 * (
             self.tol)
-        omega = w[:-1].reshape(-1, 6)[:, 2]
+        omega = w[:-1].reshape(-1, self.nz)[:, self._iw]
         if ok and np.any(omega <= 0):
             ok, msg = False, "crank speed reached zero or reversed within the cycle"
         else:
@@ -262,8 +268,8 @@ class CollocationSolver:
         return self._package(w, p, op, ok, msg, stats.get("iter_count", -1), res, elapsed)
 
     def _package(self, w, p, op, ok, msg, iters, res, elapsed) -> PeriodicSolution:
-        Z = w[:-1].reshape(-1, 6)  # rows: all nodes (starts and collocation points)
-        node_states = np.column_stack([self.theta_nodes, Z[:, :5]])
+        Z = w[:-1].reshape(-1, self.nz)  # rows: all nodes (starts and collocation points)
+        node_states = np.column_stack([self.theta_nodes, Z[:, :-1]])
         if op.is_speed:
             load, period = w[-1], CYCLE / op.speed_rad_s
         else:
@@ -274,7 +280,7 @@ class CollocationSolver:
         with np.errstate(all="ignore"):
             states = self.to_samples(node_states)
             states[:, 0] = theta
-            t = self.to_samples(Z[:, 5:6])[:, 0]
+            t = self.to_samples(Z[:, -1:])[:, 0]
             # Outputs evaluated at each interpolated sample state, so that every row
             # of the table is consistent with its own state.
             if getattr(self, "_outputs_map", None) is None:
@@ -291,6 +297,12 @@ class CollocationSolver:
             residual=res, solve_time=elapsed, raw=w,
             settings={"n_intervals": self.N, "degree": self.d, "scheme": self.scheme,
                       "tol": self.tol, "samples_per_interval": len(theta) // self.N})
+
+
+def _z_scale(model: EngineModel) -> np.ndarray:
+    """Typical magnitudes of z = (phi, y, [x], theta_dot, phi_dot, y_dot, [x_dot], t)."""
+    lat = [1e-4] if model.lateral else []
+    return np.array([1e-3, 1e-4, *lat, 300.0, 0.1, 0.01, *([0.01] if lat else []), 0.04])
 
 
 def _triplet(rows: list, cols: list, vals: list, n_rows: int, n_cols: int) -> ca.DM:

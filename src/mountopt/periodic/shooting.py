@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from ..model import EngineModel
+from .collocation import _z_scale
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_SAMPLES = 720
@@ -44,17 +45,21 @@ class ShootingSolver:
         self.model, self.n_samples, self.tol = model, n_samples, tol
         self.rtol, self.atol = rtol, atol
         theta = ca.SX.sym("theta")
-        z = ca.SX.sym("z", 6)  # phi, y, omega, phi_dot, y_dot, t
+        # z = (states without theta, time): phi, y, [x], omega, phi_dot, y_dot, [x_dot], t
+        nz = model.n_x
+        nm, iw = nz - 1, model.n_q - 1
+        self._nm, self._iw = nm, iw
+        z = ca.SX.sym("z", nz)
         pl = ca.SX.sym("pl", len(model.p0) + 1)  # parameters, load torque
-        x = ca.vertcat(theta, z[:5])
+        x = ca.vertcat(theta, z[:nm])
         xdot = model.dynamics(x, pl[:-1], ca.vertcat(pl[-1], 0))
-        rhs = ca.vertcat(xdot[1:], 1) / z[2]
+        rhs = ca.vertcat(xdot[1:], 1) / z[iw]
         dae = {"t": theta, "x": z, "p": pl, "ode": rhs}
         opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000}
         self._cycle = ca.integrator("cycle", "cvodes", dae, 0.0, CYCLE, opts)
         self.theta = np.linspace(0, CYCLE, n_samples, endpoint=False)
         self._grid = ca.integrator("grid", "cvodes", dae, 0.0, list(self.theta[1:]), opts)
-        z0 = ca.MX.sym("z0", 5)
+        z0 = ca.MX.sym("z0", nm)
         unknown = ca.MX.sym("u")
         p = ca.MX.sym("p", len(model.p0))
         target = ca.MX.sym("target")
@@ -62,13 +67,13 @@ class ShootingSolver:
         for mode in ("speed", "load"):
             load = unknown if mode == "speed" else target
             zf = self._cycle(x0=ca.vertcat(z0, 0), p=ca.vertcat(p, load))["xf"]
-            scale = ca.DM([1e-3, 1e-4, 300.0, 0.1, 0.01])
+            scale = ca.DM(_z_scale(model)[:nm])
             if mode == "speed":
                 w = ca.vertcat(z0, unknown)
-                g = ca.vertcat((zf[:5] - z0) / scale, (zf[5] - target) / target)
+                g = ca.vertcat((zf[:nm] - z0) / scale, (zf[nm] - target) / target)
             else:
                 w = z0
-                g = (zf[:5] - z0) / scale
+                g = (zf[:nm] - z0) / scale
             rf = ca.rootfinder(f"shoot_{mode}", "newton",
                                {"x": w, "p": ca.vertcat(p, target), "g": g},
                                {"abstol": tol, "max_iter": max_iter,
@@ -84,7 +89,8 @@ class ShootingSolver:
         keys = self.model.param_keys
         phi0 = -load / (2 * p[keys.index("mounts.k")]
                         * (p[keys.index("mounts.spacing")] / 2) ** 2)
-        z = [phi0, 0.0, omega, 0.0, 0.0]
+        z = [0.0] * self._nm
+        z[0], z[self._iw] = phi0, omega
         return np.array(z + [load] if op.is_speed else z)
 
     def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
@@ -97,7 +103,7 @@ class ShootingSolver:
         if warm is None:
             w0 = self.initial_guess(op, p)
         elif isinstance(warm, PeriodicSolution):
-            z0 = warm.states[0, 1:6]
+            z0 = warm.states[0, 1:]
             w0 = np.concatenate([z0, [warm.load_torque]]) if op.is_speed else z0
         else:
             w0 = np.asarray(warm, float)
@@ -114,8 +120,8 @@ class ShootingSolver:
         ok = bool(np.isfinite(res) and res <= self.tol)
         msg = "converged" if ok else (
             f"Newton stopped: {stats.get('return_status', 'failure')}, defect {res:.2e}")
-        load = w[5] if op.is_speed else op.load_torque_Nm
-        return self._package(w[:5], p, load, op, ok, msg, stats.get("iter_count", -1),
+        load = w[self._nm] if op.is_speed else op.load_torque_Nm
+        return self._package(w[:self._nm], p, load, op, ok, msg, stats.get("iter_count", -1),
                              res, elapsed, w)
 
     def _package(self, z0, p, load, op, ok, msg, iters, res, elapsed, w):
@@ -127,13 +133,13 @@ class ShootingSolver:
                 Z = np.vstack([np.concatenate([z0, [0.0]]), Z])
                 period = float(np.array(self._cycle(
                     x0=np.concatenate([z0, [0.0]]),
-                    p=np.concatenate([p, [load]]))["xf"])[5, 0])
+                    p=np.concatenate([p, [load]]))["xf"])[self._nm, 0])
             except RuntimeError as err:
-                Z, period = np.full((n, 6), np.nan), np.nan
+                Z, period = np.full((n, self._nm + 1), np.nan), np.nan
                 ok, msg = False, f"integration failed: {str(err).splitlines()[-1]}"
         else:
-            Z, period = np.full((n, 6), np.nan), np.nan
-        states = np.column_stack([self.theta, Z[:, :5]])
+            Z, period = np.full((n, self._nm + 1), np.nan), np.nan
+        states = np.column_stack([self.theta, Z[:, :self._nm]])
         if np.all(np.isfinite(states)):
             outs = np.array(self.model.outputs.map(n)(
                 states.T, p, np.vstack([np.full(n, load), np.zeros(n)]))).T
@@ -142,7 +148,7 @@ class ShootingSolver:
         return PeriodicSolution(
             converged=ok, message=msg, method=self.method, operating_point=op,
             theta=self.theta, weights=np.full(n, CYCLE / n), states=states,
-            outputs=pd.DataFrame(outs, columns=self.model.output_names), time=Z[:, 5],
+            outputs=pd.DataFrame(outs, columns=self.model.output_names), time=Z[:, -1],
             period=period, load_torque=float(load), params=p, iterations=int(iters),
             residual=res, solve_time=elapsed, raw=w,
             settings={"n_samples": n, "rtol": self.rtol, "atol": self.atol, "tol": self.tol})

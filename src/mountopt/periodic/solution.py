@@ -62,7 +62,9 @@ class PeriodicSolution:
     weights
         Quadrature weights in theta: ``sum(w * g) ~ integral_0^{4 pi} g dtheta``.
     states
-        (n, 6) states at the samples (theta, phi, y, theta_dot, phi_dot, y_dot).
+        (n, 2 n_q) states at the samples in the model's order: (theta, phi, y,
+        theta_dot, phi_dot, y_dot), or with ``model.lateral`` (theta, phi, y, x,
+        theta_dot, phi_dot, y_dot, x_dot).
     outputs
         DataFrame of the model outputs at the samples (columns as model.OUTPUTS).
     time
@@ -92,6 +94,11 @@ class PeriodicSolution:
     settings: dict = field(default_factory=dict)
 
     @property
+    def n_q(self) -> int:
+        """Degrees of freedom of the model (3, or 4 with lateral motion)."""
+        return self.states.shape[1] // 2
+
+    @property
     def mean_speed(self) -> float:
         """Cycle-averaged crank speed 4 pi / T (rad/s)."""
         return CYCLE / self.period
@@ -99,19 +106,23 @@ class PeriodicSolution:
     @property
     def dt_weights(self) -> np.ndarray:
         """Quadrature weights in time: ``sum(w_t g) ~ integral_0^T g dt``."""
-        return self.weights / self.states[:, 3]
+        return self.weights / self.states[:, self.n_q]
 
     def time_mean(self, values: np.ndarray) -> float:
         return float(np.sum(self.dt_weights * values) / self.period)
 
     def samples(self) -> pd.DataFrame:
         """One row per sample: the ``--out`` table of ``mountopt periodic``."""
-        df = pd.DataFrame({
+        n = self.n_q
+        cols = {
             "crank_angle_rad": self.theta, "time_s": self.time,
-            "crank_speed_rad_s": self.states[:, 3], "roll_rad": self.states[:, 1],
-            "bounce_m": self.states[:, 2], "roll_rate_rad_s": self.states[:, 4],
-            "bounce_rate_m_s": self.states[:, 5],
-        })
+            "crank_speed_rad_s": self.states[:, n], "roll_rad": self.states[:, 1],
+            "bounce_m": self.states[:, 2], "roll_rate_rad_s": self.states[:, n + 1],
+            "bounce_rate_m_s": self.states[:, n + 2],
+        }
+        if n == 4:
+            cols.update(lateral_m=self.states[:, 3], lateral_rate_m_s=self.states[:, 7])
+        df = pd.DataFrame(cols)
         return pd.concat([df, self.outputs.reset_index(drop=True)], axis=1)
 
     def require_converged(self) -> PeriodicSolution:

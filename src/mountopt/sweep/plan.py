@@ -97,7 +97,7 @@ class SweepPlan:
     def columns(self) -> list[str]:
         """Every column of the table, in order."""
         return ["point", *self.input_columns, *STATUS_COLUMNS,
-                *metric_columns(self.spectra)]
+                *metric_columns(self.spectra, self.engine.model.lateral)]
 
     def inputs(self, point: int) -> dict[str, float]:
         """``{engine key: value, "speed_rpm": value}`` of one point."""
@@ -365,34 +365,36 @@ def _nearest_neighbour_path(unit: np.ndarray) -> list[int]:
 
 
 # -- metric columns ------------------------------------------------------------------------
-_METRIC_COLUMNS: dict[bool, list[str]] = {}
+_METRIC_COLUMNS: dict[tuple[bool, bool], list[str]] = {}
 
 
-def metric_columns(spectra: bool = False) -> list[str]:
+def metric_columns(spectra: bool = False, lateral: bool = False) -> list[str]:
     """Names of the metric columns: the numeric keys of :func:`compute_metrics`.
 
     Found by evaluating the metrics of a synthetic (converged, constant) solution, so
-    the table's header is fixed before any solve and follows ``compute_metrics``.
+    the table's header is fixed before any solve and follows ``compute_metrics``;
+    ``lateral`` adds the columns of a model with lateral block motion.
     """
-    if spectra not in _METRIC_COLUMNS:
-        _METRIC_COLUMNS[spectra] = [
-            k for k in compute_metrics(_dummy_solution(), spectra=spectra)
+    if (spectra, lateral) not in _METRIC_COLUMNS:
+        _METRIC_COLUMNS[spectra, lateral] = [
+            k for k in compute_metrics(_dummy_solution(lateral), spectra=spectra)
             if k not in ("converged", "message", "method")]
-    return _METRIC_COLUMNS[spectra]
+    return _METRIC_COLUMNS[spectra, lateral]
 
 
-def _dummy_solution():
+def _dummy_solution(lateral: bool = False):
     import pandas as pd
 
-    from ..model import OUTPUTS
+    from ..model import LATERAL_OUTPUTS, OUTPUTS
     from ..periodic import CYCLE, OperatingPoint, PeriodicSolution
 
     n = 8
     theta = np.linspace(0, CYCLE, n, endpoint=False)
-    states = np.ones((n, 6))
+    names = [*OUTPUTS, *(LATERAL_OUTPUTS if lateral else ())]
+    states = np.ones((n, 8 if lateral else 6))
     states[:, 0] = theta
     return PeriodicSolution(
         converged=True, message="", method="", operating_point=OperatingPoint(1.0),
         theta=theta, weights=np.full(n, CYCLE / n), states=states,
-        outputs=pd.DataFrame(np.ones((n, len(OUTPUTS))), columns=list(OUTPUTS)),
+        outputs=pd.DataFrame(np.ones((n, len(names))), columns=names),
         time=theta, period=CYCLE, load_torque=1.0, params=np.zeros(1))

@@ -137,7 +137,7 @@ def cached_solver(engine: Engine, engine_toml: str, jit: bool
 def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
     """Solve a chunk in order, yielding one table row per point as it finishes."""
     model, solver = cached_solver(task.engine, task.engine_toml, task.jit)
-    columns = metric_columns(task.spectra)
+    columns = metric_columns(task.spectra, model.lateral)
     prev: PeriodicSolution | None = None
     for point, values, rpm in zip(task.points, task.values, task.speeds_rpm, strict=True):
         inputs = dict(zip(task.keys, values, strict=True))
