@@ -35,7 +35,14 @@ from mountopt.metrics import ORDERS, SPECTRUM_SIGNALS, compute_metrics, order_sp
 from mountopt.model import build_model
 from mountopt.model.modal import natural_frequencies
 from mountopt.model.params import Params
-from mountopt.orders import QUANTITIES, block_modes, order_columns, order_map, order_row
+from mountopt.orders import (
+    LATERAL_QUANTITIES,
+    QUANTITIES,
+    block_modes,
+    order_columns,
+    order_map,
+    order_row,
+)
 from mountopt.periodic import CollocationSolver, OperatingPoint
 
 INTERVALS = 24  # a coarse mesh keeps the tests fast; the identity holds on any mesh
@@ -90,7 +97,8 @@ def test_map_row_equals_spectrum_of_direct_solve(force_map, direct):
         assert row[key] == pytest.approx(m[key], rel=RTOL_MAP, abs=RTOL_MAP * reference.max())
 
 
-@pytest.mark.parametrize("quantity", [q for q in QUANTITIES if q != "transmitted_force"])
+@pytest.mark.parametrize("quantity", [q for q in QUANTITIES if q != "transmitted_force"
+                                      and q not in LATERAL_QUANTITIES])
 def test_every_quantity_row_is_its_spectrum(force_map, direct, quantity):
     """Same solutions, the other outputs: order_row is the order spectrum of the signal."""
     _, sols = force_map

@@ -23,7 +23,7 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from .metrics import ORDERS, SPECTRUM_SIGNALS, amplitude, order_spectrum
+from .metrics import ORDERS, amplitude, order_spectrum, spectrum_signals
 from .periodic import OperatingPoint, PeriodicSolution
 from .periodic.continuation import continuation
 
@@ -32,12 +32,18 @@ from .periodic.continuation import continuation
 QUANTITIES = {
     "transmitted_force": "N", "mount_a_force": "N", "mount_b_force": "N",
     "roll": "rad", "bounce": "m", "top_lateral": "m", "top_vertical": "m",
+    # with model.lateral only:
+    "transmitted_lateral_force": "N", "mount_a_lateral_force": "N",
+    "mount_b_lateral_force": "N", "lateral_free_force": "N", "lateral": "m",
 }
+#: quantities that need the lateral degree of freedom
+LATERAL_QUANTITIES = ("transmitted_lateral_force", "mount_a_lateral_force",
+                      "mount_b_lateral_force", "lateral_free_force", "lateral")
 DEFAULT_QUANTITY = "transmitted_force"
 
 
 def check_quantity(quantity: str) -> str:
-    if quantity not in QUANTITIES or quantity not in SPECTRUM_SIGNALS:
+    if quantity not in QUANTITIES or quantity not in spectrum_signals(True):
         raise ValueError(f"quantity = {quantity!r}: must be one of " + ", ".join(QUANTITIES))
     return quantity
 
@@ -56,7 +62,7 @@ def order_columns(quantity: str) -> list[str]:
 def order_row(sol: PeriodicSolution, quantity: str) -> dict:
     """Overall level and order amplitudes of ``quantity`` in one periodic solution."""
     cols = columns(quantity)
-    values = sol.samples()[SPECTRUM_SIGNALS[quantity]].to_numpy()
+    values = sol.samples()[spectrum_signals(True)[quantity]].to_numpy()
     mean = sol.time_mean(values)
     row = {cols["rms"]: float(np.sqrt(sol.time_mean((values - mean) ** 2))),
            cols["amplitude"]: amplitude(values)}
@@ -93,6 +99,9 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
     ``attrs``: ``quantity``, ``unit``, ``orders``.
     """
     check_quantity(quantity)
+    if quantity in LATERAL_QUANTITIES and not solver.model.lateral:
+        raise ValueError(f"quantity = {quantity!r}: needs lateral block motion "
+                         "(--set model.lateral=true)")
     speeds = [float(s) for s in speeds_rpm]
     ops = [OperatingPoint.from_rpm(s) for s in speeds]
     value_cols = ["load_torque_Nm", *columns(quantity).values(), *order_columns(quantity)]
@@ -116,24 +125,13 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
 def block_modes(model) -> list[tuple[str, float]]:
     """Undamped natural frequencies (Hz) of the block on its mounts, named by mode.
 
-    Frequencies from :func:`mountopt.model.modal.natural_frequencies` (crank locked
-    to the block); each mode is named "roll" or "bounce" after the coordinate with
-    the larger share of its kinetic energy (mass-weighted eigenvector).
+    From :func:`mountopt.model.modal.named_modes` (crank locked to the block): each
+    mode is named "roll", "bounce" (or "lateral", with ``model.lateral``) after the
+    coordinate with the largest share of its kinetic energy.
     """
-    from .model.modal import block_matrices, natural_frequencies
+    from .model.modal import named_modes
     from .model.params import Params
 
     P = Params(model.param_keys, model.p0)
-    formulation = model.engine.model.formulation
-    omegas = natural_frequencies(P, formulation)
-    M, _, K = block_matrices(P, formulation)
-    Km = np.array([[float(K[0]), float(K[1])], [float(K[1]), float(K[2])]])
-    m = np.array([float(M[0]), float(M[1])])
-    lam, vec = np.linalg.eig(Km / m[:, None])
-    order = np.argsort(lam.real)
-    modes = []
-    for w, i in zip(omegas, order, strict=True):
-        v = vec[:, i].real
-        energy = m * v**2
-        modes.append(("roll" if energy[0] >= energy[1] else "bounce", float(w / (2 * np.pi))))
-    return modes
+    return [(name, w / (2 * np.pi)) for name, w in
+            named_modes(P, model.engine.model.formulation, model.lateral)]

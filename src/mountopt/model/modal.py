@@ -71,3 +71,57 @@ def static_deflection(P: Params, load_torque):
     _, _, K = block_matrices(P, "paper")
     det = K[0] * K[2] - K[1] ** 2
     return -load_torque * K[2] / det, load_torque * K[1] / det
+
+
+def mode_matrices(P: Params, formulation: str, lateral: bool = False):
+    """(M, C, K) as nested lists in (phi, y), or (phi, y, x) with lateral motion.
+
+    The lateral rows (docs/model.md section 12): springs and dampers at height
+    ``h = mounts.height`` couple roll and lateral motion (K_phi,phi += k_l h^2,
+    K_phi,x = -k_l h, k_l = k_Ax + k_Bx); lateral mass ``m_e + 2 m_p`` (paper) or
+    ``m_e + 2 (m_p + m_u)`` with the inertial cross term ``-2 m_p (R + l) - 2 m_u R_u
+    cos(alpha_u)`` (consistent; crank held at TDC).
+    """
+    M2, C2, K2 = block_matrices(P, formulation)
+    K = [[K2[0], K2[1]], [K2[1], K2[2]]]
+    C = [[C2[0], C2[1]], [C2[1], C2[2]]]
+    M = [[M2[0], 0], [0, M2[1]]]
+    if not lateral:
+        return M, C, K
+    import casadi as ca
+
+    h = P["mounts.height"]
+    kl = P["mounts.k_lateral"] + P["mounts.k_lateral_b"]
+    cl = P["mounts.c_lateral"] + P["mounts.c_lateral_b"]
+    K = [[K[0][0] + kl * h**2, K[0][1], -kl * h], [K[1][0], K[1][1], 0], [-kl * h, 0, kl]]
+    C = [[C[0][0] + cl * h**2, C[0][1], -cl * h], [C[1][0], C[1][1], 0], [-cl * h, 0, cl]]
+    m_e, m_p = P["masses.block_mass"], P["masses.reciprocating"]
+    if formulation == "paper":
+        m_x, cross = m_e + 2 * m_p, 0
+    else:
+        m_u, R_u = P["counterweights.mass"], P["counterweights.radius"]
+        m_x = m_e + 2 * (m_p + m_u)
+        cross = (-2 * m_p * (P["geometry.crank_radius"] + P["geometry.conrod_length"])
+                 - 2 * m_u * R_u * ca.cos(P["counterweights.angle"]))
+    M = [[M2[0], 0, cross], [0, M2[1], 0], [cross, 0, m_x]]
+    return M, C, K
+
+
+def named_modes(P: Params, formulation: str, lateral: bool = False
+                ) -> list[tuple[str, float]]:
+    """Undamped natural frequencies (rad/s, ascending) named "roll", "bounce" or
+    "lateral" after the coordinate with the largest share of the mode's kinetic
+    energy (crank locked to the block; numbers in, numbers out)."""
+    import numpy as np
+
+    M, _, K = (np.array([[float(v) for v in row] for row in A])
+               for A in mode_matrices(P, formulation, lateral))
+    lam, vec = np.linalg.eig(np.linalg.solve(M, K))
+    names = ("roll", "bounce", "lateral")
+    out = []
+    for i in np.argsort(lam.real):
+        v = vec[:, i].real
+        share = v * (M @ v)
+        out.append((names[int(np.argmax(share))], float(np.sqrt(lam[i].real))))
+    return out
+
