@@ -34,6 +34,12 @@ SUMMARY = [  # (metric key, label, scale, unit) of the readable table
     ("transmitted_force_amplitude_N", "F_A + F_B amplitude", 1, "N"),
     ("transmitted_force_rms_N", "F_A + F_B RMS", 1, "N"),
     ("crank_torque_range_Nm", "crank inertia torque range", 1, "N m"),
+    # with model.lateral only (rows whose key is absent are left out):
+    ("lateral_amplitude_m", "lateral amplitude", 1e3, "mm"),
+    ("transmitted_lateral_force_amplitude_N", "F_Ax + F_Bx amplitude", 1, "N"),
+    ("lateral_free_force_order_1", "lateral free force, order 1", 1, "N"),
+    ("transmitted_force_vector_rms_N", "force vector RMS", 1, "N"),
+    ("transmitted_force_vector_amplitude_N", "force vector amplitude", 1, "N"),
 ]
 
 
@@ -47,6 +53,8 @@ def format_metrics(metrics: dict) -> str:
     width = max(len(label) for _, label, _, _ in SUMMARY)
     lines = []
     for key, label, scale, unit in SUMMARY:
+        if key not in metrics:
+            continue
         lines.append(f"{label:<{width}}  {metrics[key] * scale:12.5g} {unit}")
     return "\n".join(lines)
 
