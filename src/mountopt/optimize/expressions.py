@@ -87,8 +87,9 @@ class CycleExpressions:
         Xn, tn, last = solver.nodes_function(w)
         n = Xn.shape[1]
         U = ca.vertcat(ca.repmat(last, 1, n), ca.DM.zeros(1, n))
-        Yn = solver.model.outputs.map(n, "serial")(Xn, ca.repmat(p, 1, n), U)
-        self.X, self.t, self.Y = Xn @ solver.interp, tn @ solver.interp, Yn @ solver.interp
+        self._node_args = (Xn, ca.repmat(p, 1, n), U)
+        self.X, self.t = Xn @ solver.interp, tn @ solver.interp
+        self._rows: dict[int, ca.MX] = {}
         self.load = last
         self.names = solver.model.output_names
         self.w_t = ca.DM(solver.sample_weights).T / self.X[3, :]
@@ -107,7 +108,14 @@ class CycleExpressions:
             i = states[column]
             return self.X[i, :], self._Xg[i]
         i = self.names.index(column)
-        return self.Y[i, :], self._Yg[i]
+        if i not in self._rows:
+            # Only the outputs a metric uses are part of the NLP: each is its own
+            # mapped SX Function (the mount forces are ~20 instructions, all fifteen
+            # outputs ~1300), so that derivatives do not carry the others along.
+            Xn, Pn, U = self._node_args
+            fn = output_row(self.solver.model.outputs, i)
+            self._rows[i] = fn.map(Xn.shape[1], "serial")(Xn, Pn, U) @ self.solver.interp
+        return self._rows[i], self._Yg[i]
 
     def mean(self, g: ca.MX, name: str = "mean") -> ca.MX:
         terms = self.w_t * g / self.period
@@ -217,6 +225,25 @@ class CycleExpressions:
         self.extras.g.append((a - s) / scale)
         self.extras.g.append((b - s) / scale)
         return s
+
+
+_ROW_CACHE: dict[tuple[int, int], tuple[ca.Function, ca.Function]] = {}
+
+
+def output_row(outputs: ca.Function, i: int) -> ca.Function:
+    """Row ``i`` of the model's ``outputs`` Function alone (unused outputs pruned)."""
+    key = (id(outputs), i)
+    hit = _ROW_CACHE.get(key)
+    if hit is not None and hit[0] is outputs:
+        return hit[1]
+    args = [ca.SX.sym(outputs.name_in(k), outputs.sparsity_in(k))
+            for k in range(outputs.n_in())]
+    row = ca.Function(f"{outputs.name()}_{i}", args, [outputs(*args)[i]],
+                      outputs.name_in(), [outputs.name_out(0)], {"cse": True})
+    if len(_ROW_CACHE) > 256:
+        _ROW_CACHE.clear()
+    _ROW_CACHE[key] = (outputs, row)
+    return row
 
 
 def _scale(guess: np.ndarray) -> float:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -25,6 +26,7 @@ from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from ..periodic.continuation import continuation
 from .design import DesignVariable, resolve_free
 from .expressions import CycleExpressions, Extras
+from .structured import CollocationDerivatives, StructureError
 
 TARGETS = ("min-mount-force", "min-block-amplitude", "min-speed-fluctuation", "weighted")
 FORCE_METRICS = {
@@ -140,7 +142,13 @@ class DesignProblem:
     """
 
     def __init__(self, engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
-                 warm_start: bool = False):
+                 warm_start: bool = False, derivatives: str = "structured"):
+        """``derivatives``: "structured" (default: the collocation rows differentiated
+        per point, :mod:`mountopt.optimize.structured`; falls back to "generic" with a
+        warning if the transcription does not match) or "generic" (CasADi's MX
+        derivatives of the whole NLP)."""
+        if derivatives not in ("structured", "generic"):
+            raise ValueError(f"derivatives={derivatives!r}: must be structured or generic")
         if spec.aggregate not in ("max", "sum"):
             raise ValueError(f"--aggregate {spec.aggregate!r}: must be max or sum")
         if not spec.speeds_rpm:
@@ -182,7 +190,7 @@ class DesignProblem:
         extras = Extras()
         x_blocks = [s]
         x0_blocks = [np.array([v.to_unit(v.baseline) for v in variables])]
-        g_eq = []
+        g_eq, blocks = [], []
         extras.known.append((s, x0_blocks[0]))
         g_in, report_names = [], []
         per_op_obj = []
@@ -199,6 +207,7 @@ class DesignProblem:
             extras.known.append((wt, x0_blocks[-1]))
             period = 4 * np.pi / op.speed_rad_s
             g_eq.append(solver.residual("speed")(w, p, period))
+            blocks.append((sum(b.shape[0] for b in x_blocks[:-1]), g_eq[-1]))
             ex = CycleExpressions(solver, w, p, period, sol.raw, model.p0, extras, f"op{j}")
             obj = 0
             for name, weight in terms:
@@ -282,11 +291,38 @@ class DesignProblem:
             opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
                          "ipopt.warm_start_bound_push": 1e-7,
                          "ipopt.warm_start_mult_bound_push": 1e-7})
+        self.derivatives = "generic"
+        if derivatives == "structured":
+            try:
+                opts.update(self._structured(x, nlp, blocks, geq, gin))
+                self.derivatives = "structured"
+            except StructureError as err:
+                warnings.warn(f"structured derivatives unavailable ({err}); using "
+                              "CasADi's generic ones", RuntimeWarning, stacklevel=2)
         self.nlpsol = ca.nlpsol("design", "ipopt", nlp, opts)
         self.objective_fn = ca.Function("objective", [x, eps], [objective])
         self.metric_fns = {}
         self._x, self._eps, self._exprs = x, eps, None
         self.base_objective = float(self.objective_fn(self.x0, self.constraint_values))
+
+    def _structured(self, x, nlp, blocks, geq, gin) -> dict:
+        """nlpsol options ``jac_g`` and ``hess_lag``: the collocation rows per point
+        (:class:`CollocationDerivatives`), the rest by CasADi."""
+        n_res = sum(b.shape[0] for _, b in blocks)
+        g = nlp["g"]
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
+        cd = CollocationDerivatives(self.solver, self.variables, self.model.p0, x, self.x0,
+                                    lam_g[:n_res], blocks)
+        g_rest = ca.vertcat(geq[n_res:], gin)
+        J_rest = ca.jacobian(g_rest, x)
+        L_rest = lam_f * nlp["f"] + ca.dot(lam_g[n_res:], g_rest)
+        H_rest = ca.triu(ca.hessian(L_rest, x)[0])
+        p = nlp["p"]
+        jac_g = ca.Function("jac_g", [x, p], [g, ca.vertcat(cd.J, J_rest)],
+                            ["x", "p"], ["g", "jac_g_x"])
+        hess = ca.Function("hess_lag", [x, p, lam_f, lam_g], [H_rest + cd.H],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        return {"jac_g": jac_g, "hess_lag": hess}
 
     # -- solving -------------------------------------------------------------------------
     def run(self, x0: np.ndarray | None = None, constraint_values=None,
