@@ -21,7 +21,14 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 BUILTIN_ENGINES = ("karabulut2012",)
 DEFAULT_ENGINE = "karabulut2012"
@@ -119,28 +126,91 @@ class Friction(_Section):
     big_end_bearing: float = Field(ge=0)
 
 
+_GAS_SCALE = {"Pa": 1.0, "kPa": 1e3, "bar": 1e5}
+
+
+class GasTrace(_Section):
+    """One cylinder-pressure series of a ``[[gas.traces]]`` table, measured at a crank
+    speed and load: ``file`` (CSV ``k, A_k, B_k``) or inline ``a``/``b``, in ``gas.unit``."""
+
+    speed_rpm: float = Field(gt=0, description="r/min, crank speed of the trace")
+    load: float = Field(1.0, description="dimensionless load label (e.g. fraction of "
+                                         "full load) of the trace")
+    file: str | None = None
+    a: list[float] | None = None
+    b: list[float] | None = None
+
+    @field_validator("speed_rpm", "load", mode="before")
+    @classmethod
+    def _no_bool(cls, value: Any) -> Any:
+        if isinstance(value, bool):
+            raise ValueError("must be a number, not a boolean")
+        return value
+
+
+def _check_series(where: str, file: str | None, a: list | None, b: list | None) -> None:
+    """``file`` xor inline ``a``/``b``, with len(b) = len(a) - 1 (``where``: key prefix)."""
+    if (file is None) == (a is None):
+        raise ValueError(f"{where}: give either {where}.file or the inline {where}.a "
+                         f"and {where}.b")
+    if a is not None and (b is None or len(b) != len(a) - 1 or len(a) < 2):
+        raise ValueError(
+            f"{where}.b has {0 if b is None else len(b)} values: must have "
+            f"len({where}.a) - 1 = {len(a) - 1} (A_0..A_n and B_1..B_n)"
+        )
+
+
 class Gas(_Section):
     """Cylinder pressure as a Fourier series over one cycle (4 pi of crank angle).
 
-    Either ``file`` (CSV with columns ``k, A_k, B_k``) or inline ``a`` (A_0..A_n) and
-    ``b`` (B_1..B_n). ``p = A_0/2 + sum A_k cos(k theta/2) + B_k sin(k theta/2)``.
+    Either one series, ``file`` (CSV with columns ``k, A_k, B_k``) or inline ``a``
+    (A_0..A_n) and ``b`` (B_1..B_n), used at every speed; or ``traces``, series
+    measured at several crank speeds and loads forming a full (speed x load) grid,
+    interpolated by the model at the instantaneous crank speed and at ``load``.
+    ``p = A_0/2 + sum A_k cos(k theta/2) + B_k sin(k theta/2)``.
     """
 
     file: str | None = None
     unit: Literal["Pa", "kPa", "bar"] = "kPa"
     a: list[float] | None = None
     b: list[float] | None = None
+    load: float = Field(1.0, description="load condition the engine runs at (same "
+                                         "label as the traces' load); used with traces")
+    traces: list[GasTrace] | None = None
 
     @model_validator(mode="after")
     def _check(self) -> Gas:
-        if (self.file is None) == (self.a is None):
-            raise ValueError("gas: give either gas.file or the inline gas.a and gas.b")
-        if self.a is not None:
-            if self.b is None or len(self.b) != len(self.a) - 1 or len(self.a) < 2:
+        if self.traces is None:
+            if (self.file is None) == (self.a is None):
+                raise ValueError("gas: give either gas.file, the inline gas.a and gas.b, "
+                                 "or a table of gas.traces")
+            _check_series("gas", self.file, self.a, self.b)
+            return self
+        if self.file is not None or self.a is not None or self.b is not None:
+            given = [f"gas.{n}" for n in ("file", "a", "b") if getattr(self, n) is not None]
+            raise ValueError(f"gas.traces: given together with {', '.join(given)}: give "
+                             "either one series (gas.file or gas.a/gas.b) or gas.traces")
+        if not self.traces:
+            raise ValueError("gas.traces = []: must list at least one trace")
+        seen: dict[tuple[float, float], int] = {}
+        for i, tr in enumerate(self.traces):
+            _check_series(f"gas.traces[{i}]", tr.file, tr.a, tr.b)
+            point = (tr.speed_rpm, tr.load)
+            if point in seen:
                 raise ValueError(
-                    f"gas.b has {0 if self.b is None else len(self.b)} values: must have "
-                    f"len(gas.a) - 1 = {len(self.a) - 1} (A_0..A_n and B_1..B_n)"
-                )
+                    f"gas.traces[{i}]: speed_rpm = {tr.speed_rpm:g}, load = {tr.load:g} "
+                    f"repeats gas.traces[{seen[point]}]: each (speed_rpm, load) at most once")
+            seen[point] = i
+        speeds = sorted({s for s, _ in seen})
+        loads = sorted({v for _, v in seen})
+        for s in speeds:
+            for v in loads:
+                if (s, v) not in seen:
+                    raise ValueError(
+                        f"gas.traces: no trace at speed_rpm = {s:g}, load = {v:g}: the "
+                        "traces must form a full grid, every speed ("
+                        + ", ".join(f"{x:g}" for x in speeds) + ") at every load ("
+                        + ", ".join(f"{x:g}" for x in loads) + ")")
         return self
 
 
@@ -188,13 +258,56 @@ class Engine(BaseModel):
 
     # -- derived data --------------------------------------------------------------
     def gas_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
-        """(A_0..A_n, B_1..B_n) of the pressure series in **Pa** (absolute)."""
-        scale = {"Pa": 1.0, "kPa": 1e3, "bar": 1e5}[self.gas.unit]
-        if self.gas.a is not None:
-            a, b = np.asarray(self.gas.a, float), np.asarray(self.gas.b, float)
-        else:
-            a, b = _read_gas_csv(self.gas.file, self.source_dir)
-        return a * scale, b * scale
+        """(A_0..A_n, B_1..B_n) of the pressure series in **Pa** (absolute).
+
+        With ``gas.traces``: the series interpolated at ``operation.speed_rpm`` and
+        ``gas.load`` (the steady pressure at the default operating point; the model
+        itself interpolates at the instantaneous crank speed, :meth:`gas_table`).
+        """
+        if self.gas.traces is None:
+            scale = _GAS_SCALE[self.gas.unit]
+            if self.gas.a is not None:
+                a, b = np.asarray(self.gas.a, float), np.asarray(self.gas.b, float)
+            else:
+                a, b = _read_gas_csv(self.gas.file, self.source_dir)
+            return a * scale, b * scale
+        return self.gas_table().coefficients(self.operation.speed_rpm, self.gas.load)
+
+    def gas_traces(self) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
+        """``(speed_rpm, load, a, b)`` of each of ``gas.traces`` (Pa), in file order."""
+        scale = _GAS_SCALE[self.gas.unit]
+        out = []
+        for i, tr in enumerate(self.gas.traces or []):
+            if tr.a is not None:
+                a, b = np.asarray(tr.a, float), np.asarray(tr.b, float)
+            else:
+                a, b = _read_gas_csv(tr.file, self.source_dir, f"gas.traces[{i}].file")
+            out.append((tr.speed_rpm, tr.load, a * scale, b * scale))
+        return out
+
+    def gas_table(self):
+        """The pressure series on its (speed, load) grid: a
+        :class:`mountopt.model.gas.GasTable` (Pa), 1 x 1 for the single series.
+
+        Traces with fewer harmonics than the longest one are padded with zeros.
+        """
+        from .model.gas import GasTable
+
+        if self.gas.traces is None:
+            a, b = self.gas_coefficients()
+            return GasTable(np.array([self.operation.speed_rpm]), np.array([self.gas.load]),
+                            a[None, None, :], b[None, None, :])
+        traces = self.gas_traces()
+        speeds = sorted({t[0] for t in traces})
+        loads = sorted({t[1] for t in traces})
+        n = max(len(t[2]) for t in traces)
+        a = np.zeros((len(speeds), len(loads), n))
+        b = np.zeros((len(speeds), len(loads), n - 1))
+        for s, v, ta, tb in traces:
+            i, j = speeds.index(s), loads.index(v)
+            a[i, j, :len(ta)] = ta
+            b[i, j, :len(tb)] = tb
+        return GasTable(np.array(speeds), np.array(loads), a, b)
 
     def numeric_keys(self) -> list[str]:
         """Engine keys of every numeric (float) value, in a fixed order."""
@@ -209,7 +322,8 @@ class Engine(BaseModel):
 
 
 NUMERIC_SECTIONS = (
-    "model", "mounts", "geometry", "masses", "counterweights", "friction", "operation",
+    "model", "mounts", "geometry", "masses", "counterweights", "friction", "gas",
+    "operation",
 )
 _SECTION_CLASSES: dict[str, type[BaseModel]] = {
     name: field.annotation for name, field in Engine.model_fields.items()
@@ -274,14 +388,15 @@ def _validate(data: dict, source_dir: str | None) -> Engine:
     return engine
 
 
-def _read_gas_csv(name: str, source_dir: str | None) -> tuple[np.ndarray, np.ndarray]:
+def _read_gas_csv(name: str, source_dir: str | None, key: str = "gas.file"
+                  ) -> tuple[np.ndarray, np.ndarray]:
     path = Path(name)
     if not path.is_absolute() and source_dir is not None:
         path = Path(source_dir) / path
     if not path.exists():
         builtin = resources.files("mountopt.data") / Path(name).name
         if not builtin.is_file():
-            raise EngineError(f"gas.file = {name!r}: file not found")
+            raise EngineError(f"{key} = {name!r}: file not found")
         text = builtin.read_text()
     else:
         text = path.read_text()
@@ -290,18 +405,18 @@ def _read_gas_csv(name: str, source_dir: str | None) -> tuple[np.ndarray, np.nda
     if not rows or not need <= set(rows[0]):
         have = sorted(rows[0]) if rows else []
         raise EngineError(
-            f"gas.file = {name!r}: columns {have}: must have columns k, A_k, B_k"
+            f"{key} = {name!r}: columns {have}: must have columns k, A_k, B_k"
         )
     try:
         k = [int(r["k"]) for r in rows]
         a = [float(r["A_k"]) for r in rows]
         b = [float(r["B_k"]) if r["B_k"].strip() else 0.0 for r in rows]
     except ValueError as err:
-        raise EngineError(f"gas.file = {name!r}: non-numeric entry ({err})") from None
+        raise EngineError(f"{key} = {name!r}: non-numeric entry ({err})") from None
     if k != list(range(len(k))):
-        raise EngineError(f"gas.file = {name!r}: column k must run 0, 1, 2, ... in order")
+        raise EngineError(f"{key} = {name!r}: column k must run 0, 1, 2, ... in order")
     if not all(math.isfinite(v) for v in a + b):
-        raise EngineError(f"gas.file = {name!r}: coefficients must be finite numbers")
+        raise EngineError(f"{key} = {name!r}: coefficients must be finite numbers")
     return np.array(a), np.array(b[1:])
 
 
@@ -362,9 +477,16 @@ def engine_to_toml(engine: Engine) -> str:
     import tomli_w
 
     data = engine.to_dict()
-    a, b = engine.gas_coefficients()
-    scale = {"Pa": 1.0, "kPa": 1e3, "bar": 1e5}[engine.gas.unit]
-    data["gas"] = {"unit": engine.gas.unit, "a": list(a / scale), "b": list(b / scale)}
+    scale = _GAS_SCALE[engine.gas.unit]
+    if engine.gas.traces is None:
+        a, b = engine.gas_coefficients()
+        data["gas"] = {"unit": engine.gas.unit, "a": list(a / scale), "b": list(b / scale)}
+        if engine.gas.load != Gas.model_fields["load"].default:
+            data["gas"]["load"] = engine.gas.load  # unused by one series, kept anyway
+    else:
+        data["gas"] = {"unit": engine.gas.unit, "load": engine.gas.load, "traces": [
+            {"speed_rpm": s, "load": v, "a": list(a / scale), "b": list(b / scale)}
+            for s, v, a, b in engine.gas_traces()]}
     for section in data.values():
         for name in [n for n, v in section.items() if v is None]:
             del section[name]

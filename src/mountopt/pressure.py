@@ -11,6 +11,10 @@ pressure). :func:`fit_fourier` fits the series the model uses
 
 by linear least squares on the samples. Every problem with a trace is a
 ``ValueError`` with a one-line message that names it.
+
+Several traces measured at different crank speeds and loads make a table
+(``[[gas.traces]]``, :func:`engine_with_traces`) that the model interpolates;
+:func:`trace_range_warning` says when an operating speed lies outside it.
 """
 
 from __future__ import annotations
@@ -277,8 +281,69 @@ def fit_error(theta_deg: np.ndarray, p_pa: np.ndarray, a: np.ndarray, b: np.ndar
 def engine_with_fit(engine, a: np.ndarray, b: np.ndarray, note: str = ""):
     """A copy of ``engine`` with its ``[gas]`` replaced by (a, b) (Pa) inline in kPa."""
     values = {"gas.file": None, "gas.unit": "kPa", "gas.a": [float(v) for v in a / 1e3],
-              "gas.b": [float(v) for v in b / 1e3]}
+              "gas.b": [float(v) for v in b / 1e3], "gas.traces": None}
     if note:
         desc = engine.engine.description
         values["engine.description"] = f"{desc}; {note}" if desc else note
     return engine.with_values(values)
+
+
+def engine_with_traces(engine, traces, note: str = ""):
+    """A copy of ``engine`` with its ``[gas]`` replaced by a table of traces.
+
+    ``traces``: ``(speed_rpm, load, a, b)`` per trace, ``a``/``b`` in Pa, written inline
+    in kPa as ``[[gas.traces]]``; they must form a full (speed x load) grid (else an
+    :class:`~mountopt.engine.EngineError` naming the trace). ``gas.load`` keeps the
+    base engine's value.
+    """
+    table = [{"speed_rpm": float(speed), "load": float(load),
+              "a": [float(v) for v in np.asarray(a) / 1e3],
+              "b": [float(v) for v in np.asarray(b) / 1e3]}
+             for speed, load, a, b in traces]
+    values = {"gas.file": None, "gas.a": None, "gas.b": None, "gas.unit": "kPa",
+              "gas.traces": table}
+    if note:
+        desc = engine.engine.description
+        values["engine.description"] = f"{desc}; {note}" if desc else note
+    return engine.with_values(values)
+
+
+def trace_range_warning(engine, speeds_rpm) -> str | None:
+    """One line if an operating speed (r/min) or ``gas.load`` lies outside the range
+    of the engine's ``gas.traces`` (the pressure is then held at the nearest trace);
+    ``None`` if all lie inside, or for an engine with one series (no range).
+
+    CLI commands print it as ``mountopt: warning: <text>`` on stderr
+    (:func:`warn_outside_traces`).
+    """
+    if engine.gas.traces is None:
+        return None
+    speeds = sorted({t.speed_rpm for t in engine.gas.traces})
+    loads = sorted({t.load for t in engine.gas.traces})
+    lo, hi = speeds[0], speeds[-1]
+    outside = [float(s) for s in np.atleast_1d(np.asarray(speeds_rpm, float))
+               if s < lo or s > hi]
+    parts = []
+    if outside:
+        listed = ", ".join(f"{s:g}" for s in outside[:5]) + (", ..." if len(outside) > 5
+                                                             else "")
+        span = f"{lo:g} r/min" if lo == hi else f"{lo:g} .. {hi:g} r/min"
+        parts.append(f"speed {listed} r/min outside the pressure traces' {span}")
+    load = engine.gas.load
+    if load < loads[0] or load > loads[-1]:
+        span = f"{loads[0]:g}" if loads[0] == loads[-1] else f"{loads[0]:g} .. {loads[-1]:g}"
+        parts.append(f"gas.load = {load:g} outside the traces' loads {span}")
+    if not parts:
+        return None
+    return "; ".join(parts) + ": the cylinder pressure is held at the nearest trace"
+
+
+def warn_outside_traces(engine, speeds_rpm) -> bool:
+    """Print :func:`trace_range_warning` (if any) to stderr as one line
+    ``mountopt: warning: ...``; True if it printed."""
+    import sys
+
+    text = trace_range_warning(engine, speeds_rpm)
+    if text:
+        print(f"mountopt: warning: {text}", file=sys.stderr)
+    return bool(text)

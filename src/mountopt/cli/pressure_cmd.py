@@ -1,22 +1,32 @@
-"""``mountopt pressure fit``: an engine description from a measured pressure trace.
+"""``mountopt pressure fit``: an engine description from measured pressure traces.
 
-Reads a crank-angle trace (format in ``docs/pressure.md``), fits the Fourier series
-of the cylinder pressure, and writes the base engine (``--engine``, every ``--set``
-applied) with its ``[gas]`` replaced by the fitted coefficients, inline in kPa. The
-written file is loaded back and checked to reproduce the fit before the command
-reports success. A bad trace is a one-line error with exit status 2.
+Reads crank-angle traces (format in ``docs/pressure.md``), fits the Fourier series
+of the cylinder pressure to each, and writes the base engine (``--engine``, every
+``--set`` applied) with its ``[gas]`` replaced by the fitted coefficients, inline in
+kPa: one trace without ``--speed-rpm`` gives the single series (``gas.a``/``gas.b``);
+traces with ``--speed-rpm`` (and ``--load``) give a ``[[gas.traces]]`` table that the
+model interpolates in crank speed and load. The written file is loaded back and
+checked to reproduce the fits before the command reports success. Bad input is a
+one-line error with exit status 2.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
 import numpy as np
 
-from ..engine import engine_to_toml, load_engine
+from ..engine import EngineError, engine_to_toml, load_engine
 from ..model.gas import gas_pressure
-from ..pressure import DEFAULT_HARMONICS, engine_with_fit, fit_fourier, read_trace
+from ..pressure import (
+    DEFAULT_HARMONICS,
+    engine_with_fit,
+    engine_with_traces,
+    fit_fourier,
+    read_trace,
+)
 from . import main
 from .common import engine_options, resolve_engine
 from .engine_cmd import write_text
@@ -32,50 +42,127 @@ def pressure() -> None:
 
 
 @pressure.command()
-@click.argument("trace", type=click.Path(dir_okay=False))
+@click.argument("traces", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--harmonics", type=int, default=DEFAULT_HARMONICS, show_default=True,
               help="Number N of harmonics (2N+1 coefficients A_0..A_N, B_1..B_N).")
+@click.option("--speed-rpm", "speeds", default=None, metavar="S1,S2,...",
+              help="Crank speed (r/min) of each trace, in order: writes a [[gas.traces]] "
+                   "table (needed for several traces).")
+@click.option("--load", "loads", default=None, metavar="L1,L2,...",
+              help="Load label of each trace (e.g. fraction of full load; default 1 each).")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), metavar="FILE.toml",
               help="Engine TOML to write: the base engine with the fitted [gas].")
 @click.option("--plot", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
-              help="PNG of the trace and the fit over the cycle.")
+              help="PNG of the trace and the fit over the cycle (several traces: one "
+                   "file each, FILE_<speed>rpm_load<load>.png).")
 @engine_options
-def fit(trace, harmonics, out, plot, engine_source, assignments):
-    """Fit the pressure series to TRACE (CSV: crank_angle_deg, pressure_<unit>)."""
+def fit(traces, harmonics, speeds, loads, out, plot, engine_source, assignments):
+    """Fit the pressure series to each TRACE (CSV: crank_angle_deg, pressure_<unit>)."""
     base = resolve_engine(engine_source, assignments)
+    speed_list = _numbers(speeds, "--speed-rpm", len(traces))
+    load_list = _numbers(loads, "--load", len(traces))
+    if speed_list is None:
+        if len(traces) > 1:
+            raise ValueError(f"{len(traces)} traces: give --speed-rpm with the crank speed "
+                             "of each (e.g. --speed-rpm 2000,4000)")
+        if load_list is not None:
+            raise ValueError("--load: needs --speed-rpm (a table of traces)")
+    for s in speed_list or []:
+        if not s > 0:
+            raise ValueError(f"--speed-rpm {speeds}: speed {s:g} must be > 0")
     if plot and not Path(plot).resolve().parent.is_dir():
         raise ValueError(f"--plot {plot!r}: the directory does not exist")
-    theta, p = read_trace(trace)
-    try:
-        a, b, err, theta_used, p_used = fit_fourier(theta, p, harmonics)
-    except ValueError as e:
-        raise ValueError(f"trace {trace}: {e}") from None
-    note = (f"cylinder pressure fitted to {Path(trace).name} ({harmonics} harmonics, "
-            f"RMS error {err.rms_pa / 1e3:.3g} kPa)")
-    engine = engine_with_fit(base, a, b, note)
+    fits = []
+    for trace in traces:
+        theta, p = read_trace(trace)
+        try:
+            fits.append((theta, p, fit_fourier(theta, p, harmonics)))
+        except ValueError as e:
+            raise ValueError(f"trace {trace}: {e}") from None
+    if speed_list is None:
+        theta, p, (a, b, err, theta_used, _) = fits[0]
+        note = (f"cylinder pressure fitted to {Path(traces[0]).name} ({harmonics} "
+                f"harmonics, RMS error {err.rms_pa / 1e3:.3g} kPa)")
+        engine = engine_with_fit(base, a, b, note)
+        points = [None]
+    else:
+        load_list = load_list or [1.0] * len(traces)
+        points = list(zip(speed_list, load_list, strict=True))
+        names = ", ".join(f"{Path(t).name} ({s:g} r/min, load {v:g})"
+                          for t, (s, v) in zip(traces, points, strict=True))
+        note = f"cylinder pressure traces fitted to {names} ({harmonics} harmonics)"
+        try:
+            engine = engine_with_traces(
+                base, [(s, v, f.a, f.b) for (s, v), (_, _, f) in
+                       zip(points, fits, strict=True)], note)
+        except EngineError as e:
+            raise ValueError(f"--speed-rpm {speeds}"
+                             + (f" --load {loads}" if loads else "") + f": {e}") from None
     write_text(out, engine_to_toml(engine), "--out")
-    _check_written(out, a, b, err.peak_pa)
-    click.echo(f"fitted {harmonics} harmonics to {theta_used.size} samples of {trace} "
-               f"({theta[0]:g} to {theta[-1]:g} deg)")
-    click.echo(f"fit error: {err.summary()}")
-    click.echo(f"wrote {out} (engine {base.engine.name!r} with [gas] inline in kPa)")
+    _check_written(out, [(pt, f.a, f.b, f.error.peak_pa) for pt, (_, _, f) in
+                         zip(points, fits, strict=True)])
+    for trace, point, (theta, _, f) in zip(traces, points, fits, strict=True):
+        at = "" if point is None else f" at {point[0]:g} r/min, load {point[1]:g}"
+        click.echo(f"fitted {harmonics} harmonics to {f.theta_deg.size} samples of {trace} "
+                   f"({theta[0]:g} to {theta[-1]:g} deg){at}")
+        click.echo(f"fit error: {f.error.summary()}")
+    what = ("[gas] inline in kPa" if points == [None] else
+            f"[gas] as {len(traces)} traces inline in kPa")
+    click.echo(f"wrote {out} (engine {base.engine.name!r} with {what})")
     if plot:
         from ..plotting.pressure import plot_pressure_fit
 
+        for point, (theta, p, f) in zip(points, fits, strict=True):
+            if point is None:
+                path, title = plot, None
+            else:
+                stem = Path(plot)
+                path = str(stem.with_name(f"{stem.stem}_{point[0]:g}rpm_load{point[1]:g}"
+                                          f"{stem.suffix or '.png'}"))
+                title = f"cylinder pressure at {point[0]:g} r/min, load {point[1]:g}"
+            try:
+                plot_pressure_fit(theta, p, f.a, f.b, path, title=title)
+            except OSError as err:
+                raise ValueError(f"--plot {plot!r}: cannot write the file "
+                                 f"({err.strerror or err})") from None
+            click.echo(f"wrote {path}")
+
+
+def _numbers(text: str | None, option: str, count: int) -> list[float] | None:
+    """A comma-separated list of ``count`` finite numbers (None if not given)."""
+    if text is None:
+        return None
+    values = []
+    for item in text.split(","):
         try:
-            plot_pressure_fit(theta, p, a, b, plot)
-        except OSError as err:
-            raise ValueError(f"--plot {plot!r}: cannot write the file "
-                             f"({err.strerror or err})") from None
-        click.echo(f"wrote {plot}")
+            v = float(item)
+        except ValueError:
+            raise ValueError(f"{option} {text}: {item.strip()!r} is not a number") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{option} {text}: {item.strip()} must be a finite number")
+        values.append(v)
+    if len(values) != count:
+        raise ValueError(f"{option} {text}: {len(values)} value(s) for {count} trace(s): "
+                         "give one per trace, in the order of the traces")
+    return values
 
 
-def _check_written(out: str, a: np.ndarray, b: np.ndarray, peak: float) -> None:
-    """The written engine loads and its pressure equals the fit (else: an error)."""
-    a2, b2 = load_engine(out).gas_coefficients()
+def _check_written(out: str, fits: list) -> None:
+    """The written engine loads and its pressure equals each fit (else: an error).
+
+    ``fits``: ``(point, a, b, peak)`` with ``point`` None for the single series or
+    ``(speed_rpm, load)`` of a trace.
+    """
+    engine = load_engine(out)
+    if fits[0][0] is None:
+        written = {None: engine.gas_coefficients()}
+    else:
+        written = {(s, v): (a, b) for s, v, a, b in engine.gas_traces()}
     th = np.linspace(0, 4 * np.pi, 1441)
-    dev = np.max(np.abs(gas_pressure(th, a2, b2) - gas_pressure(th, a, b))) if (
-        a2.shape == a.shape and b2.shape == b.shape) else np.inf
-    if not dev <= ROUND_TRIP_RTOL * peak:
-        raise ValueError(f"--out {out}: the written engine's pressure differs from the fit "
-                         f"by {dev:.3g} Pa (internal error)")
+    for point, a, b, peak in fits:
+        a2, b2 = written.get(point, (np.zeros(0), np.zeros(0)))
+        dev = np.max(np.abs(gas_pressure(th, a2, b2) - gas_pressure(th, a, b))) if (
+            a2.shape == a.shape and b2.shape == b.shape) else np.inf
+        if not dev <= ROUND_TRIP_RTOL * peak:
+            raise ValueError(f"--out {out}: the written engine's pressure differs from the "
+                             f"fit by {dev:.3g} Pa (internal error)")

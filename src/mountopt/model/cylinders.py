@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .gas import gas_pressure, piston_area
+from .gas import RPM_PER_RAD_S, GasTable, gas_pressure, piston_area
 from .kinematics import Expr, conrod_angle, gudgeon_height
 from .params import Params
 
@@ -40,8 +40,22 @@ class Cylinder:
 
 
 def cylinders(theta: ca.SX, theta_dot: Expr, theta_ddot: Expr, P: Params,
-              gas_a: np.ndarray, gas_b: np.ndarray) -> list[Cylinder]:
-    """Both cylinders; ``theta`` must be a symbolic primitive (derivatives taken)."""
+              gas: GasTable | np.ndarray, gas_b: np.ndarray | None = None
+              ) -> list[Cylinder]:
+    """Both cylinders; ``theta`` must be a symbolic primitive (derivatives taken).
+
+    ``gas`` is the engine's :class:`~mountopt.model.gas.GasTable`
+    (``engine.gas_table()``), or the coefficients ``gas_a, gas_b`` of one series (Pa).
+    A table of several traces is interpolated at the instantaneous crank speed
+    ``theta_dot`` (in r/min) and at ``P["gas.load"]``: both cylinders see the
+    same interpolated series, each at its own firing phase.
+    """
+    if gas_b is not None:
+        gas_a = np.asarray(gas)
+    elif gas.single:
+        gas_a, gas_b = gas.a[0, 0], gas.b[0, 0]
+    else:
+        gas_a, gas_b = gas.coefficients(theta_dot * RPM_PER_RAD_S, P["gas.load"])
     R, l = P["geometry.crank_radius"], P["geometry.conrod_length"]
     area = piston_area(P["geometry.bore"])
     lags = [0.0, P["geometry.crank_pin_angle"]]

@@ -130,9 +130,9 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     P = Params(keys, p)
     q, qd = x[:n_q], x[n_q:]
     qdd = ca.SX.sym("qdd", n_q)
-    gas_a, gas_b = engine.gas_coefficients()
+    gas = engine.gas_table()
     equations = FORMULATIONS[engine.model.formulation]
-    cyls = cylinders(q[0], qd[0], qdd[0], P, gas_a, gas_b)
+    cyls = cylinders(q[0], qd[0], qdd[0], P, gas)
 
     def solve(side_guess):
         res, sides, internals = equations(q, qd, qdd, side_guess, cyls, P, u[0], u[1])
