@@ -1,9 +1,11 @@
 """Benchmark of the design optimiser (IPOPT through CasADi) on the built-in engine.
 
-Run as ``python benchmarks/optimize.py`` (about 5 minutes on 2 cores when idle, 9 with
-``--alternatives``; ``--cases`` picks a subset). Prints a table and writes ``results/benchmarks/optimize.csv`` (one row
-per run). Target ``min-mount-force`` (amplitude of F_A + F_B, normalised by its baseline
-value), the default constraints unless stated:
+Run as ``python benchmarks/optimize.py`` (under a minute on 2 cores when idle;
+``--alternatives`` adds two case-c variants, ``--cases`` picks a subset, ``--jit`` uses
+compiled derivative code). Prints a table and writes
+``results/benchmarks/optimize.csv`` (one row per run). Target ``min-mount-force``
+(amplitude of F_A + F_B, normalised by its baseline value), the default constraints
+unless stated:
 
 * (a) ``k, c`` free at 3000 r/min -- target 2 s;
 * (b) five variables ``k, c, cw_mass, cw_angle, flywheel`` at 3000 r/min -- target 5 s;
@@ -47,6 +49,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from mountopt.compiled import cache_dir
 from mountopt.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
@@ -117,6 +120,9 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
     pre = baseline_setup(engine, spec, n_intervals)
     with Clock() as cb:
         problem = DesignProblem(engine, spec, n_intervals)
+    if spec.jit:
+        print(f"  jit: {problem.jit_compiled} Function(s) compiled now (0: all from the cache"
+              f" in {cache_dir()})" + (f"; {problem.jit_notice}" if problem.jit_notice else ""))
     with Clock() as cs:
         run = problem.run()
     st = problem.nlpsol.stats()
@@ -151,6 +157,12 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
         "design": (";".join(f"{k}={v:.6g}" for k, v in result.design.items())
                    if result.converged else ""),
         "load_average": load, "target": "", "verdict": "", "factor": np.nan, "note": "",
+        "derivatives": problem.derivatives,
+        "jit": ("off" if not spec.jit else "unavailable" if problem.jit_notice
+                else "cold" if problem.jit_compiled else "warm"),
+        "hessian_ms_per_call": 1e3 * hess / max(st.get("n_call_nlp_hess_l", 1), 1),
+        "jacobian_ms_per_call": 1e3 * jac / max(st.get("n_call_nlp_jac_g", 1), 1),
+        "load_average_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else np.nan,
     }
     print(f"  IPOPT {run['status']}, {run['iterations']} iterations; NLP {row['nlp_variables']}"
           f" variables, {row['nlp_constraints']} constraints", flush=True)
@@ -195,7 +207,7 @@ def nelder_mead(engine, spec, f_ipopt, row_ipopt):
     state = {"warm": base_sol, "n": 0, "failed": 0, "best": np.inf, "hit": None,
              "best_x": None}
     goal = f_ipopt * (1 + NM_REL_TOL)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
 
     class Done(Exception):
         pass
@@ -230,6 +242,7 @@ def nelder_mead(engine, spec, f_ipopt, row_ipopt):
     except Done:
         why = "reached" if state["hit"] else f"wall-time cap {NM_MAX_WALL:g} s"
     elapsed = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     n_hit, t_hit = state["hit"] if state["hit"] else (state["n"], elapsed)
     reached = state["hit"] is not None
     t_nm = cset.wall + t_hit
@@ -247,7 +260,8 @@ def nelder_mead(engine, spec, f_ipopt, row_ipopt):
         "n_intervals": solver.N, "max_iter": NM_MAX_EVALS,
         "status": "reached IPOPT objective" if reached else why,
         "converged": reached, "iterations": np.nan, "periodic_solves": n_hit,
-        "build_wall_s": cset.wall, "solve_wall_s": t_hit, "total_wall_s": t_nm,
+        "build_wall_s": cset.wall, "build_cpu_s": cset.cpu, "solve_wall_s": t_hit,
+        "solve_cpu_s": cpu, "total_wall_s": t_nm, "total_cpu_s": cset.cpu + cpu,
         "objective": state["best"], "objective_baseline": 1.0,
         "design": f"mounts.k={k:.6g};mounts.c={c:.6g}",
         "load_average": os.getloadavg()[0] if hasattr(os, "getloadavg") else np.nan,
@@ -269,6 +283,10 @@ def main(argv=None) -> int:
     ap.add_argument("--alternatives", action="store_true",
                     help="case c also with aggregate=sum and with 30 intervals (adds "
                          "about 4 minutes)")
+    ap.add_argument("--jit", action="store_true",
+                    help="compiled per-point derivative code (mountopt.compiled; cache in "
+                         "$MOUNTOPT_CACHE or ~/.cache/mountopt: the first run compiles, "
+                         "'jit' column cold, later runs load it, warm)")
     ap.add_argument("--out", type=Path, default=OUT, help=f"CSV (default {OUT})")
     args = ap.parse_args(argv)
     cases = {c.strip() for c in args.cases.split(",") if c.strip()}
@@ -280,7 +298,7 @@ def main(argv=None) -> int:
     engine = load_engine()
     rows, lines = [], []
     t_all = time.perf_counter()
-    common = dict(target="min-mount-force", max_iter=args.max_iter)
+    common = dict(target="min-mount-force", max_iter=args.max_iter, jit=args.jit)
     if "a" in cases:
         row, *_ = run_ipopt("a", "k and c, 3000 r/min", engine,
                             OptimizationSpec(free=["k", "c"], **common))

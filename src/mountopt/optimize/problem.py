@@ -10,6 +10,7 @@ unknowns by their typical magnitudes, objectives by their baseline values.
 from __future__ import annotations
 
 import math
+import sys
 import time as _time
 import warnings
 from dataclasses import dataclass, field
@@ -62,6 +63,8 @@ class OptimizationSpec:
     seed: int = 0
     tol: float = 1e-8
     max_iter: int = 300
+    #: compiled derivative code (cached in ``$MOUNTOPT_CACHE`` or ~/.cache/mountopt)
+    jit: bool = False
 
 
 @dataclass
@@ -142,11 +145,15 @@ class DesignProblem:
     """
 
     def __init__(self, engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
-                 warm_start: bool = False, derivatives: str = "structured"):
+                 warm_start: bool = False, derivatives: str = "structured",
+                 jit: bool | None = None):
         """``derivatives``: "structured" (default: the collocation rows differentiated
         per point, :mod:`mountopt.optimize.structured`; falls back to "generic" with a
         warning if the transcription does not match) or "generic" (CasADi's MX
-        derivatives of the whole NLP)."""
+        derivatives of the whole NLP). ``jit`` (default ``spec.jit``): evaluate the
+        per-point derivative blocks by compiled C code cached on disk
+        (:mod:`mountopt.compiled`); without a working C compiler a one-line notice is
+        printed and the interpreted code used (same results to rounding)."""
         if derivatives not in ("structured", "generic"):
             raise ValueError(f"derivatives={derivatives!r}: must be structured or generic")
         if spec.aggregate not in ("max", "sum"):
@@ -156,6 +163,8 @@ class DesignProblem:
         if spec.starts < 1:
             raise ValueError(f"--starts {spec.starts}: must be >= 1")
         self.t_start = _time.perf_counter()
+        self.jit = bool(spec.jit if jit is None else jit)
+        self.jit_notice, self.jit_compiled = None, 0
         self.spec = spec
         self.terms = terms = objective_terms(spec)
         self.variables, engine = resolve_free(spec.free, engine, spec.bounds)
@@ -312,12 +321,16 @@ class DesignProblem:
         g = nlp["g"]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
         cd = CollocationDerivatives(self.solver, self.variables, self.model.p0, x, self.x0,
-                                    lam_g[:n_res], blocks)
+                                    lam_g[:n_res], blocks, jit=self.jit)
+        self.jit_notice, self.jit_compiled = cd.jit_notice, cd.jit_compiled
+        if cd.jit_notice:
+            print(f"mountopt: jit unavailable ({cd.jit_notice}); using interpreted code",
+                  file=sys.stderr)
         g_rest = ca.vertcat(geq[n_res:], gin)
+        p = nlp["p"]
         J_rest = ca.jacobian(g_rest, x)
         L_rest = lam_f * nlp["f"] + ca.dot(lam_g[n_res:], g_rest)
         H_rest = ca.triu(ca.hessian(L_rest, x)[0])
-        p = nlp["p"]
         jac_g = ca.Function("jac_g", [x, p], [g, ca.vertcat(cd.J, J_rest)],
                             ["x", "p"], ["g", "jac_g_x"])
         hess = ca.Function("hess_lag", [x, p, lam_f, lam_g], [H_rest + cd.H],

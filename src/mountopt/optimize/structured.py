@@ -29,8 +29,13 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..compiled import CompileError, compile_functions
 from ..periodic import CollocationSolver
 from .design import DesignVariable
+
+#: How the per-point derivative Functions are mapped ("thread", (2,) halves their wall
+#: time on two idle cores; serial is the default: the same CPU time, no contention).
+MAP_MODE, MAP_ARGS = "serial", ()
 
 
 class StructureError(RuntimeError):
@@ -99,12 +104,14 @@ class CollocationDerivatives:
     ``blocks``: per operating point, (offset of its unknowns in ``x``, its residual
     expression); the residuals are the first rows of ``g``, in this order, and the
     design variables are ``x[:nv]``. ``lam`` (MX) holds the multipliers of those rows.
-    ``wrap`` may replace the per-point Functions (compiled code, same signature).
+    ``jit``: evaluate the per-point Jacobian and Hessian by compiled C code
+    (:mod:`mountopt.compiled`, cached on disk); if that fails, :attr:`jit_notice` says
+    why and the interpreted Functions are used.
     """
 
     def __init__(self, solver: CollocationSolver, variables: list[DesignVariable],
                  p0: np.ndarray, x: ca.MX, x0: np.ndarray, lam: ca.MX,
-                 blocks: list[tuple[int, ca.MX]], wrap=None):
+                 blocks: list[tuple[int, ca.MX]], jit: bool = False):
         nz = _nz(solver)
         nv = len(variables)
         n_x = x.shape[0]
@@ -114,8 +121,12 @@ class CollocationDerivatives:
         if lam.shape[0] != n_rows or any(b.shape[0] != n_res for _, b in blocks):
             raise StructureError("residual blocks of unequal size")
         f_phi, f_jac, f_hess, sp_j, sp_h = point_functions(solver, variables, p0)
-        if wrap is not None:
-            f_phi, f_jac, f_hess = wrap(f_phi), wrap(f_jac), wrap(f_hess)
+        self.jit_notice, self.jit_compiled = None, 0
+        if jit:
+            try:
+                (f_jac, f_hess), self.jit_compiled = compile_functions([f_jac, f_hess])
+            except CompileError as err:
+                self.jit_notice = str(err)
         self.functions = (f_phi, f_jac, f_hess)
         n_pts = solver.N * solver.d
         col_idx = np.asarray(solver.col_idx)
@@ -143,7 +154,7 @@ class CollocationDerivatives:
         sp_pt = ca.Sparsity.triplet(n_rows, n_x, rows[order].tolist(), cols[order].tolist())
         if sp_pt.nnz() != rows.size:
             raise StructureError("per-point Jacobian blocks overlap")
-        jvals = ca.vec(f_jac.map(Q, "serial")(*args))
+        jvals = ca.vec(f_jac.map(Q, MAP_MODE, *MAP_ARGS)(*args))
         J_pt = ca.MX(sp_pt, jvals[order.tolist()])
         # -- Hessian: lower-triangle blocks -> upper triangle, duplicates summed -------
         hr, hc = (np.array(a, dtype=np.int64) for a in sp_h.get_triplet())
@@ -153,7 +164,7 @@ class CollocationDerivatives:
         uniq, inverse = np.unique(keys, return_inverse=True)
         summ = ca.DM(ca.Sparsity.triplet(uniq.size, keys.size, inverse.tolist(),
                                          list(range(keys.size))), 1.0)
-        hvals = summ @ ca.vec(f_hess.map(Q, "serial")(*args, LAM))
+        hvals = summ @ ca.vec(f_hess.map(Q, MAP_MODE, *MAP_ARGS)(*args, LAM))
         self.H = ca.MX(ca.Sparsity.triplet(n_x, n_x, (uniq % n_x).tolist(),
                                            (uniq // n_x).tolist()), hvals)
         # -- the affine part A, and the check that R - Phi is affine -------------------

@@ -1,0 +1,94 @@
+"""CasADi Functions compiled to C, with a persistent on-disk cache of the libraries.
+
+:func:`compile_functions` generates the C code of each Function, hashes it (with the
+compiler, its flags and the CasADi version) and loads ``<name>_<hash>.so`` from the
+cache folder (``$MOUNTOPT_CACHE``, else ``~/.cache/mountopt``) with ``ca.external``,
+compiling it first if it is not there (``$CC``, else gcc, cc or clang; ``-O1``; the
+misses are compiled in parallel). The same code always maps to the same library, so a
+cached library is never stale; a cold first run pays the compiler (about 1-5 s per
+Function), later runs only the code generation and the load (milliseconds).
+
+Compiled code evaluates the same operations as CasADi's virtual machine; results agree
+to rounding (the C compiler may contract or reorder floating-point operations at -O1
+only where IEEE semantics allow, so in practice bit for bit or within a few ulps).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import casadi as ca
+
+FLAGS = ("-O1", "-fPIC", "-shared")
+
+
+class CompileError(RuntimeError):
+    """No compiler, or the compiler failed (the caller falls back to interpreted code)."""
+
+
+def cache_dir() -> Path:
+    """The library cache folder (``$MOUNTOPT_CACHE`` or ``~/.cache/mountopt``)."""
+    env = os.environ.get("MOUNTOPT_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "mountopt"
+
+
+def find_compiler() -> str | None:
+    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if cc and shutil.which(cc):
+            return shutil.which(cc)
+    return None
+
+
+def _library(fn: ca.Function, cc: str, folder: Path) -> tuple[str, Path, str]:
+    cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
+    cg.add(fn)
+    code = cg.dump()
+    key = hashlib.sha256("\0".join([code, os.path.basename(cc), *FLAGS,
+                                    ca.__version__]).encode()).hexdigest()[:20]
+    return code, folder / f"{fn.name()}_{key}.so", key
+
+
+def _compile(code: str, lib: Path, cc: str) -> None:
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
+        src = Path(tmp) / (lib.stem + ".c")
+        src.write_text(code)
+        out = Path(tmp) / lib.name
+        proc = subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0 or not out.exists():
+            raise CompileError(f"{os.path.basename(cc)} failed on {lib.stem}: "
+                               + (proc.stderr.strip().splitlines() or ["?"])[-1])
+        os.replace(out, lib)  # atomic: concurrent runs never load a partial library
+
+
+def compile_functions(functions: list[ca.Function]) -> tuple[list[ca.Function], int]:
+    """The Functions as compiled externals (same names and signatures) and how many of
+    them had to be compiled now (0: all from the cache). Raises :class:`CompileError`.
+    """
+    cc = find_compiler()
+    if cc is None:
+        raise CompileError("no C compiler (gcc, cc or clang) on PATH")
+    folder = cache_dir()
+    libs = [_library(f, cc, folder) for f in functions]
+    todo = [(code, lib) for code, lib, _ in libs if not lib.exists()]
+    if todo:
+        try:
+            with ThreadPoolExecutor(max_workers=max(1, min(len(todo), os.cpu_count() or 1))
+                                    ) as pool:
+                list(pool.map(lambda t: _compile(t[0], t[1], cc), todo))
+        except OSError as err:
+            raise CompileError(f"cannot compile into {folder}: {err}") from None
+    out = []
+    for f, (_, lib, _) in zip(functions, libs, strict=True):
+        try:
+            out.append(ca.external(f.name(), str(lib)))
+        except RuntimeError as err:
+            raise CompileError(f"cannot load {lib}: {err}") from None
+    return out, len(todo)
