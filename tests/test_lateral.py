@@ -353,3 +353,49 @@ def test_cli_periodic_and_sweep_with_lateral_motion(tmp_path):
     f1 = df["transmitted_lateral_force_order_1"].to_numpy()
     assert f1[0] < 1e-9 * f1[2]
     assert f1[1] / f1[2] == pytest.approx(0.5, rel=1e-3)
+
+
+# -- 5. the optimiser takes it ---------------------------------------------------------
+def test_optimiser_counterweight_tradeoff_matches_periodic_solver_minimum():
+    """min transmitted-force vector RMS over the counterweight mass (paper formulation,
+    mounts at crank-centre height, lateral mounts equal to the vertical ones). IPOPT's
+    optimum must be the minimiser of the periodic solver's own metric (Brent on
+    ``compute_metrics``, xatol 1e-6 kg): same mesh and quadrature, so they agree to the
+    solvers' tolerances -- IPOPT's 1e-8 on a normalised gradient with curvature ~2
+    (unit variable) and the Brent tolerance: 1e-5 kg. Physics: the first-order vertical
+    force goes as (1 - f), the lateral one as f (f = m_u R_u / m_p R), 90 deg apart;
+    both directions have the same mass (m_e + 2 m_p), stiffness and damping, so their
+    transmissibilities are equal and the vector RMS is smallest at f = 1/2 -- the
+    paper's suggestion -- up to the vertical-only second order (orthogonal in the RMS,
+    so it does not move the minimiser) and the speed fluctuation's coupling: 2e-3."""
+    from scipy.optimize import minimize_scalar
+
+    from mountopt.optimize import OptimizationSpec, optimize
+
+    eng = load_engine(None, {"model.lateral": True})
+    full = M_P * R / E0.counterweights.radius
+    metric = "transmitted_force_vector_rms_N"
+    spec = OptimizationSpec(target=f"min:{metric}", free=["cw_mass"],
+                            bounds={"counterweights.mass": (0.0, full)},
+                            max_fluctuation=None, max_static_roll=None,
+                            max_static_bounce=None, isolation=False, damping_ratio=None)
+    res = optimize(eng, spec)
+    assert res.converged, res.status
+    m_opt = res.design["counterweights.mass"]
+    m = model(**{"model.lateral": True})
+    solver = CollocationSolver(m)
+    op = OperatingPoint.from_rpm(3000)
+    warm = periodic(**{"model.lateral": True})
+
+    def value(mu):
+        sol = solver.solve(op, m.params({"counterweights.mass": mu}), warm=warm)
+        assert sol.converged
+        return compute_metrics(sol, spectra=False)[metric]
+
+    brent = minimize_scalar(value, bounds=(0.3 * full, 0.7 * full), method="bounded",
+                            options={"xatol": 1e-6})
+    print(f"vector RMS optimum: IPOPT {m_opt:.6f} kg ({res.iterations} iterations), "
+          f"Brent {brent.x:.6f} kg, fraction {m_opt / full:.4f}")
+    assert abs(m_opt - brent.x) < 1e-5
+    assert res.metrics_optimum[0][metric] == pytest.approx(brent.fun, rel=1e-9)
+    assert m_opt / full == pytest.approx(0.5, abs=2e-3)

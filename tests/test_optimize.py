@@ -34,7 +34,7 @@ from mountopt.model import build_model
 from mountopt.model.modal import damping_ratios, natural_frequencies, static_deflection
 from mountopt.model.params import Params
 from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.optimize.problem import DesignProblem, lowest_excitation_order
+from mountopt.optimize.problem import DesignProblem, lowest_excitation_order, squared_term
 from mountopt.optimize.sensitivity import metric_function
 from mountopt.periodic import CollocationSolver, OperatingPoint
 
@@ -392,7 +392,10 @@ def test_nlp_reduced_gradient_matches_metric_function(engine, setup, fd):
     dv_ds = np.array([float(ca.Function("d", [sym], [ca.jacobian(var.from_unit(sym), sym)])(
         var.to_unit(var.baseline))) for var in pr.variables])
     base = pr.base_metrics[0]
-    scales = [base["transmitted_force_rms_N"], max(100.0, abs(base["load_torque_Nm"])),
+    # A lone RMS target is minimised as (rms / rms_0)^2 (docs/optimize.md, section 2):
+    # at the baseline its derivative is 2 d(rms)/ds / rms_0.
+    assert squared_term("transmitted_force_rms_N", 1)
+    scales = [base["transmitted_force_rms_N"] / 2, max(100.0, abs(base["load_torque_Nm"])),
               max(100.0, abs(base["transmitted_force_order_1"]))]
     red_phys = red / dv_ds[None, :] * np.array(scales)[:, None]
     assert [v.key for v in pr.variables] == FD_KEYS

@@ -161,7 +161,8 @@ def result_to_dict(result) -> dict:
         "speeds_rpm": result.speeds_rpm,
         "objective_baseline": result.objective_baseline,
         "objective_optimum": result.objective_optimum if ok else None,
-        "objective_normalisation": "objective = target metric / its baseline value "
+        "objective_normalisation": "objective = target metric / its baseline value, "
+                                   "squared for an order target and a lone RMS target "
                                    "(aggregated over speeds)",
         "design": result.design if ok else None,
         "design_baseline": {v.key: v.baseline for v in result.variables},

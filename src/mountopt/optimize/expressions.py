@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..metrics import FORCE_SIGNALS
+from ..metrics import force_signals, spectrum_signals
 from ..periodic import CollocationSolver
 
 
@@ -63,11 +63,17 @@ class Extras:
         sums over ``block`` samples (one collocation interval) keep both sparse.
         """
         n = terms.shape[1] // block
-        scale = max(abs(self.value(ca.sum2(terms))), 1e-12)
+        # Scaled by the size of the terms, not of their sum: a sum that cancels (the
+        # mean of a lateral or a momentum-balanced force, ~1e-9 N) would otherwise
+        # scale its equalities by 1e9 and wreck IPOPT's steps.
+        scale = max(abs(self.value(ca.sum2(terms))), self.value(ca.sum2(ca.fabs(terms))),
+                    1e-12)
         prev = 0
         for k in range(n):
             part = prev + ca.sum2(terms[:, k * block:(k + 1) * block])
-            v = self.variable(f"{name}_{k}", self.value(part))
+            # The NLP variable is the partial sum in units of ``scale`` (order one,
+            # like every other variable IPOPT sees).
+            v = scale * self.variable(f"{name}_{k}", self.value(part) / scale)
             self.eq.append((v - part) / scale)
             prev = v
         return prev
@@ -92,7 +98,9 @@ class CycleExpressions:
         self._rows: dict[int, ca.MX] = {}
         self.load = last
         self.names = solver.model.output_names
-        self.w_t = ca.DM(solver.sample_weights).T / self.X[3, :]
+        n_q = solver.model.n_q  # crank speed is state n_q (after the n_q coordinates)
+        self.lateral = solver.model.lateral
+        self.w_t = ca.DM(solver.sample_weights).T / self.X[n_q, :]
         # Numeric values at the guess, to initialise epigraph variables.
         Xg, _, lg = solver.nodes_function(w_guess)
         Ug = np.vstack([np.full(n, float(lg)), np.zeros(n)])
@@ -103,7 +111,10 @@ class CycleExpressions:
 
     # -- signals -------------------------------------------------------------------
     def signal(self, column: str) -> tuple[ca.MX, np.ndarray]:
-        states = {"roll_rad": 1, "bounce_m": 2, "crank_speed_rad_s": 3}
+        states = {"roll_rad": 1, "bounce_m": 2,
+                  "crank_speed_rad_s": self.solver.model.n_q}
+        if self.lateral:
+            states["lateral_m"] = 3
         if column in states:
             i = states[column]
             return self.X[i, :], self._Xg[i]
@@ -124,8 +135,23 @@ class CycleExpressions:
         return self.extras.lift_sum(f"{self.tag}_{name}", terms,
                                     self.X.shape[1] // self.solver.N)
 
+    def mean_square(self, g: ca.MX) -> ca.MX:
+        """<(g - <g>)^2>: the RMS squared, without the square root."""
+        return self.mean((g - self.mean(g)) ** 2, "msq")
+
     def rms(self, g: ca.MX) -> ca.MX:
-        return ca.sqrt(self.mean((g - self.mean(g)) ** 2, "msq"))
+        return ca.sqrt(self.mean_square(g))
+
+    def squared_metric(self, name: str) -> ca.MX:
+        """The metric ``name`` squared, written without a square root where it has one
+        (RMS metrics: their mean square), so that it stays smooth where it vanishes."""
+        if name == "transmitted_force_vector_rms_N" and self.lateral:
+            return (self.mean_square(self.signal("transmitted_force_N")[0])
+                    + self.mean_square(self.signal("transmitted_lateral_force_N")[0]))
+        m = re.fullmatch(r"(\w+)_rms_N", name)
+        if m and m.group(1) in force_signals(self.lateral):
+            return self.mean_square(self.signal(force_signals(self.lateral)[m.group(1)])[0])
+        return self.metric(name)[0] ** 2
 
     def bounds(self, column: str) -> tuple[ca.MX, ca.MX]:
         """Epigraph (hi, lo) of a signal over the samples."""
@@ -196,7 +222,18 @@ class CycleExpressions:
         }
         if name in upper:
             return upper[name](), True
-        for sig, col in FORCE_SIGNALS.items():
+        if self.lateral:
+            vector = {
+                "lateral_mean_m": (lambda: self.mean(self.X[3, :]), False),
+                "lateral_amplitude_m": (lambda: self.amplitude("lateral_m"), True),
+                "transmitted_force_vector_rms_N": (lambda: ca.sqrt(
+                    self.squared_metric("transmitted_force_vector_rms_N")), False),
+                "transmitted_force_vector_amplitude_N": (self._vector_amplitude, True),
+            }
+            if name in vector:
+                expr, upper = vector[name]
+                return expr(), upper
+        for sig, col in force_signals(self.lateral).items():
             if name == f"{sig}_mean_N":
                 return self.mean(self.signal(col)[0]), False
             if name == f"{sig}_rms_N":
@@ -209,12 +246,23 @@ class CycleExpressions:
                 return self.abs_peak(col), True
         m = re.fullmatch(r"(\w+)_order_([0-9.]+)", name)
         if m:
-            from ..metrics import SPECTRUM_SIGNALS
-
-            if m.group(1) in SPECTRUM_SIGNALS:
-                return self.order(SPECTRUM_SIGNALS[m.group(1)], float(m.group(2))), False
+            signals = spectrum_signals(self.lateral)
+            if m.group(1) in signals:
+                return self.order(signals[m.group(1)], float(m.group(2))), False
         raise ValueError(f"metric {name!r}: not available in the optimiser; see "
                          "docs/optimize.md for the list")
+
+    def _vector_amplitude(self) -> ca.MX:
+        """max_j |F_j - <F>| of the transmitted force vector (epigraph on its square)."""
+        fv, gv = self.signal("transmitted_force_N")
+        fl, gl = self.signal("transmitted_lateral_force_N")
+        sq = (fv - self.mean(fv, "mv")) ** 2 + (fl - self.mean(fl, "ml")) ** 2
+        if self.extras is None:
+            return ca.sqrt(ca.mmax(sq))
+        guess = (gv - gv.mean()) ** 2 + (gl - gl.mean()) ** 2
+        s = self.extras.variable(f"{self.tag}_vector_sq", guess.max())
+        self.extras.g.append((sq - s).T / _scale(guess))
+        return ca.sqrt(s)
 
     def _max_of(self, a: ca.MX, b: ca.MX) -> ca.MX:
         if self.extras is None:

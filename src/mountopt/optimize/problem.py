@@ -124,6 +124,12 @@ def objective_terms(spec: OptimizationSpec) -> list[tuple[str, float]]:
                      + " or min:METRIC")
 
 
+def squared_term(metric: str, n_terms: int) -> bool:
+    """Whether an objective term is minimised through its square (docs/optimize.md,
+    section 2): an order amplitude always, an RMS metric when it is the only term."""
+    return "_order_" in metric or ("_rms_" in metric and n_terms == 1)
+
+
 def lowest_excitation_order(engine: Engine) -> float:
     """Lowest engine order excited: 1 for identical cylinders firing 2 pi apart, else 0.5.
 
@@ -220,12 +226,16 @@ class DesignProblem:
             ex = CycleExpressions(solver, w, p, period, sol.raw, model.p0, extras, f"op{j}")
             obj = 0
             for name, weight in terms:
-                expr, _upper = ex.metric(name)
-                base = base_metrics[j][name]
-                term = expr / max(abs(base), 1e-12)
-                # An order amplitude 2|c_n| is not differentiable where it vanishes (the
-                # counterweight optimum); its square has the same minimiser and is smooth.
-                obj = obj + weight * (term**2 if "_order_" in name else term)
+                base = max(abs(base_metrics[j][name]), 1e-12)
+                if squared_term(name, len(terms)):
+                    # An order amplitude 2|c_n| is not differentiable where it vanishes
+                    # (the counterweight optimum), nor an RMS; their squares have the same
+                    # minimiser and are smooth (the RMS's: a mean square, no root, which
+                    # IPOPT also converges on far better: 8 against 75 iterations for the
+                    # lateral counterweight trade-off).
+                    obj = obj + weight * ex.squared_metric(name) / base**2
+                else:
+                    obj = obj + weight * ex.metric(name)[0] / base
             per_op_obj.append(obj)
             if spec.max_fluctuation is not None:
                 # "baseline": the baseline's own value (to 0.1 %: an exactly active limit
