@@ -426,3 +426,16 @@ def test_pressure_fit_load_needs_speed(tmp_path):
     f = write_trace(tmp_path / "t.csv", 1.0)
     assert_one_line_error(run_cli("pressure", "fit", f, "--load", "1", "--out",
                                   str(tmp_path / "o.toml")), "--load", "--speed-rpm")
+
+
+def test_optimiser_default_bounds_of_gas_load_are_the_traces_loads():
+    """Outside the traces' loads the pressure is held (zero gradient), so ``--free
+    gas.load`` defaults to their range; one load only: nothing to choose, an error."""
+    from mountopt.optimize.design import resolve_free
+
+    eng = traces_engine([trace(2000, 1.0, 0.5), trace(2000, 1.0, 1.0),
+                         trace(4000, 1.0, 0.5), trace(4000, 1.0, 1.0)])
+    variables, _ = resolve_free(["gas.load"], eng, {})
+    assert (variables[0].low, variables[0].high) == (0.5, 1.0)
+    with pytest.raises(ValueError, match="gas.load"):
+        resolve_free(["gas.load"], traces_engine([trace(2000), trace(4000)]), {})

@@ -399,3 +399,27 @@ def test_optimiser_counterweight_tradeoff_matches_periodic_solver_minimum():
     assert abs(m_opt - brent.x) < 1e-5
     assert res.metrics_optimum[0][metric] == pytest.approx(brent.fun, rel=1e-9)
     assert m_opt / full == pytest.approx(0.5, abs=2e-3)
+
+
+def test_isolation_limit_covers_the_lateral_mode():
+    """With lateral motion, the default isolation constraint bounds all three block
+    modes: minimum transmitted force with k, c, k_lat free at 1200 r/min (limit 14.1 Hz
+    = order 1 / sqrt 2). Checked at the optimum with the closed-form modes."""
+    from mountopt.model.modal import named_modes
+    from mountopt.model.params import Params
+    from mountopt.optimize import OptimizationSpec, optimize
+
+    eng = load_engine(None, {"model.lateral": True, "mounts.height": -0.1})
+    spec = OptimizationSpec(free=["k", "c", "k_lat"], speeds_rpm=[1200.0],
+                            max_fluctuation=None)
+    res = optimize(eng, spec, n_intervals=20)
+    assert res.converged, res.status
+    labels = [c["constraint"] for c in res.constraint_report]
+    assert any("[lateral]" in c for c in labels) and any("[coupled]" in c for c in labels)
+    m = build_model(res.engine_optimum)
+    modes = named_modes(Params(m.param_keys, m.p0), "paper", lateral=True)
+    limit = 1200 / 60 / np.sqrt(2)  # Hz
+    # IPOPT's constraint tolerance on the scaled minors (1e-8) moves a frequency by
+    # far less than 1e-6 of the limit.
+    assert max(w for _, w in modes) / (2 * np.pi) <= limit * (1 + 1e-6)
+    print("modes at the optimum (Hz):", [(n, round(w / 2 / np.pi, 3)) for n, w in modes])

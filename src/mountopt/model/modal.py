@@ -37,18 +37,16 @@ def block_matrices(P: Params, formulation: str):
     return M, C, K
 
 
-def natural_frequency_limit_terms(P: Params, formulation: str, omega_max):
-    """Entries of ``K - omega_max^2 M``; all eigenfrequencies <= omega_max iff
-    ``a_rr <= 0``, ``a_yy <= 0`` and ``a_rr a_yy - a_ry^2 >= 0`` (M diagonal)."""
-    M, _, K = block_matrices(P, formulation)
-    lam = omega_max**2
-    return K[0] - lam * M[0], K[1], K[2] - lam * M[1]
-
-
 def damping_ratios(P: Params, formulation: str):
     """(zeta_roll, zeta_bounce) from the diagonal terms: c / (2 sqrt(k m))."""
     M, C, K = block_matrices(P, formulation)
     return C[0] / (2 * (K[0] * M[0]) ** 0.5), C[2] / (2 * (K[2] * M[1]) ** 0.5)
+
+
+def lateral_damping_ratio(P: Params, formulation: str):
+    """zeta_lateral = c_l / (2 sqrt(k_l m_x)) of the lateral coordinate alone."""
+    M, C, K = mode_matrices(P, formulation, lateral=True)
+    return C[2][2] / (2 * (K[2][2] * M[2][2]) ** 0.5)
 
 
 def natural_frequencies(P: Params, formulation: str):
@@ -123,5 +121,39 @@ def named_modes(P: Params, formulation: str, lateral: bool = False
         v = vec[:, i].real
         share = v * (M @ v)
         out.append((names[int(np.argmax(share))], float(np.sqrt(lam[i].real))))
+    return out
+
+
+def isolation_minors(P: Params, formulation: str, lateral: bool, omega_max,
+                     P0: Params | None = None) -> list[tuple[str, object]]:
+    """Conditions ``g <= 0`` for every undamped natural frequency <= ``omega_max``.
+
+    All eigenfrequencies of ``K q = w^2 M q`` lie below omega_max iff ``omega_max^2 M -
+    K`` is positive semidefinite, i.e. all its principal minors are >= 0; returned as
+    ``(label, -minor / scale)`` with ``scale`` the product of the diagonal of K at
+    ``P0`` (default ``P``), so that each entry is of order one. Labels name the modes'
+    coordinates ("roll", "bounce", "lateral", "roll-bounce", ...). For (roll, bounce)
+    this is ``a_rr <= 0, a_yy <= 0, a_rr a_yy - a_ry^2 >= 0`` with ``a = K - w^2 M``.
+    """
+    from itertools import combinations
+
+    import casadi as ca
+
+    M, _, K = mode_matrices(P, formulation, lateral)
+    _, _, K0 = mode_matrices(P0 if P0 is not None else P, formulation, lateral)
+    n = len(K)
+    lam = omega_max**2
+    A = [[lam * M[i][j] - K[i][j] for j in range(n)] for i in range(n)]
+    names = ("roll", "bounce", "lateral")
+    out = []
+    for size in range(1, n + 1):
+        for idx in combinations(range(n), size):
+            sub = ca.vertcat(*[ca.horzcat(*[A[i][j] for j in idx]) for i in idx])
+            minor = ca.det(sub) if size > 1 else sub
+            scale = 1.0
+            for i in idx:
+                scale *= max(abs(float(K0[i][i])), 1e-12)
+            label = "-".join(names[i] for i in idx) if size < n else "coupled"
+            out.append((label, -minor / scale))
     return out
 

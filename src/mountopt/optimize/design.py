@@ -27,6 +27,9 @@ ALIASES = {
     "cw_angle": "counterweights.angle",
     "flywheel": "masses.crank_flywheel_inertia",
     "spacing": "mounts.spacing",
+    "k_lat": "mounts.k_lateral",   # lateral stiffness and damping (model.lateral)
+    "c_lat": "mounts.c_lateral",
+    "height": "mounts.height",
 }
 
 #: engine key -> (low, high, unit)
@@ -39,6 +42,11 @@ DEFAULT_BOUNDS = {
     "counterweights.angle": (math.pi / 2, 3 * math.pi / 2, "rad"),
     "masses.crank_flywheel_inertia": (0.02, 0.5, "kg m^2"),
     "mounts.spacing": (0.10, 0.60, "m"),
+    "mounts.k_lateral": (2.0e4, 2.0e6, "N/m"),
+    "mounts.k_lateral_b": (2.0e4, 2.0e6, "N/m"),
+    "mounts.c_lateral": (50.0, 2.0e4, "N s/m"),
+    "mounts.c_lateral_b": (50.0, 2.0e4, "N s/m"),
+    "mounts.height": (-0.3, 0.3, "m"),
 }
 
 
@@ -110,6 +118,13 @@ def resolve_free(names: list[str], engine: Engine, bounds: dict[str, tuple[float
         base = float(engine.get(key))
         if key in bounds:
             lo, hi = bounds[key]
+        elif key == "gas.load" and getattr(engine.gas, "traces", None):
+            # Beyond the traces' loads the pressure is held (zero gradient): stay inside.
+            loads = [float(t.load) for t in engine.gas.traces]
+            lo, hi = min(loads), max(loads)
+            if not lo < hi:
+                raise ValueError(f"--free gas.load: the engine's pressure traces all have "
+                                 f"load {lo:g}; nothing to choose between")
         elif key in DEFAULT_BOUNDS:
             lo, hi, _ = DEFAULT_BOUNDS[key]
         else:

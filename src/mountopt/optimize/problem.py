@@ -21,7 +21,12 @@ import numpy as np
 from ..engine import Engine
 from ..metrics import compute_metrics
 from ..model import build_model
-from ..model.modal import damping_ratios, natural_frequency_limit_terms, static_deflection
+from ..model.modal import (
+    damping_ratios,
+    isolation_minors,
+    lateral_damping_ratio,
+    static_deflection,
+)
 from ..model.params import Params
 from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from ..periodic.continuation import continuation
@@ -266,20 +271,24 @@ class DesignProblem:
             order = lowest_excitation_order(engine)
             f_exc = order * min(spec.speeds_rpm) / 60.0
             omega_max = 2 * np.pi * f_exc / math.sqrt(2)
-            a_rr, a_ry, a_yy = natural_frequency_limit_terms(P, formulation, omega_max)
-            M0 = natural_frequency_limit_terms(Params(model.param_keys, model.p0),
-                                               formulation, 0.0)
-            sc = [max(abs(float(M0[0])), 1e-12), max(abs(float(M0[2])), 1e-12)]
-            g_in += [a_rr / sc[0], a_yy / sc[1], -(a_rr * a_yy - a_ry**2) / (sc[0] * sc[1])]
+            # Every block mode (roll, bounce and, with model.lateral, lateral) below the
+            # limit: principal minors of omega_max^2 M - K >= 0.
+            minors = isolation_minors(P, formulation, model.lateral, omega_max,
+                                      Params(model.param_keys, model.p0))
+            g_in += [g for _, g in minors]
             lab = (f"natural frequencies <= {omega_max / 2 / np.pi:.4g} Hz (order {order:g} "
                    f"at {min(spec.speeds_rpm):g} r/min / sqrt 2)")
-            report_names += [lab + " [roll]", lab + " [bounce]", lab + " [coupled]"]
+            report_names += [f"{lab} [{name}]" for name, _ in minors]
         if spec.damping_ratio is not None:
             lo, hi = spec.damping_ratio
             if not 0 <= lo < hi:
                 raise ValueError(f"--damping-ratio {lo}:{hi}: need 0 <= LO < HI")
-            for z, label in zip(damping_ratios(P, formulation), ("roll", "bounce"),
-                                strict=True):
+            zetas = [*damping_ratios(P, formulation)]
+            labels = ["roll", "bounce"]
+            if model.lateral:
+                zetas.append(lateral_damping_ratio(P, formulation))
+                labels.append("lateral")
+            for z, label in zip(zetas, labels, strict=True):
                 g_in += [(lo - z) / max(hi, 1e-3), (z - hi) / max(hi, 1e-3)]
                 report_names += [f"damping ratio {label} >= {lo:g}",
                                  f"damping ratio {label} <= {hi:g}"]
