@@ -439,3 +439,15 @@ def test_optimiser_default_bounds_of_gas_load_are_the_traces_loads():
     assert (variables[0].low, variables[0].high) == (0.5, 1.0)
     with pytest.raises(ValueError, match="gas.load"):
         resolve_free(["gas.load"], traces_engine([trace(2000), trace(4000)]), {})
+
+
+def test_commands_warn_when_the_speed_is_outside_the_traces(tmp_path):
+    from mountopt.engine import engine_to_toml
+
+    path = tmp_path / "traces.toml"
+    path.write_text(engine_to_toml(traces_engine([trace(2000.0), trace(4000.0)])))
+    r = run_cli("periodic", "--engine", str(path), "--speed-rpm", "5000")
+    assert r.exit_code == 0, r.output
+    assert "mountopt: warning: speed 5000 r/min" in r.stderr
+    r = run_cli("periodic", "--engine", str(path), "--speed-rpm", "3000")
+    assert r.exit_code == 0 and "warning" not in r.stderr

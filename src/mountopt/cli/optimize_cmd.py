@@ -12,6 +12,7 @@ from ..grids import parse_values
 from ..optimize import OptimizationSpec, optimize
 from ..optimize.design import parse_bound
 from ..optimize.problem import FORCE_METRICS, TARGETS
+from ..pressure import warn_outside_traces
 from . import NotConverged, main
 from .common import echo_json, engine_options, resolve_engine
 
@@ -105,6 +106,9 @@ def _parse_weights(text: str | None) -> dict[str, float] | None:
               help="Multi-start: number of starting designs (Latin hypercube).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--intervals", type=int, default=None, help="Collocation mesh intervals.")
+@click.option("--jit", is_flag=True,
+              help="Compile the per-point derivative code with the C compiler (cached on "
+                   "disk: a few seconds once, then faster solves).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--out", type=click.Path(dir_okay=False), default=None,
               help="Write the optimised engine as a TOML engine file.")
@@ -113,12 +117,13 @@ def _parse_weights(text: str | None) -> dict[str, float] | None:
 @engine_options
 def optimize_cmd(target, force_metric, weights, free, bounds, speed_rpm, aggregate,
                  max_fluctuation, max_static_roll, max_static_bounce, isolation,
-                 damping_ratio, constraints, starts, seed, intervals, as_json, out, plot,
-                 engine_source, assignments):
+                 damping_ratio, constraints, starts, seed, intervals, jit, as_json, out,
+                 plot, engine_source, assignments):
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
     engine = resolve_engine(engine_source, assignments)
     speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
               if speed_rpm else [engine.operation.speed_rpm])
+    warn_outside_traces(engine, speeds)
     if damping_ratio.lower() == "none":
         zeta = None
     else:
@@ -132,7 +137,8 @@ def optimize_cmd(target, force_metric, weights, free, bounds, speed_rpm, aggrega
         max_static_roll=_limit(max_static_roll, "--max-static-roll", 0.01),
         max_static_bounce=_limit(max_static_bounce, "--max-static-bounce", 1e-3),
         isolation=isolation, damping_ratio=zeta,
-        constraints=[_parse_constraint(c) for c in constraints], starts=starts, seed=seed)
+        constraints=[_parse_constraint(c) for c in constraints], starts=starts, seed=seed,
+        jit=jit)
     result = optimize(engine, spec, n_intervals=intervals)
     data = result_to_dict(result)
     if as_json:

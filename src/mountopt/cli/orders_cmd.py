@@ -18,6 +18,7 @@ from ..api import make_solver
 from ..grids import parse_values
 from ..model import build_model
 from ..orders import DEFAULT_QUANTITY, QUANTITIES, block_modes, columns, order_map
+from ..pressure import warn_outside_traces
 from . import NotConverged, main
 from .common import engine_options, resolve_engine
 
@@ -44,6 +45,7 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, engine_source
     """Order map: engine-order amplitudes of an output against crank speed."""
     engine = resolve_engine(engine_source, assignments)
     speeds = parse_values(speed_rpm, "--speed-rpm", positive=True)
+    warn_outside_traces(engine, speeds)
     for option, path in (("--out", out), ("--plot", plot)):  # fail before the solves
         if path and not Path(path).resolve().parent.is_dir():
             raise ValueError(f"{option} {path!r}: the directory does not exist")

@@ -9,6 +9,7 @@ from ..optimize import OptimizationSpec
 from ..optimize.design import parse_bound
 from ..optimize.problem import FORCE_METRICS
 from ..pareto import pareto_front
+from ..pressure import warn_outside_traces
 from . import main
 from .common import engine_options, resolve_engine
 from .optimize_cmd import _limit
@@ -43,6 +44,7 @@ def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max
     engine = resolve_engine(engine_source, assignments)
     speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
               if speed_rpm else [engine.operation.speed_rpm])
+    warn_outside_traces(engine, speeds)
     zeta = None
     if damping_ratio.lower() != "none":
         lo, hi = parse_values(damping_ratio.replace(":", ","), "--damping-ratio")

@@ -12,6 +12,7 @@ from ..metrics import compute_metrics
 from ..model import build_model
 from ..periodic import METHODS, OperatingPoint
 from ..periodic.continuation import continuation
+from ..pressure import warn_outside_traces
 from . import NotConverged, main
 from .common import echo_json, engine_options, resolve_engine
 
@@ -87,6 +88,7 @@ def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_js
         text = str(engine.operation.speed_rpm) if speed_rpm is None else speed_rpm
         ops = [OperatingPoint.from_rpm(v)
                for v in parse_values(text, "--speed-rpm", positive=True)]
+        warn_outside_traces(engine, [op.speed_rad_s * 30 / np.pi for op in ops])
     if len(ops) > 1 and (out or plot):
         raise ValueError("--out and --plot: only with a single operating point")
     options = {}

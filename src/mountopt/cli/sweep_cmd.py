@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from ..grids import parse_values
+from ..pressure import warn_outside_traces
 from ..sweep import parse_sample, sweep
 from . import main
 from .common import engine_options, resolve_engine
@@ -59,6 +60,7 @@ def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectr
         vary[key] = spec
     speeds = None if speed_rpm is None else parse_values(speed_rpm, "--speed-rpm",
                                                          positive=True)
+    warn_outside_traces(engine, [engine.operation.speed_rpm] if speeds is None else speeds)
     df = sweep(engine, vary, speeds_rpm=speeds, sample=parse_sample(sample, seed),
                jobs=jobs, scheduler=scheduler, out=out, progress=progress,
                log=log_keys, spectra=spectra, jit={"auto": "auto", "on": True,
