@@ -238,11 +238,8 @@ def test_energy_conserved_consistent_lateral():
 def _held_crank_matrix(m) -> np.ndarray:
     """State matrix of (phi, y, x, phi', y', x') about rest with the crank held
     (theta = theta' = theta'' = 0; the constraint's reaction enters the crank row only)."""
-    x = ca.SX.sym("x", 8)
-    f = m.dynamics(x, m.p0, [0.0, 0.0])  # accelerations with the crank free ...
-    # ... so rebuild the held-crank accelerations from the residual's linear part:
-    # M a + h = Q with a_theta = 0 -> solve the rows 1..3 for (phi'', y'', x'').
-    del f
+    # The model's dynamics let the crank turn; the held-crank accelerations come from
+    # the residual M a + h - Q with a_theta = 0, rows 1..3 solved for (phi'', y'', x'').
     from mountopt.model import consistent, paper
     from mountopt.model.cylinders import cylinders
     from mountopt.model.params import Params
