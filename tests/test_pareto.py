@@ -278,6 +278,8 @@ def test_finished_cli_table_resumes_from_python_without_solving(front, engine, t
     (["--objectives", "block-amplitude,mount-force,speed-fluctuation,mount-force"],
      "two or three"),
     (["--points", "1"], "--points 1"),
+    (["--constraint", "speed_fluctuation<0.05"], "NAME<=VALUE"),
+    (["--constraint", "no_such_metric<=1"], "no_such_metric"),
 ])
 def test_cli_bad_input_is_one_line_exit_2(tmp_path, extra, needle):
     out = tmp_path / "front.csv"

@@ -12,7 +12,7 @@ from ..pareto import pareto_front
 from ..pressure import warn_outside_traces
 from . import main
 from .common import engine_options, resolve_engine
-from .optimize_cmd import _limit
+from .optimize_cmd import _limit, _parse_constraint
 
 
 @main.command("pareto")
@@ -31,6 +31,9 @@ from .optimize_cmd import _limit
 @click.option("--max-static-bounce", default=None)
 @click.option("--isolation/--no-isolation", default=True, show_default=True)
 @click.option("--damping-ratio", default="0.05:0.5", show_default=True)
+@click.option("--constraint", "constraints", multiple=True, metavar="NAME<=VALUE",
+              help="Bound any metric at every point of the front (repeatable), e.g. "
+                   "speed_fluctuation<=0.05.")
 @click.option("--points", type=int, default=25, show_default=True)
 @click.option("--intervals", type=int, default=None, help="Collocation mesh intervals.")
 @click.option("--out", type=click.Path(dir_okay=False), required=True,
@@ -38,8 +41,8 @@ from .optimize_cmd import _limit
 @click.option("--plot", type=click.Path(dir_okay=False), default=None)
 @engine_options
 def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max_fluctuation,
-               max_static_roll, max_static_bounce, isolation, damping_ratio, points,
-               intervals, out, plot, engine_source, assignments):
+               max_static_roll, max_static_bounce, isolation, damping_ratio, constraints,
+               points, intervals, out, plot, engine_source, assignments):
     """Trade-off front between transmitted force, block motion and speed fluctuation."""
     engine = resolve_engine(engine_source, assignments)
     speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
@@ -55,7 +58,8 @@ def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max
         max_fluctuation=_limit(max_fluctuation, "--max-fluctuation", "baseline"),
         max_static_roll=_limit(max_static_roll, "--max-static-roll", 0.01),
         max_static_bounce=_limit(max_static_bounce, "--max-static-bounce", 1e-3),
-        isolation=isolation, damping_ratio=zeta)
+        isolation=isolation, damping_ratio=zeta,
+        constraints=[_parse_constraint(c) for c in constraints])
     names = [o.strip() for o in objectives.split(",")]
     df = pareto_front(engine, names, spec, points=points, out=out, n_intervals=intervals,
                       progress=True)
