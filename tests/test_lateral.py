@@ -420,3 +420,34 @@ def test_isolation_limit_covers_the_lateral_mode():
     # far less than 1e-6 of the limit.
     assert max(w for _, w in modes) / (2 * np.pi) <= limit * (1 + 1e-6)
     print("modes at the optimum (Hz):", [(n, round(w / 2 / np.pi, 3)) for n, w in modes])
+
+
+def test_collocation_and_shooting_agree_with_lateral_motion():
+    """The two periodic methods, generalised to the 8-state model, on the fully coupled
+    case (consistent formulation, mounts 0.1 m below the crank centre) at 3000 r/min.
+    Tolerances as in test_periodic's 3-DOF comparison: mesh error of 60 x 4 Legendre
+    (~3e-6 relative, docs/periodic.md) plus CVODES (rtol 1e-10) and the shooting
+    Newton tolerance (1e-8 on the scaled defect); the friction-loss integrand jumps at
+    the dead centres, so metrics are compared to 1e-4 and the load torque to 2e-5."""
+    from mountopt.periodic import ShootingSolver
+
+    over = {"model.formulation": "consistent", "model.lateral": True, "mounts.height": -0.1}
+    m = model(**over)
+    coll = periodic(**over)
+    shoot = ShootingSolver(m).solve(OperatingPoint.from_rpm(3000))
+    assert shoot.converged, shoot.message
+    assert abs(coll.load_torque / shoot.load_torque - 1) < 2e-5
+    mc, ms = compute_metrics(coll), compute_metrics(shoot)
+    for key in ("transmitted_lateral_force_rms_N", "transmitted_force_rms_N",
+                "lateral_free_force_order_1", "transmitted_lateral_force_order_1",
+                "lateral_amplitude_m", "transmitted_force_vector_rms_N"):
+        assert mc[key] == pytest.approx(ms[key], rel=1e-4), key
+    # The state at theta = 0 (a node of the mesh and the first shooting sample), each
+    # state relative to its range over the cycle.
+    z_c = coll.raw[:m.n_x - 1]
+    z_s = shoot.states[0, 1:]
+    span = np.ptp(shoot.states[:, 1:], axis=0)
+    dz = np.max(np.abs(z_c - z_s) / span)
+    print(f"lateral model: load torque {coll.load_torque:.8f} vs {shoot.load_torque:.8f} "
+          f"N m; z(0) {dz:.1e} of the ranges")
+    assert dz < 1e-4
