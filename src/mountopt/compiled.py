@@ -25,6 +25,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from .jitcache import cache_dir
+
 FLAGS = ("-O1", "-fPIC", "-shared")
 
 
@@ -32,10 +34,6 @@ class CompileError(RuntimeError):
     """No compiler, or the compiler failed (the caller falls back to interpreted code)."""
 
 
-def cache_dir() -> Path:
-    """The library cache folder (``$MOUNTOPT_CACHE`` or ``~/.cache/mountopt``)."""
-    env = os.environ.get("MOUNTOPT_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "mountopt"
 
 
 def find_compiler() -> str | None:

@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from ..engine import Engine
+from ..jitcache import jit_compiler
 from . import consistent, paper
 from .cylinders import cylinders
 from .params import Params, parameter_keys, parameter_values
@@ -107,10 +108,12 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     """Build the CasADi model of ``engine`` (formulation from ``model.formulation``).
 
     ``jit=True`` compiles the dynamics (and the derivatives solvers ask for) to machine
-    code with the system C compiler: about ten times faster evaluation for a one-off
-    compile of 5-15 s. Worth it for sweeps and optimisation, not for a single solve.
+    code with the system C compiler: about ten times faster evaluation for a compile of
+    5-15 s the first time; the objects are cached on disk (:mod:`mountopt.jitcache`),
+    so later builds of the same model cost about a second.
     """
-    if jit and shutil.which("gcc") is None and shutil.which("cc") is None:
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if jit and cc is None:
         raise ValueError("jit = True: needs a C compiler (gcc or cc) on PATH; none found")
     # Common-subexpression elimination: the side-force loop repeats the kinematics, and
     # CSE shrinks the dynamics 2-4x (2443 -> 1134 instructions, paper formulation).
@@ -118,8 +121,11 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     if jit:
         # Compiler files go to a private temporary folder, not the working directory.
         tmp = tempfile.mkdtemp(prefix="mountopt-jit-")
+        # The compiler runs through mountopt.jitcache: objects are kept on disk keyed
+        # by their source, so only the first build of a model pays the compiler.
         fopts.update({"jit": True, "compiler": "shell", "jit_temp_suffix": True,
-                      "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep}})
+                      "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep,
+                                      "compiler": jit_compiler(cc)}})
     keys = parameter_keys(engine)
     lateral = engine.model.lateral
     names = LATERAL_STATE_NAMES if lateral else STATE_NAMES
