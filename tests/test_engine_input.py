@@ -216,3 +216,18 @@ def test_error_messages_are_engine_errors_for_library_users(tmp_path):
         load_engine(None, {"mounts.kk": 1.0})
     with pytest.raises(ValueError, match="no such file"):
         load_engine(tmp_path / "none.toml")
+
+
+def test_model_params_validates_like_set():
+    """The low-level ``EngineModel.params`` checks its overrides like ``--set``."""
+    from mountopt.model import build_model
+
+    m = build_model(load_engine())
+    assert m.params({"mounts.k": 3e5})[m.param_index("mounts.k")] == 3e5
+    for bad in (-1.0, math.nan):
+        with pytest.raises(EngineError, match="mounts.k"):
+            m.params({"mounts.k": bad})
+    with pytest.raises(EngineError, match="mounts.stiffness"):
+        m.params({"mounts.stiffness": 1.0})
+    # Opting out (values validated elsewhere) skips the check.
+    assert m.params({"mounts.k": -1.0}, validate=False)[m.param_index("mounts.k")] == -1.0

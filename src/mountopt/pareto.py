@@ -201,7 +201,7 @@ def _epsilon_grid(ranges: list[tuple[float, float]], n_inner: int) -> list[np.nd
 def _start_at(problem: DesignProblem, design: dict[str, float]) -> np.ndarray | None:
     """A starting point of ``problem`` at ``design``: its periodic steady states solved
     afresh (warm from the baseline's), the problem's own auxiliary guesses."""
-    params = problem.model.params(design)
+    params = problem.model.params(design, validate=False)  # within the bounds
     x0 = problem.x0.copy()
     x0[:problem.nv] = [v.to_unit(design[v.key]) for v in problem.variables]
     off, n_w = problem.nv, problem.solver.n_w

@@ -88,8 +88,17 @@ class EngineModel:
     def lateral(self) -> bool:
         return self.n_q == 4
 
-    def params(self, overrides: dict[str, float] | None = None) -> np.ndarray:
-        """Parameter vector with ``{engine key: value}`` overrides applied."""
+    def params(self, overrides: dict[str, float] | None = None,
+               validate: bool = True) -> np.ndarray:
+        """Parameter vector with ``{engine key: value}`` overrides applied.
+
+        The overrides are checked like ``--set`` (:class:`~mountopt.engine.EngineError`
+        naming the key, e.g. a negative stiffness or a NaN) unless ``validate`` is
+        False: for callers whose values are already validated (sweep plans, design
+        variables within their bounds), which skips the ~1 ms of the check.
+        """
+        if validate and overrides:
+            self.engine.with_values(dict(overrides))
         p = self.p0.copy()
         for k, v in (overrides or {}).items():
             p[self.param_index(k)] = v

@@ -389,7 +389,8 @@ class DesignProblem:
             lhs = (np.argsort(rng.random((n, nv)), axis=0) + rng.random((n, nv))) / n
             for u in lhs:
                 pj = self.model.params({v.key: v.from_unit(u[i])
-                                        for i, v in enumerate(self.variables)})
+                                        for i, v in enumerate(self.variables)},
+                                       validate=False)  # within the checked bounds
                 sols = [solver.solve(op, params=pj, warm=b)
                         for op, b in zip(self.ops, self.baseline, strict=True)]
                 if not all(sl.converged for sl in sols):
@@ -446,7 +447,7 @@ class DesignProblem:
         if not best["success"]:
             return result
         # Independent check: re-solve the periodic problem at the optimum design.
-        p_opt = self.model.params(design)
+        p_opt = self.model.params(design, validate=False)  # within the bounds
         off = self.nv
         resolved = []
         for op in self.ops:

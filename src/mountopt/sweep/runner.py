@@ -141,7 +141,7 @@ def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
     prev: PeriodicSolution | None = None
     for point, values, rpm in zip(task.points, task.values, task.speeds_rpm, strict=True):
         inputs = dict(zip(task.keys, values, strict=True))
-        p = model.params(inputs)
+        p = model.params(inputs, validate=False)  # the plan validated every point
         op = OperatingPoint.from_rpm(rpm)
         sol, iters, seconds, message = _attempt(solver, op, p, prev)
         if not (sol is not None and sol.converged) and prev is not None:
