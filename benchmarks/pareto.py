@@ -5,7 +5,8 @@ The setting of ``studies/mount_sweeps`` (``mountopt pareto --speed-rpm 1200
 default constraints but the speed-fluctuation bound, the default 60-interval mesh).
 Run as ``python benchmarks/pareto.py`` (a few minutes; ``--points N`` and
 ``--intervals N`` for a smaller run, ``--expand`` to also time the same front with
-CasADi's ``expand`` option, i.e. the NLP's functions rewritten as SX expressions).
+CasADi's ``expand`` option, i.e. the NLP's functions rewritten as SX expressions,
+``--jit`` with the compiled per-point derivative code).
 
 Every NLP build, IPOPT solve (with CasADi's per-function timings) and recorded row is
 timed by wrapping ``DesignProblem`` and the front's recorder; nothing in the library
@@ -44,8 +45,8 @@ STATS = ("t_wall_nlp_hess_l", "t_wall_nlp_jac_g", "t_wall_nlp_g",
          "t_wall_nlp_f", "t_wall_nlp_grad_f", "n_call_nlp_hess_l", "n_call_nlp_jac_g")
 
 
-def spec() -> OptimizationSpec:
-    return OptimizationSpec(speeds_rpm=[RPM], max_fluctuation=None)
+def spec(jit: bool = False) -> OptimizationSpec:
+    return OptimizationSpec(speeds_rpm=[RPM], max_fluctuation=None, jit=jit)
 
 
 @contextmanager
@@ -101,17 +102,19 @@ def instrumented(events: list[dict], expand: bool):
         problem_mod.ca.nlpsol = nlpsol
 
 
-def run(points: int, n_intervals: int | None, expand: bool) -> list[dict]:
+def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False
+        ) -> list[dict]:
     events: list[dict] = []
     engine = load_engine()
     load = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp, instrumented(events, expand):
         t0 = time.perf_counter()
-        df = pareto.pareto_front(engine, ["mount-force", "block-amplitude"], spec(),
+        df = pareto.pareto_front(engine, ["mount-force", "block-amplitude"], spec(jit),
                                  points=points, out=Path(tmp) / "front.csv",
                                  n_intervals=n_intervals)
         total = time.perf_counter() - t0
-    case = f"{points} points, {n_intervals or 60} intervals" + (", expand" if expand else "")
+    case = (f"{points} points, {n_intervals or 60} intervals" + (", expand" if expand else "")
+            + (", jit" if jit else ""))
     rows = []
     for e in events:
         rows.append({"case": case, **e})
@@ -172,14 +175,19 @@ def main() -> None:
     parser.add_argument("--intervals", type=int, default=None)
     parser.add_argument("--expand", action="store_true",
                         help="also time the front with CasADi expand=True (SX functions)")
+    parser.add_argument("--jit", action="store_true",
+                        help="also time the front with compiled per-point derivatives "
+                             "(OptimizationSpec.jit; the compiled code is cached on disk)")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     common = {"date": str(date.today()), "machine": platform.machine(),
               "cpus": os.cpu_count(), "casadi": ca.__version__}
     rows: list[dict] = []
-    for expand in ([False, True] if args.expand else [False]):
-        rows += run(args.points, args.intervals, expand)
+    variants = [(False, False)] + ([(True, False)] if args.expand else []) + (
+        [(False, True)] if args.jit else [])
+    for expand, jit in variants:
+        rows += run(args.points, args.intervals, expand, jit)
         pd.DataFrame([{**common, **r} for r in rows]).to_csv(args.out, index=False)
         s = rows[-1]
         print(f"{s['case']}: {s['wall_s']:.1f} s total ({s['verdict']} the {TARGET_S:.0f} s "

@@ -36,13 +36,16 @@ from .optimize_cmd import _limit, _parse_constraint
                    "speed_fluctuation<=0.05.")
 @click.option("--points", type=int, default=25, show_default=True)
 @click.option("--intervals", type=int, default=None, help="Collocation mesh intervals.")
+@click.option("--jit", is_flag=True,
+              help="Compile the per-point derivative code with the C compiler (cached on "
+                   "disk: a few seconds once, then faster solves).")
 @click.option("--out", type=click.Path(dir_okay=False), required=True,
               help="CSV, written row by row; re-running resumes.")
 @click.option("--plot", type=click.Path(dir_okay=False), default=None)
 @engine_options
 def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max_fluctuation,
                max_static_roll, max_static_bounce, isolation, damping_ratio, constraints,
-               points, intervals, out, plot, engine_source, assignments):
+               points, intervals, jit, out, plot, engine_source, assignments):
     """Trade-off front between transmitted force, block motion and speed fluctuation."""
     engine = resolve_engine(engine_source, assignments)
     speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
@@ -59,7 +62,7 @@ def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max
         max_static_roll=_limit(max_static_roll, "--max-static-roll", 0.01),
         max_static_bounce=_limit(max_static_bounce, "--max-static-bounce", 1e-3),
         isolation=isolation, damping_ratio=zeta,
-        constraints=[_parse_constraint(c) for c in constraints])
+        constraints=[_parse_constraint(c) for c in constraints], jit=jit)
     names = [o.strip() for o in objectives.split(",")]
     df = pareto_front(engine, names, spec, points=points, out=out, n_intervals=intervals,
                       progress=True)
