@@ -292,7 +292,9 @@ def test_cylinder_two_pressure_is_shifted_cylinder_one(pin, firing):
     expected = (g1 * _closed_velocity(th, R, l) + g2 * _closed_velocity(th - pin, R, l))
     np.testing.assert_allclose(torque, expected, rtol=0, atol=1e-7)
     # The same shift through the parameter vector (firing_interval is a model
-    # parameter, not baked in): moving it by 4 pi (one cycle) changes nothing.
-    p_shift = model.params({"geometry.firing_interval": firing + 4 * np.pi})
+    # parameter, not baked in): moving it by 4 pi (one cycle) changes nothing. The
+    # engine format allows 0..4 pi only, so the shifted value bypasses its check.
+    p_shift = model.params({"geometry.firing_interval": firing + 4 * np.pi},
+                           validate=False)
     vals = [float(v) for v in f(1.234, 100.0, 0.0, p_shift)]
     assert vals[15] == pytest.approx(float((_p(1.234 - firing) - p_cc) * area), abs=1e-6)
