@@ -451,3 +451,20 @@ def test_commands_warn_when_the_speed_is_outside_the_traces(tmp_path):
     assert "mountopt: warning: speed 5000 r/min" in r.stderr
     r = run_cli("periodic", "--engine", str(path), "--speed-rpm", "3000")
     assert r.exit_code == 0 and "warning" not in r.stderr
+
+
+def test_engine_keys_prints_traces_as_toml_and_errors_index_them(tmp_path):
+    import tomllib
+
+    from mountopt.engine import engine_to_toml
+
+    path = tmp_path / "traces.toml"
+    path.write_text(engine_to_toml(traces_engine([trace(2000.0), trace(4000.0)])))
+    r = run_cli("engine", "keys", "--engine", str(path))
+    assert r.exit_code == 0, r.output
+    line = next(ln for ln in r.output.splitlines() if ln.startswith("gas.traces = "))
+    value = tomllib.loads("v = " + line.removeprefix("gas.traces = "))["v"]
+    assert [t["speed_rpm"] for t in value] == [2000.0, 4000.0] and "file" not in value[0]
+    r = run_cli("periodic", "--engine", str(path), "--set",
+                "gas.traces=[{speed_rpm=0, a=[1.0, 2.0], b=[1.0]}]")
+    assert_one_line_error(r, "gas.traces[0].speed_rpm = 0")

@@ -353,7 +353,8 @@ def _check_known(section: str, name: str) -> None:
 
 def _format_error(err: ValidationError, data: dict) -> str:
     e = err.errors()[0]
-    loc = ".".join(str(x) for x in e["loc"])
+    # List positions as indices: gas.traces[0].speed_rpm, as our own validators write.
+    loc = "".join(f"[{x}]" if isinstance(x, int) else f".{x}" for x in e["loc"]).lstrip(".")
     msg = e["msg"].removeprefix("Value error, ")
     if msg.startswith(loc.split(".")[0]) or not loc:
         return msg  # our own validators already name the field

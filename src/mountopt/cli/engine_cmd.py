@@ -74,6 +74,9 @@ def toml_value(value: Any) -> str:
         return tomli_w.dumps({"v": value}).strip().removeprefix("v = ")
     if isinstance(value, list):
         return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):  # an inline table, unset entries left out
+        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()
+                               if v is not None) + "}"
     return repr(value)
 
 
