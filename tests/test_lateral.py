@@ -23,6 +23,7 @@ import pytest
 from mountopt.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
+from mountopt.model.linearise import held_crank_state_matrix
 from mountopt.periodic import CollocationSolver, OperatingPoint
 
 FORMS = ("paper", "consistent")
@@ -235,29 +236,6 @@ def test_energy_conserved_consistent_lateral():
     assert drift < 1e-8
 
 
-def _held_crank_matrix(m) -> np.ndarray:
-    """State matrix of (phi, y, x, phi', y', x') about rest with the crank held
-    (theta = theta' = theta'' = 0; the constraint's reaction enters the crank row only)."""
-    # The model's dynamics let the crank turn; the held-crank accelerations come from
-    # the residual M a + h - Q with a_theta = 0, rows 1..3 solved for (phi'', y'', x'').
-    from mountopt.model import consistent, paper
-    from mountopt.model.cylinders import cylinders
-    from mountopt.model.params import Params
-
-    eng = m.engine
-    P = Params(m.param_keys, ca.SX.sym("p", len(m.param_keys)))
-    q, qd, qdd = ca.SX.sym("q", 4), ca.SX.sym("qd", 4), ca.SX.sym("qdd", 4)
-    cyls = cylinders(q[0], qd[0], qdd[0], P, eng.gas_table())
-    eqs = consistent.equations if eng.model.formulation == "consistent" else paper.equations
-    res, _, _ = eqs(q, qd, qdd, [ca.SX(0), ca.SX(0)], cyls, P, ca.SX(0), ca.SX(0))
-    held = ca.substitute(res[1:], ca.vertcat(q[0], qd[0], qdd[0]), ca.DM.zeros(3))
-    J = ca.jacobian(held, qdd[1:])
-    acc = -ca.solve(J, ca.substitute(held, qdd[1:], ca.DM.zeros(3)))
-    z = ca.vertcat(q[1:], qd[1:])
-    A = ca.jacobian(ca.vertcat(qd[1:], acc), z)
-    return np.array(ca.Function("A", [q, qd, P.vector], [A])(0, 0, m.p0))
-
-
 @pytest.mark.parametrize("form", FORMS)
 def test_natural_frequencies_with_lateral_motion(form):
     """Closed form in (phi, y, x) with the mounts at height h (crank held at TDC):
@@ -272,7 +250,7 @@ def test_natural_frequencies_with_lateral_motion(form):
     h, k_l = -0.1, 4.0e5
     m = model(**LOSSLESS, **{"model.formulation": form, "model.lateral": True,
                              "mounts.height": h, "mounts.k_lateral": k_l})
-    A = _held_crank_matrix(m)
+    A = held_crank_state_matrix(m)
     k, D = E0.mounts.k, E0.mounts.spacing
     ms, cw = E0.masses, E0.counterweights
     K = np.array([[2 * k * (D / 2) ** 2 + 2 * k_l * h**2, 0, -2 * k_l * h],
@@ -304,7 +282,7 @@ def test_modal_closed_forms_match_the_linearised_model(form):
 
     m = model(**LOSSLESS, **{"model.formulation": form, "model.lateral": True,
                              "mounts.height": -0.1})
-    ev = np.sort(np.abs(np.linalg.eigvals(_held_crank_matrix(m)).imag))[::2]
+    ev = np.sort(np.abs(np.linalg.eigvals(held_crank_state_matrix(m)).imag))[::2]
     modes = named_modes(Params(m.param_keys, m.p0), form, lateral=True)
     np.testing.assert_allclose([w for _, w in modes], ev, rtol=1e-9)
     assert sorted(n for n, _ in modes) == ["bounce", "lateral", "roll"]

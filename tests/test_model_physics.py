@@ -21,8 +21,9 @@ import numpy as np
 import pytest
 
 from mountopt.engine import load_engine
-from mountopt.model import consistent, paper
+from mountopt.model import consistent
 from mountopt.model.cylinders import cylinders
+from mountopt.model.linearise import held_crank_state_matrix
 from mountopt.model.params import Params
 from mountopt.model.system import build_model
 from mountopt.simulate import Simulator, simulate_startup
@@ -139,28 +140,10 @@ def test_power_balance_consistent():
 
 # -- 4. natural frequencies ----------------------------------------------------------
 def _held_crank_matrix(form: str, overrides: dict) -> np.ndarray:
-    """4x4 state matrix of (phi, y, phi_dot, y_dot) about rest with the crank held.
-
-    Holding the crank (theta = theta_dot = theta_ddot = 0) is a constraint with gradient
-    e_theta: its reaction enters only the crank equation, so the roll and bounce rows
-    of the residual, with qdd[0] = 0 imposed and solved for qdd[1], qdd[2], are the
-    held-crank dynamics. This holds for the Lagrangian residual and is how the paper's
-    simultaneous equations (19), (20), (23) reduce when (19) is replaced by theta'' = 0.
-    """
-    eng = load_engine(None, {**overrides, "model.formulation": form})
-    m = model(form, overrides)
-    P = Params(m.param_keys, ca.SX.sym("p", len(m.param_keys)))
-    q, qd, qdd = ca.SX.sym("q", 3), ca.SX.sym("qd", 3), ca.SX.sym("qdd", 3)
-    gas_a, gas_b = eng.gas_coefficients()
-    cyls = cylinders(q[0], qd[0], qdd[0], P, gas_a, gas_b)
-    eqs = consistent.equations if form == "consistent" else paper.equations
-    res, _, _ = eqs(q, qd, qdd, [ca.SX(0), ca.SX(0)], cyls, P, ca.SX(0), ca.SX(0))
-    held = ca.substitute(res[1:], ca.vertcat(q[0], qd[0], qdd[0]), ca.DM.zeros(3))
-    J = ca.jacobian(held, qdd[1:])
-    acc = -ca.solve(J, ca.substitute(held, qdd[1:], ca.DM.zeros(2)))
-    z = ca.vertcat(q[1:], qd[1:])
-    A = ca.jacobian(ca.vertcat(qd[1:], acc), z)
-    return np.array(ca.Function("A", [q, qd, P.vector], [A])(0, 0, m.p0))
+    """4x4 state matrix of (phi, y, phi_dot, y_dot) about rest with the crank held
+    (:func:`mountopt.model.linearise.held_crank_state_matrix`: the formulation's own
+    residual with theta'' = 0 imposed)."""
+    return held_crank_state_matrix(model(form, overrides))
 
 
 def _closed_forms(form: str, engine) -> dict:

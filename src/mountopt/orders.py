@@ -23,7 +23,7 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from .metrics import ORDERS, amplitude, order_spectrum, spectrum_signals
+from .metrics import LATERAL_SPECTRUM_SIGNALS, ORDERS, amplitude, order_spectrum, spectrum_signals
 from .periodic import OperatingPoint, PeriodicSolution
 from .periodic.continuation import continuation
 
@@ -37,8 +37,7 @@ QUANTITIES = {
     "mount_b_lateral_force": "N", "lateral_free_force": "N", "lateral": "m",
 }
 #: quantities that need the lateral degree of freedom
-LATERAL_QUANTITIES = ("transmitted_lateral_force", "mount_a_lateral_force",
-                      "mount_b_lateral_force", "lateral_free_force", "lateral")
+LATERAL_QUANTITIES = tuple(LATERAL_SPECTRUM_SIGNALS)
 DEFAULT_QUANTITY = "transmitted_force"
 
 

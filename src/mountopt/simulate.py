@@ -14,17 +14,7 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from .model import EngineModel
-
-SIM_COLUMNS = {  # output table columns -> state index (3-DOF model)
-    "crank_angle_rad": 0, "roll_rad": 1, "bounce_m": 2,
-    "crank_speed_rad_s": 3, "roll_rate_rad_s": 4, "bounce_rate_m_s": 5,
-}
-LATERAL_SIM_COLUMNS = {  # ... and with model.lateral
-    "crank_angle_rad": 0, "roll_rad": 1, "bounce_m": 2, "lateral_m": 3,
-    "crank_speed_rad_s": 4, "roll_rate_rad_s": 5, "bounce_rate_m_s": 6,
-    "lateral_rate_m_s": 7,
-}
+from .model import STATE_COLUMNS, EngineModel
 
 
 @dataclass
@@ -180,8 +170,8 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     Y = np.vstack([sim.outputs(X[:n_up - 1], p, np.array([0.0, ms])),
                    _outputs_blocks(sim, X[n_up - 1:], p, M_q[n_up - 1:])])
     table = pd.DataFrame({"time_s": time})
-    for name, i in (LATERAL_SIM_COLUMNS if model.lateral else SIM_COLUMNS).items():
-        table[name] = X[:, i]
+    for i, name in enumerate(model.state_names):
+        table[STATE_COLUMNS[name]] = X[:, i]
     table["load_torque_Nm"] = M_q
     for j, name in enumerate(model.output_names):
         table[name] = Y[:, j]

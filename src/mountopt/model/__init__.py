@@ -5,10 +5,11 @@ from .system import (
     LATERAL_OUTPUTS,
     LATERAL_STATE_NAMES,
     OUTPUTS,
+    STATE_COLUMNS,
     STATE_NAMES,
     EngineModel,
     build_model,
 )
 
 __all__ = ["FORMULATIONS", "LATERAL_OUTPUTS", "LATERAL_STATE_NAMES", "OUTPUTS",
-           "STATE_NAMES", "EngineModel", "build_model"]
+           "STATE_COLUMNS", "STATE_NAMES", "EngineModel", "build_model"]

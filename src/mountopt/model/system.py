@@ -26,6 +26,12 @@ from .params import Params, parameter_keys, parameter_values
 FORMULATIONS = {"paper": paper.equations, "consistent": consistent.equations}
 STATE_NAMES = ("theta", "phi", "y", "theta_dot", "phi_dot", "y_dot")
 LATERAL_STATE_NAMES = ("theta", "phi", "y", "x", "theta_dot", "phi_dot", "y_dot", "x_dot")
+#: Table column of each state (simulation and periodic-solution tables alike).
+STATE_COLUMNS = {
+    "theta": "crank_angle_rad", "phi": "roll_rad", "y": "bounce_m", "x": "lateral_m",
+    "theta_dot": "crank_speed_rad_s", "phi_dot": "roll_rate_rad_s",
+    "y_dot": "bounce_rate_m_s", "x_dot": "lateral_rate_m_s",
+}
 INPUT_NAMES = ("load_torque", "startup_moment")
 
 #: Model outputs (name -> unit); defined once here, used by every solver and table.

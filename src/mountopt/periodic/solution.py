@@ -113,15 +113,12 @@ class PeriodicSolution:
 
     def samples(self) -> pd.DataFrame:
         """One row per sample: the ``--out`` table of ``mountopt periodic``."""
-        n = self.n_q
-        cols = {
-            "crank_angle_rad": self.theta, "time_s": self.time,
-            "crank_speed_rad_s": self.states[:, n], "roll_rad": self.states[:, 1],
-            "bounce_m": self.states[:, 2], "roll_rate_rad_s": self.states[:, n + 1],
-            "bounce_rate_m_s": self.states[:, n + 2],
-        }
-        if n == 4:
-            cols.update(lateral_m=self.states[:, 3], lateral_rate_m_s=self.states[:, 7])
+        from ..model import LATERAL_STATE_NAMES, STATE_COLUMNS, STATE_NAMES
+
+        names = LATERAL_STATE_NAMES if self.n_q == 4 else STATE_NAMES
+        cols = {"crank_angle_rad": self.theta, "time_s": self.time}
+        cols.update({STATE_COLUMNS[name]: self.states[:, i]
+                     for i, name in enumerate(names) if i > 0})
         df = pd.DataFrame(cols)
         return pd.concat([df, self.outputs.reset_index(drop=True)], axis=1)
 

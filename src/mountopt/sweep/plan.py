@@ -385,13 +385,13 @@ def metric_columns(spectra: bool = False, lateral: bool = False) -> list[str]:
 def _dummy_solution(lateral: bool = False):
     import pandas as pd
 
-    from ..model import LATERAL_OUTPUTS, OUTPUTS
+    from ..model import LATERAL_OUTPUTS, LATERAL_STATE_NAMES, OUTPUTS, STATE_NAMES
     from ..periodic import CYCLE, OperatingPoint, PeriodicSolution
 
     n = 8
     theta = np.linspace(0, CYCLE, n, endpoint=False)
     names = [*OUTPUTS, *(LATERAL_OUTPUTS if lateral else ())]
-    states = np.ones((n, 8 if lateral else 6))
+    states = np.ones((n, len(LATERAL_STATE_NAMES if lateral else STATE_NAMES)))
     states[:, 0] = theta
     return PeriodicSolution(
         converged=True, message="", method="", operating_point=OperatingPoint(1.0),
