@@ -30,11 +30,13 @@ from pydantic import (
     model_validator,
 )
 
+from .errors import MountoptInputError
+
 BUILTIN_ENGINES = ("karabulut2012",)
 DEFAULT_ENGINE = "karabulut2012"
 
 
-class EngineError(ValueError):
+class EngineError(MountoptInputError):
     """A bad engine description or override; the message is one line for the user."""
 
 

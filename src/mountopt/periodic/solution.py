@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from ..errors import NotConvergedError
+
 CYCLE = 4 * np.pi  # rad of crank angle per 4-stroke cycle
 
 
@@ -128,7 +130,3 @@ class PeriodicSolution:
                 f"periodic solve ({self.method}, {self.operating_point.label()}) did not "
                 f"converge: {self.message}")
         return self
-
-
-class NotConvergedError(RuntimeError):
-    """Raised when a caller asks for an answer from a solve that did not converge."""
