@@ -394,7 +394,7 @@ def test_nlp_reduced_gradient_matches_metric_function(engine, setup, fd):
     base = pr.base_metrics[0]
     # A lone RMS target is minimised as (rms / rms_0)^2 (docs/optimize.md, section 2):
     # at the baseline its derivative is 2 d(rms)/ds / rms_0.
-    assert squared_term("transmitted_force_rms_N", 1)
+    assert squared_term(pr.available["transmitted_force_rms_N"], 1)
     scales = [base["transmitted_force_rms_N"] / 2, max(100.0, abs(base["load_torque_Nm"])),
               max(100.0, abs(base["transmitted_force_order_1"]))]
     red_phys = red / dv_ds[None, :] * np.array(scales)[:, None]

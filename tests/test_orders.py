@@ -31,7 +31,7 @@ from click.testing import CliRunner
 
 from mountopt.cli import main
 from mountopt.engine import load_engine
-from mountopt.metrics import ORDERS, SPECTRUM_SIGNALS, compute_metrics, order_spectrum
+from mountopt.metrics import ORDERS, compute_metrics, order_spectrum
 from mountopt.model import build_model
 from mountopt.model.modal import natural_frequencies
 from mountopt.model.params import Params
@@ -103,7 +103,8 @@ def test_every_quantity_row_is_its_spectrum(force_map, direct, quantity):
     """Same solutions, the other outputs: order_row is the order spectrum of the signal."""
     _, sols = force_map
     row = order_row(sols[-1], quantity)
-    values = direct.samples()[SPECTRUM_SIGNALS[quantity]].to_numpy()
+    column = next(s.column for s in direct.signals if s.stem == quantity)
+    values = direct.samples()[column].to_numpy()
     _assert_same_spectrum([row[c] for c in order_columns(quantity)],
                           order_spectrum(direct, values))
 

@@ -22,6 +22,7 @@ from mountopt.metrics import compute_metrics, order_spectrum
 from mountopt.model import build_model
 from mountopt.periodic import (
     CYCLE,
+    MESSAGES,
     CollocationSolver,
     NotConvergedError,
     OperatingPoint,
@@ -390,7 +391,8 @@ def test_failed_solve_is_reported_not_converged(coarse_solver, op):
     numbers = {k: v for k, v in metrics.items()
                if isinstance(v, int | float | np.number) and not isinstance(v, bool)}
     assert numbers == {}
-    assert set(metrics) == {"converged", "message", "method"}
+    assert set(metrics) == {"converged", "status", "message", "method"}
+    assert metrics["status"] == sol.status and sol.status in MESSAGES
     with pytest.raises(NotConvergedError, match="did not converge"):
         sol.require_converged()
 

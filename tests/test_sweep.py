@@ -100,11 +100,11 @@ def test_crashed_sweep_resumes_without_duplicates(tmp_path, reference, monkeypat
     calls = {"n": 0}
     real = sweep_runner.compute_metrics
 
-    def flaky(sol, spectra=False):
+    def flaky(sol, **kw):
         calls["n"] += 1
         if calls["n"] == 5:
             raise RuntimeError("simulated crash")
-        return real(sol, spectra=spectra)
+        return real(sol, **kw)
 
     monkeypatch.setattr(sweep_runner, "compute_metrics", flaky)
     with pytest.raises(RuntimeError, match="simulated crash"):

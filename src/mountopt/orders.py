@@ -23,27 +23,31 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from .metrics import LATERAL_SPECTRUM_SIGNALS, ORDERS, amplitude, order_spectrum, spectrum_signals
+from .errors import MountoptInputError
+from .metrics import ORDERS, NumericCycle, metrics_for
+from .metrics.reductions import RMS, Amplitude
+from .model.signals import Signal, planar_signals
 from .periodic import OperatingPoint, PeriodicSolution
 from .periodic.continuation import continuation
 
-#: Quantities of an order map (signal name -> unit); the sample columns are
-#: :data:`mountopt.metrics.SPECTRUM_SIGNALS`.
-QUANTITIES = {
-    "transmitted_force": "N", "mount_a_force": "N", "mount_b_force": "N",
-    "roll": "rad", "bounce": "m", "top_lateral": "m", "top_vertical": "m",
-    # with model.lateral only:
-    "transmitted_lateral_force": "N", "mount_a_lateral_force": "N",
-    "mount_b_lateral_force": "N", "lateral_free_force": "N", "lateral": "m",
-}
+
+def _spectrum_signals(lateral: bool) -> dict[str, Signal]:
+    states, outputs, _ = planar_signals(lateral)
+    return {s.stem: s for s in [*outputs, *states] if s.spectrum}
+
+
+#: Quantities of an order map of the planar model (signal stem -> unit suffix): the
+#: signals the model publishes with ``spectrum`` (:mod:`mountopt.model.signals`).
+QUANTITIES = {stem: s.column[len(stem) + 1:] for stem, s in _spectrum_signals(True).items()}
 #: quantities that need the lateral degree of freedom
-LATERAL_QUANTITIES = tuple(LATERAL_SPECTRUM_SIGNALS)
+LATERAL_QUANTITIES = tuple(q for q in QUANTITIES if q not in _spectrum_signals(False))
 DEFAULT_QUANTITY = "transmitted_force"
 
 
 def check_quantity(quantity: str) -> str:
-    if quantity not in QUANTITIES or quantity not in spectrum_signals(True):
-        raise ValueError(f"quantity = {quantity!r}: must be one of " + ", ".join(QUANTITIES))
+    if quantity not in QUANTITIES:
+        raise MountoptInputError(f"quantity = {quantity!r}: must be one of "
+                                 + ", ".join(QUANTITIES))
     return quantity
 
 
@@ -54,19 +58,21 @@ def columns(quantity: str) -> dict[str, str]:
 
 
 def order_columns(quantity: str) -> list[str]:
-    """Names of the order-amplitude columns, in :data:`~mountopt.metrics.ORDERS` order."""
+    """Names of the order-amplitude columns (the registry's order metrics of the
+    quantity), in :data:`~mountopt.metrics.ORDERS` order."""
     return [f"{quantity}_order_{o:g}" for o in ORDERS]
 
 
 def order_row(sol: PeriodicSolution, quantity: str) -> dict:
-    """Overall level and order amplitudes of ``quantity`` in one periodic solution."""
+    """Overall level and order amplitudes of ``quantity`` in one periodic solution
+    (the registry's RMS, amplitude and order reductions of its signal)."""
     cols = columns(quantity)
-    values = sol.samples()[spectrum_signals(True)[quantity]].to_numpy()
-    mean = sol.time_mean(values)
-    row = {cols["rms"]: float(np.sqrt(sol.time_mean((values - mean) ** 2))),
-           cols["amplitude"]: amplitude(values)}
-    amps = order_spectrum(sol, values)
-    row.update({c: float(a) for c, a in zip(order_columns(quantity), amps, strict=True)})
+    signal = next(s for s in sol.signals if s.stem == quantity and s.spectrum)
+    ctx = NumericCycle(sol)
+    row = {cols["rms"]: float(RMS(signal.column).value(ctx)),
+           cols["amplitude"]: float(Amplitude(signal.column).value(ctx))}
+    spectra = metrics_for([signal])
+    row.update({c: float(spectra[c].value(ctx)) for c in order_columns(quantity)})
     return row
 
 
@@ -99,8 +105,8 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
     """
     check_quantity(quantity)
     if quantity in LATERAL_QUANTITIES and not solver.model.lateral:
-        raise ValueError(f"quantity = {quantity!r}: needs lateral block motion "
-                         "(--set model.lateral=true)")
+        raise MountoptInputError(f"quantity = {quantity!r}: needs lateral block motion "
+                                 "(--set model.lateral=true)")
     speeds = [float(s) for s in speeds_rpm]
     ops = [OperatingPoint.from_rpm(s) for s in speeds]
     value_cols = ["load_torque_Nm", *columns(quantity).values(), *order_columns(quantity)]

@@ -31,25 +31,13 @@ import numpy as np
 import pandas as pd
 
 from .engine import Engine, engine_to_toml
-from .optimize.problem import FORCE_METRICS, DesignProblem, OptimizationSpec
+from .metrics import objective_metric
+from .optimize.problem import DesignProblem, OptimizationSpec
 from .periodic.collocation import DEFAULT_INTERVALS
 
 #: Read floats back bit for bit (pandas < 3 needs the round-trip parser).
 _EXACT_FLOATS = {} if int(pd.__version__.split(".")[0]) >= 3 else {
     "float_precision": "round_trip"}
-
-OBJECTIVE_ALIASES = {
-    "block-amplitude": "top_displacement_amplitude_m",
-    "speed-fluctuation": "speed_fluctuation",
-}
-
-
-def objective_metric(name: str, force_metric: str = "amplitude") -> str:
-    """Metric key of an objective name (``mount-force``, ``block-amplitude``, ...)."""
-    if name == "mount-force":
-        return FORCE_METRICS[force_metric]
-    return OBJECTIVE_ALIASES.get(name, name)
-
 
 def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
                  points: int = 25, out: str | Path | None = None,
@@ -121,10 +109,10 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
         order.reverse()
         origin = 1
     if resumed:
-        origin_x = _start_at(cold, {v.key: float(ends[origin][v.key]) for v in cold.variables})
+        origin_x = cold.start_at({v.key: float(ends[origin][v.key]) for v in cold.variables})
     else:
         origin_run = anchors[names[origin]][1]
-        origin_x = cold.transfer(origin_run) if origin_run["success"] else None
+        origin_x = cold.transfer(origin_run) if origin_run.success else None
     warm = None
     for i in order:
         point, eps = len(names) + i, eps_grid[i]
@@ -135,20 +123,20 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
         values = np.concatenate([user_values, eps])
         attempts = []  # (NLP, start): the first that converges is kept
         if warm is not None:
-            attempts += [(front, {"warm": warm}), (cold, {"x0": warm["x"]})]
+            attempts += [(front, {"warm": warm}), (cold, {"x0": warm.x})]
         if origin_x is not None:
             attempts.append((cold, {"x0": origin_x}))
         attempts.append((cold, {"x0": None}))  # the baseline design
         iterations = 0
         for problem, start in attempts:
             run = problem.run(constraint_values=values, **start)
-            iterations += run["iterations"]
-            if run["success"]:
+            iterations += run.iterations
+            if run.success:
                 break
         res = problem.result(run)
         res.iterations = iterations  # all attempts
         recorder.add(_row(point, "front", dict(zip(rest, eps, strict=True)), res, names))
-        warm = run if run["success"] else None
+        warm = run if run.success else None
         bar()
     bar(close=True)
     return recorder.finish(names)
@@ -196,22 +184,6 @@ def _epsilon_grid(ranges: list[tuple[float, float]], n_inner: int) -> list[np.nd
         for e3 in (g3 if i % 2 == 0 else g3[::-1]):
             grid.append(np.array([e2, e3]))
     return grid
-
-
-def _start_at(problem: DesignProblem, design: dict[str, float]) -> np.ndarray | None:
-    """A starting point of ``problem`` at ``design``: its periodic steady states solved
-    afresh (warm from the baseline's), the problem's own auxiliary guesses."""
-    params = problem.model.params(design, validate=False)  # within the bounds
-    x0 = problem.x0.copy()
-    x0[:problem.nv] = [v.to_unit(design[v.key]) for v in problem.variables]
-    off, n_w = problem.nv, problem.solver.n_w
-    for op, base in zip(problem.ops, problem.baseline, strict=True):
-        sol = problem.solver.solve(op, params=params, warm=base)
-        if not sol.converged:
-            return None
-        x0[off:off + n_w] = sol.raw / problem.w_scale
-        off += n_w
-    return x0
 
 
 def _row(point: int, role: str, eps: dict, res, names: list[str]) -> dict:
@@ -279,7 +251,8 @@ class _Recorder:
         if self.path.suffix.lower() != ".csv":
             raise ValueError(f"--out {str(out)!r}: must end with .csv")
         key = json.dumps({"engine": engine_to_toml(engine), "objectives": names,
-                          "spec": asdict(spec), "points": points,
+                          "spec": {**asdict(spec), "free": spec.free_names},
+                          "points": points,
                           "n_intervals": n_intervals or DEFAULT_INTERVALS},
                          sort_keys=True,
                          default=str)

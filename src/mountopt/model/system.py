@@ -21,7 +21,9 @@ from ..engine import Engine
 from ..jitcache import jit_compiler
 from . import consistent, paper
 from .cylinders import cylinders
+from .modal import static_deflection
 from .params import Params, parameter_keys, parameter_values
+from .signals import Signal, Vector, planar_signals
 
 FORMULATIONS = {"paper": paper.equations, "consistent": consistent.equations}
 STATE_NAMES = ("theta", "phi", "y", "theta_dot", "phi_dot", "y_dot")
@@ -67,8 +69,19 @@ LATERAL_OUTPUTS = {
 class EngineModel:
     """A built model: the engine it came from and its CasADi Functions.
 
-    ``dynamics(x, p, u) -> xdot`` and ``outputs(x, p, u) -> y`` (rows in
-    :data:`OUTPUTS` order). ``p0`` holds the engine's own parameter values.
+    The contract every solver relies on (docs/periodic.md, "The model contract"):
+
+    * ``dynamics(x, p, u) -> xdot`` and ``outputs(x, p, u) -> y`` (rows in
+      ``output_names`` order); ``p0`` holds the engine's own parameter values;
+    * ``x = (q, q_dot)`` with ``q[0]`` the crank angle relative to the block (rad) and
+      ``x[n_q]`` the crank speed (rad/s); ``u = (load torque, start-up moment)`` (N m);
+    * ``signals``: every state but the crank angle, then every output, as
+      :class:`~mountopt.model.signals.Signal` records (table column, unit, kind);
+      ``vectors`` the vector quantities among the outputs;
+    * ``static_state(p, load_torque) -> q``: CasADi Function, the block's static
+      position under the reaction of a load torque (crank angle entry 0): the solvers'
+      initial guess and the static metrics;
+    * ``state_scale``: typical magnitude of each state (solver scaling).
     """
 
     engine: Engine
@@ -79,6 +92,23 @@ class EngineModel:
     energy: ca.Function | None = None
     output_names: list[str] = field(default_factory=lambda: list(OUTPUTS))
     state_names: tuple[str, ...] = STATE_NAMES
+    signals: list[Signal] = field(default_factory=list)
+    vectors: list[Vector] = field(default_factory=list)
+    static_state: ca.Function | None = None
+    state_scale: np.ndarray | None = None
+
+    @property
+    def state_columns(self) -> list[str]:
+        """Table column of each state after the crank angle (x[1:], in order)."""
+        return [s.column for s in self.signals[:self.n_x - 1]]
+
+    def signal(self, column: str) -> Signal:
+        """The signal of a table column (:class:`KeyError` naming the known ones)."""
+        for s in self.signals:
+            if s.column == column:
+                return s
+        raise KeyError(f"{column}: not a signal of this model; signals: "
+                       + ", ".join(s.column for s in self.signals))
 
     @property
     def n_q(self) -> int:
@@ -212,6 +242,27 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
         energy = ca.Function("energy", [x, p], [internals["kinetic_energy"]
                                                 + internals["potential_energy"]],
                              ["x", "p"], ["E"])
+    state_signals, output_signals, vectors = planar_signals(lateral)
+    assert [s.column for s in output_signals] == list(out)
+    assert [s.column for s in state_signals] == [STATE_COLUMNS[n] for n in names[1:]]
     return EngineModel(engine=engine, param_keys=keys, p0=parameter_values(engine, keys),
                        dynamics=dynamics, outputs=outputs, energy=energy,
-                       output_names=list(out), state_names=names)
+                       output_names=list(out), state_names=names,
+                       signals=[*state_signals, *output_signals], vectors=vectors,
+                       static_state=_planar_static(keys, n_q),
+                       state_scale=_planar_scale(lateral))
+
+
+def _planar_static(keys: list[str], n_q: int) -> ca.Function:
+    """``(p, load) -> q = (0, phi, y[, 0])``: the block at rest under the load's
+    reaction (:func:`mountopt.model.modal.static_deflection`, honours ``mounts.k_b``)."""
+    p, load = ca.SX.sym("p", len(keys)), ca.SX.sym("load")
+    phi, y = static_deflection(Params(keys, p), load)
+    q = ca.vertcat(0, phi, y, *([0] * (n_q - 3)))
+    return ca.Function("static_state", [p, load], [q], ["p", "load"], ["q"])
+
+
+def _planar_scale(lateral: bool) -> np.ndarray:
+    """Typical magnitudes of (theta, phi, y, [x], theta', phi', y', [x']) in SI units."""
+    lat = [1e-4] if lateral else []
+    return np.array([1.0, 1e-3, 1e-4, *lat, 300.0, 0.1, 0.01, *([0.01] if lat else [])])

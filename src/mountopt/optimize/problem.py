@@ -5,6 +5,12 @@ variables and their collocation equations equality constraints, so IPOPT moves t
 design and the steady states together, with exact first and second derivatives
 from CasADi. Design variables are scaled to [0, 1] over their bounds, collocation
 unknowns by their typical magnitudes, objectives by their baseline values.
+
+Metrics (objective terms, ``--constraint``) come from the metric registry
+(:mod:`mountopt.metrics`) through the symbolic cycle context
+(:class:`~mountopt.optimize.expressions.SymbolicCycle`); each constraint family is
+built by its own method and returned as :class:`Constraint` records; the decision
+vector's layout is :class:`DecisionLayout`, used by multi-start and Pareto alike.
 """
 
 from __future__ import annotations
@@ -12,14 +18,15 @@ from __future__ import annotations
 import math
 import sys
 import time as _time
-import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from ..engine import Engine
-from ..metrics import compute_metrics
+from ..errors import MountoptInputError
+from ..metrics import FORCE_METRICS, Metric, compute_metrics, lookup, model_metrics
+from ..metrics.reductions import RMS, Order, VectorRMS
 from ..model import build_model
 from ..model.modal import (
     damping_ratios,
@@ -31,16 +38,13 @@ from ..model.params import Params
 from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from ..periodic.continuation import continuation
 from .design import DesignVariable, resolve_free
-from .expressions import CycleExpressions, Extras
-from .structured import CollocationDerivatives, StructureError
+from .expressions import Extras, SymbolicCycle
+from .structured import CollocationDerivatives
 
 TARGETS = ("min-mount-force", "min-block-amplitude", "min-speed-fluctuation", "weighted")
-FORCE_METRICS = {
-    "amplitude": "transmitted_force_amplitude_N",
-    "rms": "transmitted_force_rms_N",
-    "peak": "transmitted_force_peak_N",
-    "max-mount": "max_mount_force_amplitude_N",
-}
+#: Default design variables of each target (``--free`` not given).
+DEFAULT_FREE = {"min-speed-fluctuation": ["flywheel"]}
+DEFAULT_FREE_OTHER = ["k", "c"]
 #: Default fluctuation limit relative to the baseline's own value.
 BASELINE_MARGIN = 1.001
 WEIGHT_TERMS = {"force": None, "block": "top_displacement_amplitude_m",
@@ -49,12 +53,16 @@ WEIGHT_TERMS = {"force": None, "block": "top_displacement_amplitude_m",
 
 @dataclass
 class OptimizationSpec:
-    """What to optimise (defaults: docs/optimize.md)."""
+    """What to optimise (defaults: docs/optimize.md).
+
+    ``free`` None: the target's default design variables (:data:`DEFAULT_FREE`:
+    the flywheel for the speed fluctuation, mount stiffness and damping otherwise).
+    """
 
     target: str = "min-mount-force"
     force_metric: str = "amplitude"
     weights: dict[str, float] | None = None
-    free: list[str] = field(default_factory=lambda: ["k", "c"])
+    free: list[str] | None = None
     bounds: dict[str, tuple[float, float]] = field(default_factory=dict)
     speeds_rpm: list[float] = field(default_factory=lambda: [3000.0])
     aggregate: str = "max"
@@ -70,6 +78,97 @@ class OptimizationSpec:
     max_iter: int = 300
     #: compiled derivative code (cached in ``$MOUNTOPT_CACHE`` or ~/.cache/mountopt)
     jit: bool = False
+
+    @property
+    def free_names(self) -> list[str]:
+        """``free``, or the target's default design variables."""
+        if self.free is not None:
+            return list(self.free)
+        return list(DEFAULT_FREE.get(self.target, DEFAULT_FREE_OTHER))
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """One scaled constraint row family of the NLP: ``expression <= 0`` (inequality)
+    or ``== 0`` (equality); ``expression`` may be a column of several rows (epigraphs)
+    of which the first is reported.
+
+    ``user``: for a ``--constraint NAME<=VALUE``, ``(index into spec.constraints,
+    name, sense)``; its value is an NLP parameter (Pareto changes it).
+    """
+
+    label: str
+    expression: ca.MX
+    family: str
+    kind: str = "inequality"
+    user: tuple[int, str, str] | None = None
+    reported: bool = True
+
+    def describe(self, values: np.ndarray) -> str:
+        """The report text, with a user constraint's current value."""
+        if self.user is None:
+            return self.label
+        i, name, sense = self.user
+        return f"{name} {sense} {values[i]:g}{self.label}"
+
+
+@dataclass(frozen=True)
+class DecisionLayout:
+    """Where everything sits in IPOPT's decision vector ``x``:
+    ``[s (nv design variables in [0, 1]), w_0 / w_scale, ..., w_{n-1} / w_scale,
+    auxiliaries]`` (one collocation vector per operating point, scaled)."""
+
+    nv: int
+    n_w: int
+    n_ops: int
+    w_scale: np.ndarray
+
+    def unit_design(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x)[:self.nv]
+
+    def offset(self, j: int) -> int:
+        """First index of operating point ``j``'s scaled unknowns."""
+        return self.nv + j * self.n_w
+
+    def unknowns(self, x: np.ndarray, j: int) -> np.ndarray:
+        """Collocation unknowns of operating point ``j`` in physical units."""
+        o = self.offset(j)
+        return np.asarray(x)[o:o + self.n_w] * self.w_scale
+
+    def pack(self, template: np.ndarray, unit: np.ndarray | None = None,
+             unknowns: list[np.ndarray] | None = None) -> np.ndarray:
+        """``template`` with the design (unit values) and/or the collocation unknowns of
+        every operating point (physical units) replaced."""
+        x = np.array(template, float)
+        if unit is not None:
+            x[:self.nv] = unit
+        for j, w in enumerate(unknowns or []):
+            o = self.offset(j)
+            x[o:o + self.n_w] = np.asarray(w) / self.w_scale
+        return x
+
+
+@dataclass
+class RunResult:
+    """One IPOPT solve of a :class:`DesignProblem`.
+
+    ``success`` only for a solve to the requested tolerance: IPOPT's "acceptable
+    level" (which CasADi reports as success) may stop short of the optimum.
+    """
+
+    x: np.ndarray
+    f: float
+    lam_x: np.ndarray
+    lam_g: np.ndarray
+    g: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    constraint_values: np.ndarray
+
+    def to_dict(self) -> dict:
+        return {"objective": self.f, "success": self.success, "status": self.status,
+                "iterations": self.iterations}
 
 
 @dataclass
@@ -97,12 +196,39 @@ class OptimizationResult:
     starts: list[dict] = field(default_factory=list)
     constraint_report: list[dict] = field(default_factory=list)
 
+    def to_dict(self) -> dict:
+        """The JSON form (SI units; spectra left out except the target's own)."""
+        ok = self.converged
+
+        def clean(m: dict) -> dict:
+            return {k: v for k, v in m.items()
+                    if "_order_" not in k or k in self.objective_metrics}
+
+        return {
+            "converged": ok, "status": self.status, "message": self.message,
+            "iterations": self.iterations, "target": self.target,
+            "objective_metrics": self.objective_metrics, "speeds_rpm": self.speeds_rpm,
+            "objective_baseline": self.objective_baseline,
+            "objective_optimum": self.objective_optimum if ok else None,
+            "objective_normalisation": "objective = target metric / its baseline value, "
+                                       "squared for an order target and a lone RMS target "
+                                       "(aggregated over speeds)",
+            "design": self.design if ok else None,
+            "design_baseline": {v.key: v.baseline for v in self.variables},
+            "bounds": {v.key: [v.low, v.high] for v in self.variables},
+            "metrics_baseline": [clean(m) for m in self.metrics_baseline],
+            "metrics_optimum": [clean(m) for m in self.metrics_optimum] if ok else None,
+            "constraints": self.constraint_report if ok else None,
+            "starts": self.starts,
+            "solve_time_s": self.solve_time,
+        }
+
 
 def objective_terms(spec: OptimizationSpec) -> list[tuple[str, float]]:
     """(metric, weight) terms of the target; weights apply to baseline-normalised values."""
     if spec.force_metric not in FORCE_METRICS:
-        raise ValueError(f"--force-metric {spec.force_metric!r}: must be one of "
-                         + ", ".join(FORCE_METRICS))
+        raise MountoptInputError(f"--force-metric {spec.force_metric}: must be one of "
+                                 + ", ".join(FORCE_METRICS))
     force = FORCE_METRICS[spec.force_metric]
     if spec.target == "min-mount-force":
         return [(force, 1.0)]
@@ -115,24 +241,25 @@ def objective_terms(spec: OptimizationSpec) -> list[tuple[str, float]]:
         terms = []
         for name, w in weights.items():
             if name not in WEIGHT_TERMS:
-                raise ValueError(f"--weights {name}: unknown term; allowed: "
-                                 + ", ".join(WEIGHT_TERMS))
+                raise MountoptInputError(f"--weights {name}: unknown term; allowed: "
+                                         + ", ".join(WEIGHT_TERMS))
             if not (math.isfinite(w) and w >= 0):
-                raise ValueError(f"--weights {name}={w}: must be a finite number >= 0")
+                raise MountoptInputError(f"--weights {name}={w}: must be a finite number >= 0")
             terms.append((WEIGHT_TERMS[name] or force, float(w)))
         if not any(w > 0 for _, w in terms):
-            raise ValueError("--weights: at least one weight must be > 0")
+            raise MountoptInputError("--weights: at least one weight must be > 0")
         return terms
     if spec.target.startswith("min:"):
         return [(spec.target[4:], 1.0)]
-    raise ValueError(f"--target {spec.target!r}: must be one of " + ", ".join(TARGETS)
-                     + " or min:METRIC")
+    raise MountoptInputError(f"--target {spec.target}: must be one of " + ", ".join(TARGETS)
+                             + " or min:METRIC")
 
 
-def squared_term(metric: str, n_terms: int) -> bool:
+def squared_term(metric: Metric, n_terms: int) -> bool:
     """Whether an objective term is minimised through its square (docs/optimize.md,
-    section 2): an order amplitude always, an RMS metric when it is the only term."""
-    return "_order_" in metric or ("_rms_" in metric and n_terms == 1)
+    section 2): an order amplitude always, an RMS-type metric when it is the only term."""
+    return isinstance(metric.reduction, Order) or (
+        isinstance(metric.reduction, RMS | VectorRMS) and n_terms == 1)
 
 
 def lowest_excitation_order(engine: Engine) -> float:
@@ -153,160 +280,91 @@ class DesignProblem:
     The values of ``spec.constraints`` are NLP parameters, so an epsilon-constraint
     front (:mod:`mountopt.pareto`) re-solves without rebuilding, each point
     warm-started from its neighbour.
+
+    ``derivatives``: "structured" (default: the collocation rows differentiated per
+    point, :mod:`mountopt.optimize.structured`) or "generic" (CasADi's MX derivatives
+    of the whole NLP). ``jit`` (default ``spec.jit``): evaluate the per-point
+    derivative blocks by compiled C code cached on disk (:mod:`mountopt.compiled`);
+    without a working C compiler a one-line notice is printed and the interpreted code
+    used (same results to rounding).
     """
 
     def __init__(self, engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
                  warm_start: bool = False, derivatives: str = "structured",
                  jit: bool | None = None):
-        """``derivatives``: "structured" (default: the collocation rows differentiated
-        per point, :mod:`mountopt.optimize.structured`; falls back to "generic" with a
-        warning if the transcription does not match) or "generic" (CasADi's MX
-        derivatives of the whole NLP). ``jit`` (default ``spec.jit``): evaluate the
-        per-point derivative blocks by compiled C code cached on disk
-        (:mod:`mountopt.compiled`); without a working C compiler a one-line notice is
-        printed and the interpreted code used (same results to rounding)."""
         if derivatives not in ("structured", "generic"):
             raise ValueError(f"derivatives={derivatives!r}: must be structured or generic")
-        if spec.aggregate not in ("max", "sum"):
-            raise ValueError(f"--aggregate {spec.aggregate!r}: must be max or sum")
-        if not spec.speeds_rpm:
-            raise ValueError("--speed-rpm: at least one speed")
-        if spec.starts < 1:
-            raise ValueError(f"--starts {spec.starts}: must be >= 1")
+        _check_spec(spec)
         self.t_start = _time.perf_counter()
-        self.jit = bool(spec.jit if jit is None else jit)
-        self.jit_notice, self.jit_compiled = None, 0
         self.spec = spec
-        self.terms = terms = objective_terms(spec)
-        self.variables, engine = resolve_free(spec.free, engine, spec.bounds)
-        variables = self.variables
+        self.terms = objective_terms(spec)
+        self.variables, engine = resolve_free(spec.free_names, engine, spec.bounds)
         self.engine = engine
         self.model = model = build_model(engine)
         self.solver = solver = CollocationSolver(
             model, **({"n_intervals": n_intervals} if n_intervals else {}))
-        self.ops = ops = [OperatingPoint.from_rpm(v) for v in spec.speeds_rpm]
-        self.baseline = baseline = list(continuation(solver, ops))
-        bad = [s for s in baseline if not s.converged]
+        self.ops = [OperatingPoint.from_rpm(v) for v in spec.speeds_rpm]
+        self.baseline = list(continuation(solver, self.ops))
+        bad = [s for s in self.baseline if not s.converged]
         if bad:
-            raise ValueError(f"baseline design: periodic solve at "
-                             f"{bad[0].operating_point.label()} did not converge "
-                             f"({bad[0].message})")
-        self.base_metrics = base_metrics = [compute_metrics(s) for s in baseline]
-        for name, _ in terms:
-            if name not in base_metrics[0]:
-                raise ValueError(f"--target: unknown metric {name!r}")
-        for name, _, _ in spec.constraints:
-            if name not in base_metrics[0]:
-                raise ValueError(f"--constraint: unknown metric {name!r}")
+            raise MountoptInputError(
+                f"baseline design: periodic solve at {bad[0].operating_point.label()} did "
+                f"not converge ({bad[0].message})")
+        self.available = model_metrics(model)
+        self.objective = [(lookup(n, self.available, "--target"), w) for n, w in self.terms]
+        self.user_metrics = [lookup(n, self.available, "--constraint")
+                             for n, _, _ in spec.constraints]
+        for m, (name, sense, value) in zip(self.user_metrics, spec.constraints, strict=True):
+            if m.bound == "upper" and sense == ">=":
+                raise MountoptInputError(
+                    f"--constraint {name}>={value:g}: {name} is a max/min metric; it can only "
+                    "be bounded above (<=)")
+        self.base_metrics = [compute_metrics(s) for s in self.baseline]
 
-        # -- symbolic design -> parameter vector ------------------------------------
-        self.nv = nv = len(variables)
+        nv = len(self.variables)
+        self.layout = DecisionLayout(nv, solver.n_w, len(self.ops), solver.variable_scale())
         s = ca.MX.sym("s", nv)
         p = ca.MX(ca.DM(model.p0))
-        for i, var in enumerate(variables):
+        for i, var in enumerate(self.variables):
             p[model.param_index(var.key)] = var.from_unit(s[i])
-        P = Params(model.param_keys, p)
-        formulation = engine.model.formulation
-        extras = Extras()
-        x_blocks = [s]
-        x0_blocks = [np.array([v.to_unit(v.baseline) for v in variables])]
-        g_eq, blocks = [], []
-        extras.known.append((s, x0_blocks[0]))
-        g_in, report_names = [], []
-        per_op_obj = []
-        self.w_scale = w_scale = solver.variable_scale()
-        # Values of the user constraints are parameters of the NLP.
-        self.n_user = len(spec.constraints)
-        eps = ca.MX.sym("constraint_values", self.n_user)
+        self.P = Params(model.param_keys, p)
+        self.eps = ca.MX.sym("constraint_values", len(spec.constraints))
         self.constraint_values = np.array([v for _, _, v in spec.constraints], float)
-        for j, (op, sol) in enumerate(zip(ops, baseline, strict=True)):
+        extras = Extras()
+        s0 = np.array([v.to_unit(v.baseline) for v in self.variables])
+        extras.known.append((s, s0))
+        x_blocks, x0_blocks, residuals, per_op = [s], [s0], [], []
+        constraints: list[Constraint] = []
+        for j, (op, sol) in enumerate(zip(self.ops, self.baseline, strict=True)):
             wt = ca.MX.sym(f"w{j}", solver.n_w)
-            w = wt * ca.DM(w_scale)
+            w = wt * ca.DM(self.layout.w_scale)
             x_blocks.append(wt)
-            x0_blocks.append(sol.raw / w_scale)
+            x0_blocks.append(sol.raw / self.layout.w_scale)
             extras.known.append((wt, x0_blocks[-1]))
             period = 4 * np.pi / op.speed_rad_s
-            g_eq.append(solver.residual("speed")(w, p, period))
-            blocks.append((sum(b.shape[0] for b in x_blocks[:-1]), g_eq[-1]))
-            ex = CycleExpressions(solver, w, p, period, sol.raw, model.p0, extras, f"op{j}")
-            obj = 0
-            for name, weight in terms:
-                base = max(abs(base_metrics[j][name]), 1e-12)
-                if squared_term(name, len(terms)):
-                    # An order amplitude 2|c_n| is not differentiable where it vanishes
-                    # (the counterweight optimum), nor an RMS; their squares have the same
-                    # minimiser and are smooth (the RMS's: a mean square, no root, which
-                    # IPOPT also converges on far better: 8 against 75 iterations for the
-                    # lateral counterweight trade-off).
-                    obj = obj + weight * ex.squared_metric(name) / base**2
-                else:
-                    obj = obj + weight * ex.metric(name)[0] / base
-            per_op_obj.append(obj)
-            if spec.max_fluctuation is not None:
-                # "baseline": the baseline's own value (to 0.1 %: an exactly active limit
-                # at every speed makes the multi-speed problem degenerate for IPOPT).
-                limit = (BASELINE_MARGIN * base_metrics[j]["speed_fluctuation"]
-                         if spec.max_fluctuation == "baseline" else float(spec.max_fluctuation))
-                fl, _ = ex.metric("speed_fluctuation")
-                g_in.append((fl - limit) / limit)
-                report_names.append(f"speed_fluctuation <= {limit:.6g} @ {op.label()}")
-            phi_s, y_s = static_deflection(P, ex.load)
-            if spec.max_static_roll is not None:
-                lim = spec.max_static_roll
-                g_in.append((phi_s**2 - lim**2) / lim**2)
-                report_names.append(f"|static roll| <= {lim:g} rad @ {op.label()}")
-            if spec.max_static_bounce is not None:
-                lim = spec.max_static_bounce
-                g_in.append((y_s**2 - lim**2) / lim**2)
-                report_names.append(f"|static bounce| <= {lim:g} m @ {op.label()}")
-            for c, (name, sense, value) in enumerate(spec.constraints):
-                expr, upper = ex.metric(name)
-                if upper and sense == ">=":
-                    raise ValueError(f"--constraint {name}>={value}: {name} is a max/min "
-                                     "metric; it can only be bounded above (<=)")
-                scale = max(abs(value), abs(base_metrics[j][name]), 1e-12)
-                g_in.append(((expr - eps[c]) if sense == "<=" else (eps[c] - expr)) / scale)
-                report_names.append(f"{name} {sense} {{value:g}} @ {op.label()}#{c}")
-        if spec.isolation:
-            order = lowest_excitation_order(engine)
-            f_exc = order * min(spec.speeds_rpm) / 60.0
-            omega_max = 2 * np.pi * f_exc / math.sqrt(2)
-            # Every block mode (roll, bounce and, with model.lateral, lateral) below the
-            # limit: principal minors of omega_max^2 M - K >= 0.
-            minors = isolation_minors(P, formulation, model.lateral, omega_max,
-                                      Params(model.param_keys, model.p0))
-            g_in += [g for _, g in minors]
-            lab = (f"natural frequencies <= {omega_max / 2 / np.pi:.4g} Hz (order {order:g} "
-                   f"at {min(spec.speeds_rpm):g} r/min / sqrt 2)")
-            report_names += [f"{lab} [{name}]" for name, _ in minors]
-        if spec.damping_ratio is not None:
-            lo, hi = spec.damping_ratio
-            if not 0 <= lo < hi:
-                raise ValueError(f"--damping-ratio {lo}:{hi}: need 0 <= LO < HI")
-            zetas = [*damping_ratios(P, formulation)]
-            labels = ["roll", "bounce"]
-            if model.lateral:
-                zetas.append(lateral_damping_ratio(P, formulation))
-                labels.append("lateral")
-            for z, label in zip(zetas, labels, strict=True):
-                g_in += [(lo - z) / max(hi, 1e-3), (z - hi) / max(hi, 1e-3)]
-                report_names += [f"damping ratio {label} >= {lo:g}",
-                                 f"damping ratio {label} <= {hi:g}"]
-        if spec.aggregate == "max" and len(ops) > 1:
-            t_agg = extras.variable("aggregate", max(extras.value(o) for o in per_op_obj))
-            for o in per_op_obj:
-                g_in.append(o - t_agg)
-                report_names.append("aggregate epigraph")
-            objective = t_agg
-        else:
-            objective = sum(per_op_obj) / len(per_op_obj)
-        self.report_names = report_names
+            residuals.append(solver.residual_expression("speed", w, p, period))
+            cycle = SymbolicCycle(solver, w, p, period, extras, f"op{j}")
+            per_op.append(self._objective(cycle, self.base_metrics[j]))
+            constraints += self._fluctuation(cycle, op, self.base_metrics[j])
+            constraints += self._static(cycle, op)
+            constraints += self._user(cycle, op, self.base_metrics[j])
+        constraints += self._isolation() + self._damping()
+        objective, agg = self._aggregate(per_op, extras)
+        constraints += agg
+        self.constraints = constraints
         x = ca.vertcat(*x_blocks, *extras.x)
         self.x0 = np.concatenate(x0_blocks + [np.array(extras.x0)])
-        geq = ca.vertcat(*g_eq, *extras.eq)
-        gin = ca.vertcat(*g_in, *extras.g) if (g_in or extras.g) else ca.MX.zeros(0, 1)
+        geq = ca.vertcat(*residuals, *extras.eq)
+        rows = [c.expression for c in constraints]
+        gin = ca.vertcat(*rows, *extras.g) if (rows or extras.g) else ca.MX.zeros(0, 1)
+        # Report rows: the first row of each reported constraint.
+        self._report_rows, r = [], 0
+        for c in constraints:
+            if c.reported:
+                self._report_rows.append((c, r))
+            r += c.expression.shape[0]
         self.n_eq, n_in = geq.shape[0], gin.shape[0]
-        nlp = {"x": x, "f": objective, "g": ca.vertcat(geq, gin), "p": eps}
+        nlp = {"x": x, "f": objective, "g": ca.vertcat(geq, gin), "p": self.eps}
         self.lbx = np.full(x.shape[0], -np.inf)
         self.ubx = np.full(x.shape[0], np.inf)
         self.lbx[:nv], self.ubx[:nv] = 0.0, 1.0
@@ -319,33 +377,122 @@ class DesignProblem:
             opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
                          "ipopt.warm_start_bound_push": 1e-7,
                          "ipopt.warm_start_mult_bound_push": 1e-7})
-        self.derivatives = "generic"
+        self.derivatives = derivatives
+        self.jit = bool(spec.jit if jit is None else jit)
+        self.jit_notice, self.jit_compiled = None, 0
         if derivatives == "structured":
-            try:
-                opts.update(self._structured(x, nlp, blocks, geq, gin))
-                self.derivatives = "structured"
-            except StructureError as err:
-                warnings.warn(f"structured derivatives unavailable ({err}); using "
-                              "CasADi's generic ones", RuntimeWarning, stacklevel=2)
+            n_res = sum(b.shape[0] for b in residuals)
+            blocks = [(self.layout.offset(j), b) for j, b in enumerate(residuals)]
+            opts.update(self._structured(x, nlp, blocks, n_res))
         self.nlpsol = ca.nlpsol("design", "ipopt", nlp, opts)
-        self.objective_fn = ca.Function("objective", [x, eps], [objective])
-        self.metric_fns = {}
-        self._x, self._eps, self._exprs = x, eps, None
+        self.objective_fn = ca.Function("objective", [x, self.eps], [objective])
         self.base_objective = float(self.objective_fn(self.x0, self.constraint_values))
 
-    def _structured(self, x, nlp, blocks, geq, gin) -> dict:
+    # -- objective and constraint families --------------------------------------------
+    def _objective(self, cycle: SymbolicCycle, base: dict) -> ca.MX:
+        """Sum of the baseline-normalised terms at one operating point."""
+        obj = 0
+        for metric, weight in self.objective:
+            b = max(abs(base[metric.name]), 1e-12)
+            if squared_term(metric, len(self.objective)):
+                # An order amplitude 2|c_n| is not differentiable where it vanishes
+                # (the counterweight optimum), nor an RMS; their squares have the same
+                # minimiser and are smooth (the RMS's: a mean square, no root, which
+                # IPOPT also converges on far better: 8 against 75 iterations for the
+                # lateral counterweight trade-off).
+                obj = obj + weight * cycle.square(metric) / b**2
+            else:
+                obj = obj + weight * cycle.value(metric) / b
+        return obj
+
+    def _fluctuation(self, cycle: SymbolicCycle, op: OperatingPoint,
+                     base: dict) -> list[Constraint]:
+        spec = self.spec
+        if spec.max_fluctuation is None:
+            return []
+        # "baseline": the baseline's own value (to 0.1 %: an exactly active limit at
+        # every speed makes the multi-speed problem degenerate for IPOPT).
+        limit = (BASELINE_MARGIN * base["speed_fluctuation"]
+                 if spec.max_fluctuation == "baseline" else float(spec.max_fluctuation))
+        fl = cycle.value(self.available["speed_fluctuation"])
+        return [Constraint(f"speed_fluctuation <= {limit:.6g} @ {op.label()}",
+                           (fl - limit) / limit, "fluctuation")]
+
+    def _static(self, cycle: SymbolicCycle, op: OperatingPoint) -> list[Constraint]:
+        phi_s, y_s = static_deflection(self.P, cycle.load_torque)
+        out = []
+        for lim, val, what, unit in ((self.spec.max_static_roll, phi_s, "roll", "rad"),
+                                     (self.spec.max_static_bounce, y_s, "bounce", "m")):
+            if lim is not None:
+                out.append(Constraint(f"|static {what}| <= {lim:g} {unit} @ {op.label()}",
+                                      (val**2 - lim**2) / lim**2, "static"))
+        return out
+
+    def _user(self, cycle: SymbolicCycle, op: OperatingPoint, base: dict
+              ) -> list[Constraint]:
+        out = []
+        for c, (metric, (name, sense, value)) in enumerate(
+                zip(self.user_metrics, self.spec.constraints, strict=True)):
+            expr = cycle.value(metric)
+            scale = max(abs(value), abs(base[name]), 1e-12)
+            row = (expr - self.eps[c]) if sense == "<=" else (self.eps[c] - expr)
+            out.append(Constraint(f" @ {op.label()}", row / scale, "user",
+                                  user=(c, name, sense)))
+        return out
+
+    def _isolation(self) -> list[Constraint]:
+        """Every block mode below the lowest excitation / sqrt 2: principal minors of
+        omega_max^2 M - K >= 0 (roll, bounce and, with model.lateral, lateral)."""
+        if not self.spec.isolation:
+            return []
+        order = lowest_excitation_order(self.engine)
+        slowest = min(self.spec.speeds_rpm)
+        omega_max = 2 * np.pi * order * slowest / 60.0 / math.sqrt(2)
+        model = self.model
+        minors = isolation_minors(self.P, self.engine.model.formulation, model.lateral,
+                                  omega_max, Params(model.param_keys, model.p0))
+        lab = (f"natural frequencies <= {omega_max / 2 / np.pi:.4g} Hz (order {order:g} "
+               f"at {slowest:g} r/min / sqrt 2)")
+        return [Constraint(f"{lab} [{name}]", g, "isolation") for name, g in minors]
+
+    def _damping(self) -> list[Constraint]:
+        if self.spec.damping_ratio is None:
+            return []
+        lo, hi = self.spec.damping_ratio
+        formulation = self.engine.model.formulation
+        zetas = [*damping_ratios(self.P, formulation)]
+        labels = ["roll", "bounce"]
+        if self.model.lateral:
+            zetas.append(lateral_damping_ratio(self.P, formulation))
+            labels.append("lateral")
+        out = []
+        for z, label in zip(zetas, labels, strict=True):
+            out += [Constraint(f"damping ratio {label} >= {lo:g}", (lo - z) / max(hi, 1e-3),
+                               "damping"),
+                    Constraint(f"damping ratio {label} <= {hi:g}", (z - hi) / max(hi, 1e-3),
+                               "damping")]
+        return out
+
+    def _aggregate(self, per_op: list, extras: Extras) -> tuple[ca.MX, list[Constraint]]:
+        """The objective over the operating points: worst case (epigraph) or mean."""
+        if self.spec.aggregate == "max" and len(per_op) > 1:
+            t = extras.variable("aggregate", max(extras.scalar(o) for o in per_op))
+            return t, [Constraint("aggregate epigraph", ca.vertcat(*[o - t for o in per_op]),
+                                  "aggregate", reported=False)]
+        return sum(per_op) / len(per_op), []
+
+    def _structured(self, x, nlp, blocks, n_res) -> dict:
         """nlpsol options ``jac_g`` and ``hess_lag``: the collocation rows per point
         (:class:`CollocationDerivatives`), the rest by CasADi."""
-        n_res = sum(b.shape[0] for _, b in blocks)
         g = nlp["g"]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
-        cd = CollocationDerivatives(self.solver, self.variables, self.model.p0, x, self.x0,
+        cd = CollocationDerivatives(self.solver, self.variables, self.model.p0, x,
                                     lam_g[:n_res], blocks, jit=self.jit)
         self.jit_notice, self.jit_compiled = cd.jit_notice, cd.jit_compiled
         if cd.jit_notice:
             print(f"mountopt: jit unavailable ({cd.jit_notice}); using interpreted code",
                   file=sys.stderr)
-        g_rest = ca.vertcat(geq[n_res:], gin)
+        g_rest = g[n_res:]
         p = nlp["p"]
         J_rest = ca.jacobian(g_rest, x)
         L_rest = lam_f * nlp["f"] + ca.dot(lam_g[n_res:], g_rest)
@@ -357,122 +504,167 @@ class DesignProblem:
         return {"jac_g": jac_g, "hess_lag": hess}
 
     # -- solving -------------------------------------------------------------------------
+    @property
+    def nv(self) -> int:
+        return self.layout.nv
+
     def run(self, x0: np.ndarray | None = None, constraint_values=None,
-            warm: dict | None = None) -> dict:
+            warm: RunResult | None = None) -> RunResult:
         """One IPOPT solve; ``warm`` (a previous run) also seeds the multipliers."""
         vals = self.constraint_values if constraint_values is None else np.asarray(
             constraint_values, float)
         args = dict(x0=self.x0 if x0 is None else x0, lbx=self.lbx, ubx=self.ubx,
                     lbg=self.lbg, ubg=self.ubg, p=vals)
         if warm is not None:
-            args.update(x0=warm["x"], lam_x0=warm["lam_x"], lam_g0=warm["lam_g"])
+            args.update(x0=warm.x, lam_x0=warm.lam_x, lam_g0=warm.lam_g)
         sol = self.nlpsol(**args)
         st = self.nlpsol.stats()
-        return {"x": np.array(sol["x"]).ravel(), "f": float(sol["f"]),
-                "lam_x": np.array(sol["lam_x"]).ravel(),
-                "lam_g": np.array(sol["lam_g"]).ravel(),
-                # Only a solve to the requested tolerance counts: IPOPT's "acceptable
-                # level" (which CasADi reports as success) may stop short of the optimum.
-                "success": st["return_status"] == "Solve_Succeeded",
-                "status": st["return_status"],
-                "iterations": int(st["iter_count"]), "g": np.array(sol["g"]).ravel(),
-                "constraint_values": vals}
+        return RunResult(
+            x=np.array(sol["x"]).ravel(), f=float(sol["f"]),
+            lam_x=np.array(sol["lam_x"]).ravel(), lam_g=np.array(sol["lam_g"]).ravel(),
+            g=np.array(sol["g"]).ravel(), success=st["return_status"] == "Solve_Succeeded",
+            status=st["return_status"], iterations=int(st["iter_count"]),
+            constraint_values=vals)
+
+    def start_at(self, design: dict[str, float]) -> np.ndarray | None:
+        """A starting point at ``design`` (engine key -> value within the bounds): its
+        periodic steady states solved afresh (warm from the baseline's), the problem's
+        own auxiliary guesses; None if a periodic solve fails there."""
+        params = self.model.params(design, validate=False)  # within the checked bounds
+        sols = [self.solver.solve(op, params=params, warm=b)
+                for op, b in zip(self.ops, self.baseline, strict=True)]
+        if not all(sl.converged for sl in sols):
+            return None
+        unit = [v.to_unit(design[v.key]) for v in self.variables]
+        return self.layout.pack(self.x0, unit, [sl.raw for sl in sols])
 
     def start_points(self) -> list[np.ndarray]:
         """The baseline start plus ``starts - 1`` Latin-hypercube designs (each with its
         own periodic steady states as the starting collocation unknowns)."""
-        spec, nv, solver = self.spec, self.nv, self.solver
+        spec, nv = self.spec, self.nv
         starts = [self.x0]
         if spec.starts > 1:
             rng = np.random.default_rng(spec.seed)
             n = spec.starts - 1
             lhs = (np.argsort(rng.random((n, nv)), axis=0) + rng.random((n, nv))) / n
             for u in lhs:
-                pj = self.model.params({v.key: v.from_unit(u[i])
-                                        for i, v in enumerate(self.variables)},
-                                       validate=False)  # within the checked bounds
-                sols = [solver.solve(op, params=pj, warm=b)
-                        for op, b in zip(self.ops, self.baseline, strict=True)]
-                if not all(sl.converged for sl in sols):
-                    continue
-                xs = self.x0.copy()
-                xs[:nv] = u
-                off = nv
-                for sl in sols:
-                    xs[off:off + solver.n_w] = sl.raw / self.w_scale
-                    off += solver.n_w
-                starts.append(xs)
+                x = self.start_at({v.key: v.from_unit(u[i])
+                                   for i, v in enumerate(self.variables)})
+                if x is not None:
+                    starts.append(x)
         return starts
 
-    def transfer(self, run: dict) -> np.ndarray:
+    def transfer(self, run: RunResult) -> np.ndarray:
         """A starting point from another problem's run on the same design and speeds:
         its design and periodic states, this problem's own auxiliary guesses."""
-        n = self.nv + len(self.ops) * self.solver.n_w
-        x0 = self.x0.copy()
-        x0[:n] = run["x"][:n]
-        return x0
+        lay = self.layout
+        return lay.pack(self.x0, lay.unit_design(run.x),
+                        [lay.unknowns(run.x, j) for j in range(lay.n_ops)])
 
-    def design_of(self, run: dict) -> dict[str, float]:
-        return {v.key: float(v.from_unit(np.clip(run["x"][i], 0, 1)))
-                for i, v in enumerate(self.variables)}
+    def design_of(self, run: RunResult) -> dict[str, float]:
+        unit = np.clip(self.layout.unit_design(run.x), 0, 1)
+        return {v.key: float(v.from_unit(unit[i])) for i, v in enumerate(self.variables)}
 
-    def result(self, best: dict, runs: list[dict] | None = None) -> OptimizationResult:
+    def report(self, run: RunResult) -> list[dict]:
+        """Each reported constraint's scaled value at a run (<= 0 satisfied)."""
+        out = []
+        for c, row in self._report_rows:
+            val = float(run.g[self.n_eq + row])
+            out.append({"constraint": c.describe(run.constraint_values),
+                        "family": c.family, "scaled_value": val,
+                        "active": bool(abs(val) < 1e-5), "satisfied": bool(val <= 1e-6)})
+        return out
+
+    def result(self, best: RunResult, runs: list[RunResult] | None = None
+               ) -> OptimizationResult:
         """Package a run: constraint report and an independent periodic re-solve."""
         runs = runs or [best]
         design = self.design_of(best)
-        report = []
-        gvals = best["g"][self.n_eq:self.n_eq + len(self.report_names)]
-        for label, val in zip(self.report_names, gvals, strict=True):
-            if label == "aggregate epigraph":
-                continue
-            if "#" in label:
-                label, c = label.rsplit("#", 1)
-                label = label.format(value=best["constraint_values"][int(c)])
-            report.append({"constraint": label, "scaled_value": float(val),
-                           "active": bool(abs(val) < 1e-5), "satisfied": bool(val <= 1e-6)})
+        message = "optimal" if best.success else f"IPOPT: {best.status}"
+        if not best.success:
+            message += self._sensitivity_note()
         result = OptimizationResult(
-            converged=bool(best["success"]), status=best["status"],
-            message="optimal" if best["success"] else f"IPOPT: {best['status']}",
-            iterations=best["iterations"], target=self.spec.target,
-            objective_metrics=[n for n, _ in self.terms],
+            converged=bool(best.success), status=best.status, message=message,
+            iterations=best.iterations, target=self.spec.target,
+            objective_metrics=[m.name for m, _ in self.objective],
             objective_baseline=self.base_objective, objective_optimum=None,
             variables=self.variables, design=design, speeds_rpm=list(self.spec.speeds_rpm),
             metrics_baseline=self.base_metrics, metrics_optimum=None,
             baseline_solutions=self.baseline, optimum_solutions=None,
             engine_baseline=self.engine, engine_optimum=None,
             solve_time=_time.perf_counter() - self.t_start,
-            starts=[{"objective": r["f"], "success": r["success"], "status": r["status"],
-                     "iterations": r["iterations"]} for r in runs],
-            constraint_report=report)
-        if not best["success"]:
+            starts=[r.to_dict() for r in runs], constraint_report=self.report(best))
+        if not best.success:
             return result
         # Independent check: re-solve the periodic problem at the optimum design.
         p_opt = self.model.params(design, validate=False)  # within the bounds
-        off = self.nv
-        resolved = []
-        for op in self.ops:
-            w_nlp = best["x"][off:off + self.solver.n_w] * self.w_scale
-            off += self.solver.n_w
-            resolved.append(self.solver.solve(op, params=p_opt, warm=w_nlp))
+        resolved = [self.solver.solve(op, params=p_opt, warm=self.layout.unknowns(best.x, j))
+                    for j, op in enumerate(self.ops)]
         if not all(r.converged for r in resolved):
             result.converged = False
             result.message = "IPOPT converged but the periodic re-solve at the optimum failed"
             return result
         result.optimum_solutions = resolved
         result.metrics_optimum = [compute_metrics(r) for r in resolved]
-        result.objective_optimum = best["f"]
+        result.objective_optimum = best.f
         result.engine_optimum = self.engine.with_values(design)
         result.solve_time = _time.perf_counter() - self.t_start
         return result
 
+    def _sensitivity_note(self, rel_step: float = 0.01) -> str:
+        """If the target barely depends on the design variables, say so (a failed
+        solve is then more likely a target the variables cannot move than an
+        infeasible request): relative change of each objective metric for a 1 % step
+        of each variable across its bounds, by periodic re-solves."""
+        base = {m.name: self.base_metrics[0][m.name] for m, _ in self.objective}
+        largest = 0.0
+        for v in self.variables:
+            u = min(v.to_unit(v.baseline) + rel_step, 1.0)
+            params = self.model.params({v.key: v.from_unit(u)}, validate=False)
+            sol = self.solver.solve(self.ops[0], params=params, warm=self.baseline[0])
+            if not sol.converged:
+                return ""
+            m = compute_metrics(sol, names=list(base))
+            for name, b in base.items():
+                largest = max(largest, abs(m[name] - b) / max(abs(b), 1e-300))
+        if largest < 1e-4:
+            return (f"; the target barely depends on the free variables "
+                    f"({', '.join(v.key for v in self.variables)}: a 1 % step moves it by "
+                    f"{largest:.1e} relative), so choose variables that act on it "
+                    f"(e.g. --free flywheel for the speed fluctuation)")
+        return ""
 
-def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
-             progress=None) -> OptimizationResult:
+
+def _check_spec(spec: OptimizationSpec) -> None:
+    """One-line errors for a bad specification, before anything is built."""
+    if spec.aggregate not in ("max", "sum"):
+        raise MountoptInputError(f"--aggregate {spec.aggregate}: must be max or sum")
+    if not spec.speeds_rpm:
+        raise MountoptInputError("--speed-rpm: at least one speed")
+    if not (isinstance(spec.starts, int) and spec.starts >= 1):
+        raise MountoptInputError(f"--starts {spec.starts}: an integer >= 1")
+    if spec.damping_ratio is not None:
+        lo, hi = spec.damping_ratio
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+            raise MountoptInputError(f"--damping-ratio {lo}:{hi}: need 0 <= LO < HI")
+    for name, sense, value in spec.constraints:
+        if sense not in ("<=", ">="):
+            raise MountoptInputError(f"--constraint {name}{sense}{value}: use <= or >=")
+        if not math.isfinite(value):
+            raise MountoptInputError(f"--constraint {name}{sense}{value}: the value must be "
+                                     "a finite number")
+    for key, (lo, hi) in spec.bounds.items():
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise MountoptInputError(f"--bound {key}={lo}:{hi}: LO and HI finite, LO < HI")
+
+
+def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None
+             ) -> OptimizationResult:
     """Solve the design problem ``spec`` for ``engine`` (multi-start if asked)."""
     problem = DesignProblem(engine, spec, n_intervals)
     runs = [problem.run(x0=xs) for xs in problem.start_points()]
-    good = [r for r in runs if r["success"]]
-    best = min(good, key=lambda r: r["f"]) if good else runs[0]
+    good = [r for r in runs if r.success]
+    best = min(good, key=lambda r: r.f) if good else runs[0]
     return problem.result(best, runs)
 
 

@@ -2,8 +2,9 @@
 
 ``metric_function`` returns a CasADi Function ``design values -> metrics`` in which
 the periodic steady state is the collocation rootfinder, so CasADi differentiates
-through it by the implicit function theorem. It uses the optimiser's own metric
-expressions (:class:`CycleExpressions`), with max/min written directly.
+through it by the implicit function theorem. It uses the registry's metrics through
+the optimiser's symbolic cycle context (:class:`SymbolicCycle`), with max/min written
+directly.
 """
 
 from __future__ import annotations
@@ -11,8 +12,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..metrics import lookup, model_metrics
 from ..periodic import CollocationSolver, OperatingPoint
-from .expressions import CycleExpressions
+from .expressions import SymbolicCycle
 
 
 def metric_function(solver: CollocationSolver, keys: list[str], metrics: list[str],
@@ -31,6 +33,7 @@ def metric_function(solver: CollocationSolver, keys: list[str], metrics: list[st
     period = 4 * np.pi / op.speed_rad_s
     rf = solver.mode("speed")[0]
     w = rf(ca.DM(warm), ca.vertcat(p, period))
-    ex = CycleExpressions(solver, w, p, period, warm, model.p0, None, "reduced")
-    out = ca.vertcat(*[ex.metric(name)[0] for name in metrics])
+    cycle = SymbolicCycle(solver, w, p, period, None, "reduced")
+    available = model_metrics(model)
+    out = ca.vertcat(*[cycle.value(lookup(name, available)) for name in metrics])
     return ca.Function("metrics", [v], [out], ["values"], ["metrics"])

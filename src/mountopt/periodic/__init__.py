@@ -1,11 +1,20 @@
-"""Periodic steady state of the engine over one 4-stroke cycle."""
+"""Periodic steady state of the engine over one 4-stroke cycle.
 
-from .collocation import CollocationSolver
+Every method keeps to the contract of :mod:`.base` (``PeriodicSolver``); ``METHODS``
+is the registry the CLI and the tests iterate over, ``MESSAGES`` the fixed table of
+reasons a solve ends.
+"""
+
+from ..errors import NotConvergedError
+from .base import MESSAGES, PeriodicSolver
+from .collocation import CollocationLayout, CollocationSolver
 from .shooting import ShootingSolver
-from .solution import CYCLE, NotConvergedError, OperatingPoint, PeriodicSolution
+from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
-__all__ = ["CYCLE", "CollocationSolver", "NotConvergedError", "OperatingPoint",
-           "PeriodicSolution", "ShootingSolver", "METHODS"]
+__all__ = ["CYCLE", "MESSAGES", "METHODS", "CollocationLayout", "CollocationSolver",
+           "NotConvergedError", "OperatingPoint", "PeriodicSolution", "PeriodicSolver",
+           "ShootingSolver"]
 
 #: Periodic methods by name (the CLI and tests iterate over this registry).
-METHODS = {"collocation": CollocationSolver, "shooting": ShootingSolver}
+METHODS: dict[str, type[PeriodicSolver]] = {"collocation": CollocationSolver,
+                                            "shooting": ShootingSolver}

@@ -1,25 +1,38 @@
 """Periodic steady state by direct collocation in crank angle.
 
 With the crank angle as independent variable (d/dt = theta_dot d/dtheta) the period
-in theta is fixed at 4 pi. Unknowns: the states other than theta, z = (phi, y,
-theta_dot, phi_dot, y_dot) (with ``model.lateral`` also x and x_dot, in the model's
-state order), and the time t at the mesh and collocation points of ``n_intervals`` equal intervals
-(Radau or Legendre points of ``degree``) plus the load torque (speed given) -- the
-cycle time T = integral dtheta / theta_dot is fixed by the target speed. Equations:
-collocation, continuity, periodicity z(4 pi) = z(0) and the speed condition. Solved
-by a sparse Newton method (CasADi rootfinder, CSparse LU). Built once per model and
-reused for any parameter values and warm starts.
+in theta is fixed at 4 pi. Unknowns ``w``: at every node (the start and the
+collocation points of ``n_intervals`` equal intervals, Radau or Legendre points of
+``degree``) the vector ``z`` = (the states after the crank angle, in the model's
+order; then the time t), and one last unknown: the load torque (speed given) or the
+cycle time T (load given). Equations: collocation, continuity, periodicity z(4 pi) =
+z(0) in the mechanical states, t(0) = 0 and t(4 pi) = T.
+
+The equations have a public structure (:meth:`CollocationSolver.point_residual`,
+:meth:`CollocationSolver.affine`, :class:`CollocationLayout`)::
+
+    R(w; p, target) = A w + c target + sum_i E_i phi(z_i, theta_i, load, p)
+
+an affine part (collocation differences, continuity, periodicity, the time
+conditions) plus, at each collocation point i, the scaled dynamics
+``phi = -h [xdot(x_i, p, u)[1:]; 1] / (omega_i s)``, which depends on that point's
+unknowns only (and the load); E_i places its rows. Newton's method (CasADi
+rootfinder, sparse LU) solves R = 0; the design NLP differentiates it point by point
+(:mod:`mountopt.optimize.structured`). Built once per model and mesh, reused for any
+parameter values and warm starts.
 """
 
 from __future__ import annotations
 
 import time as _time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
-import pandas as pd
 
+from ..errors import MountoptInputError
 from ..model import EngineModel
+from .base import PeriodicSolver
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_INTERVALS = 60
@@ -27,9 +40,68 @@ DEFAULT_DEGREE = 4
 DEFAULT_SCHEME = "legendre"
 #: Gauss-Legendre points per interval at which solutions are reported.
 DEFAULT_SAMPLES_PER_INTERVAL = 8
+#: Residual scaling: z / (z_scale / RESIDUAL_SCALE), so that Newton's tolerance means
+#: the same relative accuracy for every unknown.
+RESIDUAL_SCALE = 300.0
 
 
-class CollocationSolver:
+@dataclass(frozen=True)
+class CollocationLayout:
+    """Where each unknown of the collocation vector ``w`` sits.
+
+    ``w = [z(node 0), z(node 1), ..., z(node n_nodes - 1), last]``; node ``k (d + 1)``
+    starts interval k, nodes ``k (d + 1) + 1 .. k (d + 1) + d`` are its collocation
+    points. ``z`` has ``nz`` rows: the model's states after the crank angle (crank
+    speed at row ``speed_row``), then time (row ``time_row``). ``last`` is the load
+    torque (speed mode) or the cycle time (load mode). Residual rows: the collocation
+    rows of point i are ``i nz .. i nz + nz - 1`` (points in ``col_idx`` order),
+    followed by the continuity/periodicity rows and the time condition.
+    """
+
+    n_intervals: int
+    degree: int
+    nz: int
+    speed_row: int
+    time_row: int
+    theta_nodes: np.ndarray
+    col_idx: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        return (self.degree + 1) * self.n_intervals
+
+    @property
+    def n_w(self) -> int:
+        return self.nz * self.n_nodes + 1
+
+    @property
+    def n_points(self) -> int:
+        """Collocation points (where the dynamics is evaluated)."""
+        return self.degree * self.n_intervals
+
+    @property
+    def last(self) -> int:
+        """Index of the load torque / cycle time in ``w``."""
+        return self.n_w - 1
+
+    def node(self, k: int) -> slice:
+        """Slice of ``w`` holding z at node ``k``."""
+        return slice(k * self.nz, (k + 1) * self.nz)
+
+    def point_unknowns(self) -> np.ndarray:
+        """(n_points, nz) indices in ``w`` of z at each collocation point."""
+        return self.col_idx[:, None] * self.nz + np.arange(self.nz)[None, :]
+
+    def point_rows(self) -> np.ndarray:
+        """(n_points, nz) residual rows of each collocation point's dynamics."""
+        return np.arange(self.n_points)[:, None] * self.nz + np.arange(self.nz)[None, :]
+
+    def node_values(self, w: np.ndarray) -> np.ndarray:
+        """(n_nodes, nz) z at the nodes from the unknowns."""
+        return np.asarray(w)[:-1].reshape(self.n_nodes, self.nz)
+
+
+class CollocationSolver(PeriodicSolver):
     """Collocation solver for one model, mesh and scheme.
 
     Parameters
@@ -56,43 +128,85 @@ class CollocationSolver:
                  degree: int = DEFAULT_DEGREE, scheme: str = DEFAULT_SCHEME,
                  tol: float = 1e-10, max_iter: int = 50,
                  samples_per_interval: int = DEFAULT_SAMPLES_PER_INTERVAL):
-        if n_intervals < 4:
-            raise ValueError(f"n_intervals = {n_intervals}: must be >= 4")
-        if not 1 <= degree <= 9:
-            raise ValueError(f"degree = {degree}: must be in 1..9")
+        if not (isinstance(n_intervals, int | np.integer) and n_intervals >= 4):
+            raise MountoptInputError(f"n_intervals = {n_intervals}: an integer >= 4")
+        if not (isinstance(degree, int | np.integer) and 1 <= degree <= 9):
+            raise MountoptInputError(f"degree = {degree}: an integer in 1..9")
         if scheme not in ("radau", "legendre"):
-            raise ValueError(f"scheme = {scheme!r}: must be 'radau' or 'legendre'")
-        self.model, self.N, self.d, self.scheme = model, n_intervals, degree, scheme
-        self.tol, self.max_iter = tol, max_iter
-        if samples_per_interval < 1:
-            raise ValueError(f"samples_per_interval = {samples_per_interval}: must be >= 1")
-        tau = ca.collocation_points(degree, scheme)
-        C, D, B = (np.array(m) for m in ca.collocation_coeff(tau))
+            raise MountoptInputError(f"scheme = {scheme!r}: must be 'radau' or 'legendre'")
+        if not (isinstance(samples_per_interval, int | np.integer)
+                and samples_per_interval >= 1):
+            raise MountoptInputError(
+                f"samples_per_interval = {samples_per_interval}: an integer >= 1")
+        if not (np.isfinite(tol) and tol > 0):
+            raise MountoptInputError(f"tol = {tol}: a finite number > 0")
+        if not (isinstance(max_iter, int | np.integer) and max_iter >= 1):
+            raise MountoptInputError(f"max_iter = {max_iter}: an integer >= 1")
+        super().__init__(model)
+        self.N, self.d, self.scheme = int(n_intervals), int(degree), scheme
+        self.tol, self.max_iter = float(tol), int(max_iter)
+        self.samples_per_interval = int(samples_per_interval)
+        tau = ca.collocation_points(self.d, scheme)
         self.tau = np.array(tau)
-        self.h = CYCLE / n_intervals
-        # z = (states without theta, time t): time is the last row, crank speed row
-        # n_q - 1; the model's state order is kept.
-        nz, N, d = model.n_x, n_intervals, degree
-        self.nz, self._iw = nz, model.n_q - 1
-        nm = nz - 1  # mechanical rows of z
-        # Unknown layout: per interval [z_k (start), z_k1..z_kd], then M_Q (or T).
-        self.n_per = nz * (d + 1)
-        self.n_w = self.n_per * N + 1
-        w = ca.MX.sym("w", self.n_w)
-        p = ca.MX.sym("p", len(model.p0))
-        target = ca.MX.sym("target")  # speed mode: T_cycle; load mode: M_Q
-        self._w, self._p, self._target = w, p, target
-        Z = ca.reshape(w[:-1], nz, (d + 1) * N)  # columns: state samples
-        self.theta_nodes = np.concatenate(
+        self.h = CYCLE / self.N
+        N, d, nz = self.N, self.d, self.nz
+        theta_nodes = np.concatenate(
             [self.h * (k + np.concatenate([[0.0], self.tau])) for k in range(N)])
         col_idx = np.array([k * (d + 1) + 1 + j for k in range(N) for j in range(d)])
-        theta_col = self.theta_nodes[col_idx]
-        self.col_idx = col_idx
-        # Quadrature weights in theta at the collocation points.
-        self.col_weights = np.tile(B.ravel() * self.h, N)
-        Zc = Z[:, col_idx.tolist()]
-        # Linear parts of the equations as two constant sparse matrices acting on Z:
-        # collocation (Z @ Mc) and continuity/periodicity (Z @ Md).
+        self.layout = CollocationLayout(N, d, nz, self.speed_row, self.time_row,
+                                        theta_nodes, col_idx)
+        self.theta_nodes, self.col_idx = theta_nodes, col_idx
+        self.n_w = self.layout.n_w
+        self.residual_scale = self.z_scale / RESIDUAL_SCALE
+        self._point_residual = self._build_point_residual()
+        self._affine = {mode: self._build_affine(mode) for mode in ("speed", "load")}
+        self._w = ca.MX.sym("w", self.n_w)
+        self._p = ca.MX.sym("p", len(model.p0))
+        self._target = ca.MX.sym("target")  # speed mode: cycle time T; load mode: M_Q
+        self._g = {mode: self.residual_expression(mode, self._w, self._p, self._target)
+                   for mode in ("speed", "load")}
+        self._modes: dict[str, tuple[ca.Function, ca.Function]] = {}
+        self._build_sampling()
+        Z = ca.reshape(self._w[:-1], nz, self.layout.n_nodes)
+        # Node states as functions of the unknowns (for NLPs using this transcription).
+        self.nodes_function = ca.Function(
+            "nodes", [self._w], [ca.vertcat(ca.DM(theta_nodes).T, Z[:self.time_row, :]),
+                                 Z[self.time_row, :], self._w[-1]],
+            ["w"], ["x", "t", "last"])
+
+    @property
+    def settings(self) -> dict:
+        return {"n_intervals": self.N, "degree": self.d, "scheme": self.scheme,
+                "tol": self.tol, "samples_per_interval": self.samples_per_interval}
+
+    # -- the equations: public structure ----------------------------------------------
+    def _build_point_residual(self) -> ca.Function:
+        model, nz = self.model, self.nz
+        z = ca.SX.sym("z", nz)
+        theta = ca.SX.sym("theta")
+        load = ca.SX.sym("load")
+        p = ca.SX.sym("p", len(model.p0))
+        nu = model.dynamics.size1_in(2)
+        u = ca.vertcat(load, ca.SX.zeros(nu - 1))
+        xdot = model.dynamics(ca.vertcat(theta, z[:self.time_row]), p, u)
+        # Time is the last row of z (dt/dtheta = 1/omega): keeps the Jacobian banded.
+        coef = ca.DM(self.h / self.residual_scale)
+        phi = -coef * ca.vertcat(xdot[1:], 1) / z[self.speed_row]
+        return ca.Function("point_residual", [z, theta, load, p], [phi],
+                           ["z", "theta", "load", "p"], ["phi"], {"cse": True})
+
+    def point_residual(self) -> ca.Function:
+        """``phi(z, theta, load, p)``: the nonlinear rows of one collocation point.
+
+        ``-h [xdot[1:]; 1] / (omega s)`` with ``s`` the residual scale of z's rows; the
+        point's residual rows are its collocation difference (affine) plus ``phi``.
+        """
+        return self._point_residual
+
+    def _build_affine(self, mode: str) -> tuple[ca.DM, ca.DM]:
+        """(A, c) of the affine part ``A w + c target`` of the residual in ``mode``."""
+        N, d, nz = self.N, self.d, self.nz
+        C, D, _ = (np.array(m) for m in ca.collocation_coeff(list(self.tau)))
         rows_c, cols_c, vals_c, rows_d, cols_d, vals_d = [], [], [], [], [], []
         for k in range(N):
             for r in range(d + 1):
@@ -108,30 +222,67 @@ class CollocationSolver:
             vals_d.append(-1.0)
         Mc = _triplet(rows_c, cols_c, vals_c, (d + 1) * N, d * N)
         Md = _triplet(rows_d, cols_d, vals_d, (d + 1) * N, N)
-        fmap = model.dynamics.map(N * d, "serial")
-        unknown = w[-1]
-        inv_scale = 1.0 / self._scales(model)
-        self._modes: dict[str, tuple[ca.Function, ca.Function]] = {}
-        self._g: dict[str, ca.MX] = {}
-        for mode in ("speed", "load"):
-            load = unknown if mode == "speed" else target
-            X = ca.vertcat(ca.DM(theta_col).T, Zc[:nm, :])
-            U = ca.vertcat(ca.repmat(load, 1, N * d), ca.DM.zeros(1, N * d))
-            xdot = fmap(X, ca.repmat(p, 1, N * d), U)
-            omega = Zc[self._iw, :]
-            # Time is the last row of z (dt/dtheta = 1/omega): keeps the Jacobian banded.
-            dz = ca.vertcat(xdot[1:, :], ca.DM.ones(1, N * d)) / ca.repmat(omega, nz, 1)
-            col = (Z @ Mc - self.h * dz) * ca.repmat(inv_scale, 1, N * d)
-            # Periodic in the mechanical states; time runs from 0 to T.
-            period = target if mode == "speed" else unknown
-            wrap = ca.DM.zeros(nz, N)
-            wrap[nm, N - 1] = 1.0
-            cont = (Z @ Md - period * wrap) * ca.repmat(inv_scale, 1, N)
-            g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[nm, 0] / self._time_scale)
-            self._g[mode] = g
-        # Reporting samples: Gauss-Legendre points of each interval, values obtained
-        # from those at the interval's nodes by the interval's Lagrange polynomial.
-        m = samples_per_interval
+        w = ca.SX.sym("w", self.n_w)
+        target = ca.SX.sym("target")
+        Z = ca.reshape(w[:-1], nz, (d + 1) * N)
+        inv = ca.DM(1.0 / self.residual_scale)
+        col = (Z @ Mc) * ca.repmat(inv, 1, N * d)
+        period = target if mode == "speed" else w[-1]
+        wrap = ca.DM.zeros(nz, N)
+        wrap[self.time_row, N - 1] = 1.0
+        cont = (Z @ Md - period * wrap) * ca.repmat(inv, 1, N)
+        g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[self.time_row, 0] / self.residual_scale[-1])
+        f = ca.Function("affine", [w, target], [ca.jacobian(g, w), ca.jacobian(g, target)])
+        A, c = f(0, 0)
+        return ca.sparsify(A), ca.sparsify(c)
+
+    def affine(self, mode: str = "speed") -> tuple[ca.DM, ca.DM]:
+        """``(A, c)``: constant sparse matrix and column of the residual's affine part
+        ``A w + c target`` in ``mode`` ("speed": target = T; "load": target = M_Q)."""
+        return self._affine[mode]
+
+    def residual_expression(self, mode: str, w, p, target):
+        """The residual ``R(w; p, target)`` as an expression of the given symbols."""
+        A, c = self._affine[mode]
+        lay = self.layout
+        Zc = ca.reshape(w[lay.point_unknowns().ravel().tolist()], self.nz, lay.n_points)
+        load = w[-1] if mode == "speed" else target
+        n = lay.n_points
+        fmap = self._point_residual.map(n, "serial")
+        theta_c = ca.DM(self.theta_nodes[self.col_idx]).T
+        phi = fmap(Zc, theta_c, ca.repmat(load, 1, n), ca.repmat(p, 1, n))
+        rows = ca.vertcat(ca.vec(phi), ca.DM.zeros(self.n_w - n * self.nz, 1))
+        return ca.mtimes(A, w) + c * target + rows
+
+    def residual(self, mode: str = "speed") -> ca.Function:
+        """``g(w, p, target)``: the scaled collocation equations (zero at a solution).
+
+        ``target`` is the cycle time T (speed mode) or the load torque (load mode).
+        """
+        return self.mode(mode)[1]
+
+    def mode(self, mode: str) -> tuple[ca.Function, ca.Function]:
+        """(Newton rootfinder, residual Function) of a mode, built on first use."""
+        if mode not in self._modes:
+            w, p, target = self._w, self._p, self._target
+            g = self._g[mode]
+            rf = ca.rootfinder(f"periodic_{mode}", "newton",
+                               {"x": w, "p": ca.vertcat(p, target), "g": g},
+                               {"linear_solver": "csparse", "abstol": self.tol,
+                                "max_iter": self.max_iter, "error_on_fail": False,
+                                "print_iteration": False})
+            self._modes[mode] = (rf, ca.Function(f"residual_{mode}", [w, p, target], [g]))
+        return self._modes[mode]
+
+    def variable_scale(self) -> np.ndarray:
+        """Typical magnitude of each unknown (for scaling NLP variables to order one)."""
+        return np.concatenate([np.tile(self.z_scale, self.layout.n_nodes), [30.0]])
+
+    # -- reporting samples ------------------------------------------------------------
+    def _build_sampling(self) -> None:
+        """Gauss-Legendre points of each interval; values there from those at the
+        interval's nodes by the interval's Lagrange polynomial."""
+        N, d, m = self.N, self.d, self.samples_per_interval
         gl, glw = np.polynomial.legendre.leggauss(m)
         tau_s, w_s = (gl + 1) / 2, glw / 2
         node_tau = np.concatenate([[0.0], self.tau])
@@ -154,10 +305,6 @@ class CollocationSolver:
             else None
         self.sample_theta = np.concatenate([self.h * (k + tau_s) for k in range(N)])
         self.sample_weights = np.tile(w_s * self.h, N)
-        # Node states as functions of the unknowns (for NLPs using this transcription).
-        self.nodes_function = ca.Function(
-            "nodes", [w], [ca.vertcat(ca.DM(self.theta_nodes).T, Z[:nm, :]), Z[nm, :], w[-1]],
-            ["w"], ["x", "t", "last"])
 
     def to_samples(self, node_values: np.ndarray) -> np.ndarray:
         """Values at the reporting samples from values at the nodes (rows = nodes)."""
@@ -165,67 +312,13 @@ class CollocationSolver:
             return self._interp_np.T @ node_values
         return np.array(ca.mtimes(self.interp.T, ca.DM(node_values)))
 
-    def mode(self, mode: str) -> tuple[ca.Function, ca.Function]:
-        """(Newton rootfinder, residual Function) of a mode, built on first use."""
-        if mode not in self._modes:
-            w, p, target = self._w, self._p, self._target
-            g = self._g[mode]
-            rf = ca.rootfinder(f"periodic_{mode}", "newton",
-                               {"x": w, "p": ca.vertcat(p, target), "g": g},
-                               {"linear_solver": "csparse", "abstol": self.tol,
-                                "max_iter": self.max_iter, "error_on_fail": False,
-                                "print_iteration": False})
-            self._modes[mode] = (rf, ca.Function(f"residual_{mode}", [w, p, target], [g]))
-        return self._modes[mode]
-
-    def residual(self, mode: str = "speed") -> ca.Function:
-        """``g(w, p, target)``: the scaled collocation equations (zero at a solution).
-
-        ``target`` is the cycle time T (speed mode) or the load torque (load mode).
-        """
-        if mode not in self._modes:
-            return ca.Function(f"residual_{mode}", [self._w, self._p, self._target],
-                               [self._g[mode]])
-        return self._modes[mode][1]
-
-    def variable_scale(self) -> np.ndarray:
-        """Typical magnitude of each unknown (for scaling NLP variables to order one)."""
-        z = _z_scale(self.model)
-        return np.concatenate([np.tile(z, (self.d + 1) * self.N), [30.0]])
-
-    @staticmethod
-    def _scales(model: EngineModel) -> ca.DM:
-        """Residual scaling so Newton's tolerance means the same for every state."""
-        return ca.DM(_z_scale(model)) / 300.0
-
-    _time_scale = 0.04 / 300.0
-
     # -- guesses ---------------------------------------------------------------------
     def initial_guess(self, op: OperatingPoint, p: np.ndarray) -> np.ndarray:
         """Constant speed, block at its static position under the load."""
-        omega = op.speed_rad_s if op.is_speed else 300.0
-        load = self._load_guess(p, omega) if op.is_speed else op.load_torque_Nm
-        keys = self.model.param_keys
-        k = p[keys.index("mounts.k")]
-        D = p[keys.index("mounts.spacing")]
-        phi0 = -load / (2 * k * (D / 2) ** 2)
-        z = np.zeros(self.nz)
-        z[0], z[self._iw] = phi0, omega
-        w = np.tile(z, (self.d + 1) * self.N)
-        w[self.nz - 1::self.nz] = self.theta_nodes / omega
-        last = load if op.is_speed else CYCLE / omega
-        return np.concatenate([w, [last]])
-
-    def _load_guess(self, p: np.ndarray, omega: float) -> float:
-        """Mean gas torque minus mean friction torque at constant speed (N m)."""
-        th = np.linspace(0, CYCLE, 721)[:-1]
-        X = np.zeros((self.model.n_x, th.size))
-        X[0], X[self.model.n_q] = th, omega
-        Y = np.array(self.model.outputs.map(th.size)(X, p, np.zeros((2, th.size))))
-        names = self.model.output_names
-        gas = Y[names.index("gas_torque_Nm")].mean()
-        friction = Y[names.index("friction_power_W")].mean() / omega
-        return float(gas - friction)
+        z, load, omega = self.guess(op, p)
+        w = np.tile(z, self.layout.n_nodes)
+        w[self.time_row::self.nz] = self.theta_nodes / omega
+        return np.concatenate([w, [load if op.is_speed else CYCLE / omega]])
 
     # -- solve -----------------------------------------------------------------------
     def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
@@ -240,69 +333,46 @@ class CollocationSolver:
         else:
             w0 = np.array(warm.raw if isinstance(warm, PeriodicSolution) else warm, float)
             if w0.shape != (self.n_w,):
-                raise ValueError("warm start: from a solver with a different mesh")
+                raise MountoptInputError("warm start: from a solver with a different mesh")
             if isinstance(warm, PeriodicSolution) and warm.operating_point.is_speed != (
                     op.is_speed):
-                w0 = w0.copy()
                 w0[-1] = warm.period if not op.is_speed else warm.load_torque
         t0 = _time.perf_counter()
         w = np.array(rf(w0, np.concatenate([p, [target]]))).ravel()
         elapsed = _time.perf_counter() - t0
         stats = rf.stats()
-        res = float(np.max(np.abs(np.array(resf(w, p, target)))))
-        ok = bool(stats.get("success", False)) and np.all(np.isfinite(w)) and res < 1e3 * (
-            self.tol)
-        omega = w[:-1].reshape(-1, self.nz)[:, self._iw]
-        if ok and np.any(omega <= 0):
-            ok, msg = False, "crank speed reached zero or reversed within the cycle"
+        with np.errstate(all="ignore"):
+            res = float(np.max(np.abs(np.array(resf(w, p, target)))))
+        iters = int(stats.get("iter_count", -1))
+        details = {"residual": res, "tol": self.tol, "max_iter": self.max_iter}
+        if bool(stats.get("success", False)) and np.isfinite(res) and res < 1e3 * self.tol:
+            status = "converged"
+        elif not np.all(np.isfinite(w)):
+            status, details = "non_finite", {"detail": "Newton iterate"}
+        elif stats.get("return_status"):
+            status, details["detail"] = "newton_failed", stats["return_status"]
         else:
             # CasADi's Newton also stops early, with an empty status, once its step is
             # below abstolStep (1e-12): the iteration stalled, max_iter was not reached.
-            status = stats.get("return_status") or (
-                "no convergence within max_iter"
-                if stats.get("iter_count", 0) >= self.max_iter
-                else "stalled: Newton step below 1e-12")
-            msg = "converged" if ok else (
-                f"Newton stopped ({status}) with scaled residual {res:.2e} > tolerance "
-                f"{self.tol:.0e}")
-        return self._package(w, p, op, ok, msg, stats.get("iter_count", -1), res, elapsed)
+            status = "max_iter" if iters >= self.max_iter else "stalled"
+        return self._package(w, p, op, status, details, iters, res, elapsed)
 
-    def _package(self, w, p, op, ok, msg, iters, res, elapsed) -> PeriodicSolution:
-        Z = w[:-1].reshape(-1, self.nz)  # rows: all nodes (starts and collocation points)
-        node_states = np.column_stack([self.theta_nodes, Z[:, :-1]])
+    def _package(self, w, p, op, status, details, iters, res, elapsed) -> PeriodicSolution:
+        Z = self.layout.node_values(w)  # rows: all nodes (starts and collocation points)
+        node_states = np.column_stack([self.theta_nodes, Z[:, :self.time_row]])
         if op.is_speed:
             load, period = w[-1], CYCLE / op.speed_rad_s
         else:
             load, period = op.load_torque_Nm, w[-1]
-        weights = self.sample_weights
-        theta = self.sample_theta
-        n = theta.size
         with np.errstate(all="ignore"):
             states = self.to_samples(node_states)
-            states[:, 0] = theta
+            states[:, 0] = self.sample_theta
             t = self.to_samples(Z[:, -1:])[:, 0]
-            # Outputs evaluated at each interpolated sample state, so that every row
-            # of the table is consistent with its own state.
-            if getattr(self, "_outputs_map", None) is None:
-                self._outputs_map = self.model.outputs.map(n)  # built once, reused
-            outs = np.array(self._outputs_map(
-                states.T, p, np.vstack([np.full(n, load), np.zeros(n)])
-            )).T if np.all(np.isfinite(states)) else np.full(
-                (n, len(self.model.output_names)), np.nan)
-        outputs = pd.DataFrame(outs, columns=self.model.output_names)
-        return PeriodicSolution(
-            converged=ok, message=msg, method=self.method, operating_point=op,
-            theta=theta, weights=weights, states=states, outputs=outputs, time=t,
-            period=float(period), load_torque=float(load), params=p, iterations=int(iters),
-            residual=res, solve_time=elapsed, raw=w,
-            settings={"n_intervals": self.N, "degree": self.d, "scheme": self.scheme,
-                      "tol": self.tol, "samples_per_interval": len(theta) // self.N})
-
-
-def _z_scale(model: EngineModel) -> np.ndarray:
-    """Typical magnitudes of z = (phi, y, [x], theta_dot, phi_dot, y_dot, [x_dot], t)."""
-    lat = [1e-4] if model.lateral else []
-    return np.array([1e-3, 1e-4, *lat, 300.0, 0.1, 0.01, *([0.01] if lat else []), 0.04])
+        return self.package(
+            op, p, status=status, details=details, theta=self.sample_theta,
+            weights=self.sample_weights, states=states, time=t, period=period, load=load,
+            raw=w, iterations=iters, residual=res, elapsed=elapsed,
+            node_speeds=Z[:, self.speed_row])
 
 
 def _triplet(rows: list, cols: list, vals: list, n_rows: int, n_cols: int) -> ca.DM:

@@ -12,16 +12,16 @@ import time as _time
 
 import casadi as ca
 import numpy as np
-import pandas as pd
 
+from ..errors import MountoptInputError
 from ..model import EngineModel
-from .collocation import _z_scale
+from .base import PeriodicSolver
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_SAMPLES = 720
 
 
-class ShootingSolver:
+class ShootingSolver(PeriodicSolver):
     """Single-shooting solver for one model.
 
     Parameters
@@ -40,19 +40,25 @@ class ShootingSolver:
     def __init__(self, model: EngineModel, n_samples: int = DEFAULT_SAMPLES,
                  rtol: float = 1e-10, atol: float = 1e-12, tol: float = 1e-8,
                  max_iter: int = 30):
-        if n_samples < 8:
-            raise ValueError(f"n_samples = {n_samples}: must be >= 8")
-        self.model, self.n_samples, self.tol = model, n_samples, tol
-        self.rtol, self.atol = rtol, atol
+        if not (isinstance(n_samples, int | np.integer) and n_samples >= 8):
+            raise MountoptInputError(f"n_samples = {n_samples}: an integer >= 8")
+        for name, v in (("rtol", rtol), ("atol", atol), ("tol", tol)):
+            if not (np.isfinite(v) and v > 0):
+                raise MountoptInputError(f"{name} = {v}: a finite number > 0")
+        if not (isinstance(max_iter, int | np.integer) and max_iter >= 1):
+            raise MountoptInputError(f"max_iter = {max_iter}: an integer >= 1")
+        super().__init__(model)
+        self.n_samples, self.tol = int(n_samples), float(tol)
+        self.rtol, self.atol, self.max_iter = float(rtol), float(atol), int(max_iter)
         theta = ca.SX.sym("theta")
-        # z = (states without theta, time): phi, y, [x], omega, phi_dot, y_dot, [x_dot], t
-        nz = model.n_x
-        nm, iw = nz - 1, model.n_q - 1
-        self._nm, self._iw = nm, iw
+        # z = (states after theta, time), the layout of the base class.
+        nz, nm, iw = self.nz, self.time_row, self.speed_row
+        self._nm = nm
         z = ca.SX.sym("z", nz)
         pl = ca.SX.sym("pl", len(model.p0) + 1)  # parameters, load torque
         x = ca.vertcat(theta, z[:nm])
-        xdot = model.dynamics(x, pl[:-1], ca.vertcat(pl[-1], 0))
+        nu = model.dynamics.size1_in(2)
+        xdot = model.dynamics(x, pl[:-1], ca.vertcat(pl[-1], ca.SX.zeros(nu - 1)))
         rhs = ca.vertcat(xdot[1:], 1) / z[iw]
         dae = {"t": theta, "x": z, "p": pl, "ode": rhs}
         opts = {"reltol": rtol, "abstol": atol, "max_num_steps": 100000}
@@ -64,10 +70,10 @@ class ShootingSolver:
         p = ca.MX.sym("p", len(model.p0))
         target = ca.MX.sym("target")
         self._modes = {}
+        scale = ca.DM(self.z_scale[:nm])
         for mode in ("speed", "load"):
             load = unknown if mode == "speed" else target
             zf = self._cycle(x0=ca.vertcat(z0, 0), p=ca.vertcat(p, load))["xf"]
-            scale = ca.DM(_z_scale(model)[:nm])
             if mode == "speed":
                 w = ca.vertcat(z0, unknown)
                 g = ca.vertcat((zf[:nm] - z0) / scale, (zf[nm] - target) / target)
@@ -80,18 +86,16 @@ class ShootingSolver:
                                 "error_on_fail": False, "print_iteration": False})
             self._modes[mode] = (rf, ca.Function(f"defect_{mode}", [w, p, target], [g]))
 
-    def initial_guess(self, op: OperatingPoint, p: np.ndarray) -> np.ndarray:
-        from .collocation import CollocationSolver
+    @property
+    def settings(self) -> dict:
+        return {"n_samples": self.n_samples, "rtol": self.rtol, "atol": self.atol,
+                "tol": self.tol}
 
-        omega = op.speed_rad_s if op.is_speed else 300.0
-        load = CollocationSolver._load_guess(self, p, omega) if op.is_speed else (
-            op.load_torque_Nm)
-        keys = self.model.param_keys
-        phi0 = -load / (2 * p[keys.index("mounts.k")]
-                        * (p[keys.index("mounts.spacing")] / 2) ** 2)
-        z = [0.0] * self._nm
-        z[0], z[self._iw] = phi0, omega
-        return np.array(z + [load] if op.is_speed else z)
+    def initial_guess(self, op: OperatingPoint, p: np.ndarray) -> np.ndarray:
+        """z at theta = 0 without time (block static under the load, constant speed),
+        then the load torque in speed mode."""
+        z, load, _ = self.guess(op, p)
+        return np.concatenate([z[:self._nm], [load]]) if op.is_speed else z[:self._nm]
 
     def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
               warm: PeriodicSolution | np.ndarray | None = None) -> PeriodicSolution:
@@ -108,47 +112,44 @@ class ShootingSolver:
         else:
             w0 = np.asarray(warm, float)
         t0 = _time.perf_counter()
+        details: dict = {"residual": np.inf, "tol": self.tol, "max_iter": self.max_iter}
         try:
             w = np.array(rf(w0, np.concatenate([p, [target]]))).ravel()
             stats = rf.stats()
-            res = float(np.max(np.abs(np.array(defect(w, p, target)))))
+            with np.errstate(all="ignore"):
+                res = float(np.max(np.abs(np.array(defect(w, p, target)))))
+            details["residual"] = res
+            iters = int(stats.get("iter_count", -1))
+            # Converged means the scaled periodicity defect is below tol; CVODES' own
+            # error (rtol) bounds how far below that Newton can push it.
+            if np.isfinite(res) and res <= self.tol:
+                status = "converged"
+            elif stats.get("return_status"):
+                status, details["detail"] = "newton_failed", stats["return_status"]
+            else:
+                status = "max_iter" if iters >= self.max_iter else "stalled"
         except RuntimeError as err:  # the integrator itself failed
-            w, stats, res = w0 * np.nan, {"return_status": str(err).splitlines()[-1]}, np.inf
+            w, res, iters = w0 * np.nan, np.inf, -1
+            status, details = "integration_failed", {"detail": str(err).splitlines()[-1]}
         elapsed = _time.perf_counter() - t0
-        # Converged means the scaled periodicity defect is below tol; CVODES' own
-        # error (rtol) bounds how far below that Newton can push it.
-        ok = bool(np.isfinite(res) and res <= self.tol)
-        msg = "converged" if ok else (
-            f"Newton stopped: {stats.get('return_status', 'failure')}, defect {res:.2e}")
         load = w[self._nm] if op.is_speed else op.load_torque_Nm
-        return self._package(w[:self._nm], p, load, op, ok, msg, stats.get("iter_count", -1),
-                             res, elapsed, w)
+        return self._package(w[:self._nm], p, load, op, status, details, iters, res,
+                             elapsed, w)
 
-    def _package(self, z0, p, load, op, ok, msg, iters, res, elapsed, w):
+    def _package(self, z0, p, load, op, status, details, iters, res, elapsed, w):
         n = self.n_samples
-        if np.all(np.isfinite(z0)):
+        Z, period = np.full((n, self._nm + 1), np.nan), np.nan
+        if np.all(np.isfinite(z0)) and np.isfinite(load):
+            x0, pl = np.concatenate([z0, [0.0]]), np.concatenate([p, [load]])
             try:
-                Z = np.array(self._grid(x0=np.concatenate([z0, [0.0]]),
-                                        p=np.concatenate([p, [load]]))["xf"]).T
-                Z = np.vstack([np.concatenate([z0, [0.0]]), Z])
-                period = float(np.array(self._cycle(
-                    x0=np.concatenate([z0, [0.0]]),
-                    p=np.concatenate([p, [load]]))["xf"])[self._nm, 0])
+                Z = np.vstack([x0, np.array(self._grid(x0=x0, p=pl)["xf"]).T])
+                period = float(np.array(self._cycle(x0=x0, p=pl)["xf"])[self._nm, 0])
             except RuntimeError as err:
-                Z, period = np.full((n, self._nm + 1), np.nan), np.nan
-                ok, msg = False, f"integration failed: {str(err).splitlines()[-1]}"
-        else:
-            Z, period = np.full((n, self._nm + 1), np.nan), np.nan
+                if status == "converged":
+                    status = "integration_failed"
+                    details = {"detail": str(err).splitlines()[-1]}
         states = np.column_stack([self.theta, Z[:, :self._nm]])
-        if np.all(np.isfinite(states)):
-            outs = np.array(self.model.outputs.map(n)(
-                states.T, p, np.vstack([np.full(n, load), np.zeros(n)]))).T
-        else:
-            outs = np.full((n, len(self.model.output_names)), np.nan)
-        return PeriodicSolution(
-            converged=ok, message=msg, method=self.method, operating_point=op,
-            theta=self.theta, weights=np.full(n, CYCLE / n), states=states,
-            outputs=pd.DataFrame(outs, columns=self.model.output_names), time=Z[:, -1],
-            period=period, load_torque=float(load), params=p, iterations=int(iters),
-            residual=res, solve_time=elapsed, raw=w,
-            settings={"n_samples": n, "rtol": self.rtol, "atol": self.atol, "tol": self.tol})
+        return self.package(
+            op, p, status=status, details=details, theta=self.theta,
+            weights=np.full(n, CYCLE / n), states=states, time=Z[:, -1], period=period,
+            load=load, raw=w, iterations=iters, residual=res, elapsed=elapsed)

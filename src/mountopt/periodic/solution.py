@@ -64,9 +64,8 @@ class PeriodicSolution:
     weights
         Quadrature weights in theta: ``sum(w * g) ~ integral_0^{4 pi} g dtheta``.
     states
-        (n, 2 n_q) states at the samples in the model's order: (theta, phi, y,
-        theta_dot, phi_dot, y_dot), or with ``model.lateral`` (theta, phi, y, x,
-        theta_dot, phi_dot, y_dot, x_dot).
+        (n, 2 n_q) states at the samples in the model's order (``x`` of the model
+        contract: crank angle first, crank speed at column n_q).
     outputs
         DataFrame of the model outputs at the samples (columns as model.OUTPUTS).
     time
@@ -94,10 +93,23 @@ class PeriodicSolution:
     solve_time: float = 0.0
     raw: np.ndarray | None = None  # the method's own unknowns, for warm starts
     settings: dict = field(default_factory=dict)
+    #: Why the solve ended: a key of :data:`mountopt.periodic.base.MESSAGES`.
+    status: str = ""
+    #: The model's signals and vectors (``model.signals``, ``model.vectors``): what
+    #: the metrics of this solution are computed from.
+    signals: list = field(default_factory=list, repr=False)
+    vectors: list = field(default_factory=list, repr=False)
+    #: The model's ``static_state`` Function ``(p, load) -> q`` (static metrics).
+    static_state: object = field(default=None, repr=False)
+
+    @property
+    def state_columns(self) -> list[str]:
+        """Table column of each state after the crank angle."""
+        return [s.column for s in self.signals[:self.states.shape[1] - 1]]
 
     @property
     def n_q(self) -> int:
-        """Degrees of freedom of the model (3, or 4 with lateral motion)."""
+        """Degrees of freedom of the model (crank angle included)."""
         return self.states.shape[1] // 2
 
     @property
@@ -115,14 +127,19 @@ class PeriodicSolution:
 
     def samples(self) -> pd.DataFrame:
         """One row per sample: the ``--out`` table of ``mountopt periodic``."""
-        from ..model import LATERAL_STATE_NAMES, STATE_COLUMNS, STATE_NAMES
+        if self._samples is None:
+            cols = {"crank_angle_rad": self.theta, "time_s": self.time}
+            cols.update({c: self.states[:, i + 1] for i, c in enumerate(self.state_columns)})
+            self._samples = pd.concat([pd.DataFrame(cols),
+                                       self.outputs.reset_index(drop=True)], axis=1)
+        return self._samples
 
-        names = LATERAL_STATE_NAMES if self.n_q == 4 else STATE_NAMES
-        cols = {"crank_angle_rad": self.theta, "time_s": self.time}
-        cols.update({STATE_COLUMNS[name]: self.states[:, i]
-                     for i, name in enumerate(names) if i > 0})
-        df = pd.DataFrame(cols)
-        return pd.concat([df, self.outputs.reset_index(drop=True)], axis=1)
+    def column(self, name: str) -> np.ndarray:
+        """One sampled signal (a state or an output) by its table column."""
+        return self.samples()[name].to_numpy()
+
+    _samples: pd.DataFrame | None = field(default=None, init=False, repr=False,
+                                          compare=False)
 
     def require_converged(self) -> PeriodicSolution:
         if not self.converged:

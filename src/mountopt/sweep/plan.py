@@ -30,7 +30,6 @@ import numpy as np
 
 from ..engine import NUMERIC_SECTIONS, Engine, EngineError, engine_to_toml, load_engine
 from ..grids import parse_values
-from ..metrics import compute_metrics
 from ..periodic.collocation import (
     DEFAULT_DEGREE,
     DEFAULT_INTERVALS,
@@ -365,36 +364,14 @@ def _nearest_neighbour_path(unit: np.ndarray) -> list[int]:
 
 
 # -- metric columns ------------------------------------------------------------------------
-_METRIC_COLUMNS: dict[tuple[bool, bool], list[str]] = {}
 
 
 def metric_columns(spectra: bool = False, lateral: bool = False) -> list[str]:
-    """Names of the metric columns: the numeric keys of :func:`compute_metrics`.
+    """Names of the metric columns: the registry's metrics of the planar model
+    (``lateral``: with lateral block motion), spectra included if asked for, in the
+    registry's order (:func:`mountopt.metrics.metrics_for`)."""
+    from ..metrics import metrics_for
+    from ..model.signals import planar_signals
 
-    Found by evaluating the metrics of a synthetic (converged, constant) solution, so
-    the table's header is fixed before any solve and follows ``compute_metrics``;
-    ``lateral`` adds the columns of a model with lateral block motion.
-    """
-    if (spectra, lateral) not in _METRIC_COLUMNS:
-        _METRIC_COLUMNS[spectra, lateral] = [
-            k for k in compute_metrics(_dummy_solution(lateral), spectra=spectra)
-            if k not in ("converged", "message", "method")]
-    return _METRIC_COLUMNS[spectra, lateral]
-
-
-def _dummy_solution(lateral: bool = False):
-    import pandas as pd
-
-    from ..model import LATERAL_OUTPUTS, LATERAL_STATE_NAMES, OUTPUTS, STATE_NAMES
-    from ..periodic import CYCLE, OperatingPoint, PeriodicSolution
-
-    n = 8
-    theta = np.linspace(0, CYCLE, n, endpoint=False)
-    names = [*OUTPUTS, *(LATERAL_OUTPUTS if lateral else ())]
-    states = np.ones((n, len(LATERAL_STATE_NAMES if lateral else STATE_NAMES)))
-    states[:, 0] = theta
-    return PeriodicSolution(
-        converged=True, message="", method="", operating_point=OperatingPoint(1.0),
-        theta=theta, weights=np.full(n, CYCLE / n), states=states,
-        outputs=pd.DataFrame(np.ones((n, len(names))), columns=names),
-        time=theta, period=CYCLE, load_torque=1.0, params=np.zeros(1))
+    states, outputs, vectors = planar_signals(lateral)
+    return list(metrics_for([*states, *outputs], vectors, spectra=spectra))

@@ -149,12 +149,16 @@ def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
             iters, seconds = iters + i2, seconds + s2
             if cold is not None and (cold.converged or sol is None):
                 sol, message = cold, m2
-        converged = sol is not None and sol.converged
+        # Exactly the table's columns; a non-finite metric marks the row not converged.
+        metrics = (compute_metrics(sol, names=columns) if sol is not None
+                   else {"converged": False})
+        converged = bool(metrics["converged"])
+        if sol is not None and sol.converged and not converged:
+            message = metrics["message"]
         row: dict[str, Any] = {"point": point, **inputs, "speed_rpm": rpm,
                                "converged": converged, "message": message,
                                "iterations": iters, "solve_time_s": seconds}
         if converged:
-            metrics = compute_metrics(sol, spectra=task.spectra)
             row.update({k: float(metrics[k]) for k in columns})
             prev = sol
         yield row
