@@ -84,7 +84,8 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
             run = problem.run()
             anchors[name] = (problem, run, problem.result(run))
         ranges = _ranges(anchors, rest)
-    eps_grid = _epsilon_grid(ranges, points - n_end)
+    collapsed = collapse_note(names, ranges)
+    eps_grid = [] if collapsed else _epsilon_grid(ranges, points - n_end)
     bar = _bar(progress, len(eps_grid) + n_end)
     for point, name in enumerate(names):
         if not recorder.done(point):
@@ -94,7 +95,9 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     todo = [i for i in range(len(eps_grid)) if not recorder.done(n_end + i)]
     if not todo:
         bar(close=True)
-        return recorder.finish(names)
+        df = recorder.finish(names)
+        df.attrs["collapsed"] = collapsed
+        return df
     # The front's NLP carries the eps parameters (after the user's constraint values);
     # a second copy with IPOPT's cold-start options for points without a neighbour.
     front_spec = _spec(spec, target=f"min:{first}",
@@ -139,7 +142,9 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
         warm = run if run.success else None
         bar()
     bar(close=True)
-    return recorder.finish(names)
+    df = recorder.finish(names)
+    df.attrs["collapsed"] = None
+    return df
 
 
 def _spec(spec: OptimizationSpec, **changes) -> OptimizationSpec:
@@ -167,6 +172,24 @@ def _ranges(anchors: dict, rest: list[str]) -> list[tuple[float, float]]:
         lo = max(m[name] for m in own.metrics_optimum)
         ranges.append((hi, lo))
     return ranges
+
+
+#: Objectives that differ by less than this (relative) between the single-objective
+#: optima have no trade-off: IPOPT stops at 1e-8 on baseline-normalised objectives and
+#: the periodic re-solves agree to ~1e-7, so 1e-5 is a factor 100 above the noise.
+COLLAPSE_RTOL = 1e-5
+
+
+def collapse_note(names: list[str], ranges: list[tuple[float, float]]) -> str | None:
+    """A one-line note if the front collapses to a point (every other objective is as
+    good at the first one's optimum as at its own): the objectives do not conflict."""
+    if all(abs(hi - lo) <= COLLAPSE_RTOL * max(abs(hi), abs(lo), 1e-300)
+           for hi, lo in ranges):
+        return (f"the front collapses to a point: {', '.join(names)} are minimised by the "
+                "same design (no trade-off here; e.g. above the block resonances soft "
+                "mounts reduce force and motion alike); only the single-objective optima "
+                "are reported")
+    return None
 
 
 def _epsilon_grid(ranges: list[tuple[float, float]], n_inner: int) -> list[np.ndarray]:

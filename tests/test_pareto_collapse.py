@@ -1,0 +1,43 @@
+"""A front that collapses to a point says so; the default pair is a real trade-off.
+
+At 3000 r/min (above the block resonances) the transmitted force and the block
+motion are both minimised by the softest, least damped mounts the constraints allow:
+the two single-objective optima are the same design and there is no front
+(COLLAPSE_RTOL argues the tolerance). Transmitted force against static roll under
+load (isolation against motion control) is the trade-off designers face: soft mounts
+isolate, stiff mounts hold the engine still.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from mountopt.engine import load_engine
+from mountopt.optimize import OptimizationSpec
+from mountopt.pareto import pareto_front
+
+SPEC = dict(speeds_rpm=[3000.0], max_fluctuation=None,
+            bounds={"mounts.k": (1e5, 1e6), "mounts.c": (300.0, 5000.0)})
+
+
+def test_force_and_block_motion_collapse_to_one_design():
+    df = pareto_front(load_engine(), ["mount-force", "block-amplitude"],
+                      OptimizationSpec(**SPEC), points=5)
+    assert df.attrs["collapsed"] and "collapses to a point" in df.attrs["collapsed"]
+    assert len(df) == 2 and df["converged"].all()
+    a, b = (df[c].to_numpy() for c in ("objective_top_displacement_amplitude_m",
+                                       "objective_transmitted_force_amplitude_N"))
+    assert a[0] == pytest.approx(a[1], rel=1e-5) and b[0] == pytest.approx(b[1], rel=1e-5)
+
+
+def test_force_against_static_roll_is_a_trade_off():
+    df = pareto_front(load_engine(), ["mount-force", "static-roll"],
+                      OptimizationSpec(**SPEC), points=4)
+    assert not df.attrs.get("collapsed")
+    assert len(df) == 4 and df["converged"].all() and (df["pareto_rank"] == 0).all()
+    force = df["objective_transmitted_force_amplitude_N"].to_numpy()
+    roll = df["objective_static_roll_rad"].to_numpy()
+    # Along the front: less roll costs more force, monotonically, by a real margin.
+    order = roll.argsort()
+    assert all(force[order][i] > force[order][i + 1] for i in range(len(df) - 1))
+    assert force.max() > 1.5 * force.min() and roll.max() > 1.5 * roll.min()
