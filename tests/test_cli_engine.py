@@ -7,6 +7,7 @@ hard-coded numbers and (when present) the project's machine-readable copy of Tab
 from __future__ import annotations
 
 import math
+import re
 import subprocess
 import sys
 import tomllib
@@ -18,7 +19,8 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import engine_to_toml, load_engine, parse_assignment
+from mountopt.engine import engine_to_toml, field_info, load_engine, parse_assignment
+from mountopt.schema import meaning_of
 
 TABLE2_FILE = Path("/work/shared/data/karabulut2012_table2_parameters.toml")
 
@@ -133,10 +135,18 @@ def test_set_applies_dependent_values_together():
     assert tomllib.loads(text)["geometry"]["crank_radius"] == 0.2
 
 
+def key_rows(text: str) -> list[list[str]]:
+    """The rows of ``mountopt engine keys`` (columns separated by two or more spaces:
+    key, value, unit, allowed range, meaning), after the header."""
+    lines = text.splitlines()
+    assert re.split(r"\s{2,}", lines[0]) == ["key", "value", "unit", "allowed", "meaning"]
+    return [re.split(r"\s{2,}", line, maxsplit=4) for line in lines[1:]]
+
+
 def test_keys_lists_every_key_once_with_its_value():
-    lines = ok(run_cli("engine", "keys", "--set", "mounts.k=3e5")).splitlines()
-    pairs = dict(line.split(" = ", 1) for line in lines)
-    assert len(pairs) == len(lines)
+    rows = key_rows(ok(run_cli("engine", "keys", "--set", "mounts.k=3e5")))
+    pairs = {r[0]: r[1] for r in rows}
+    assert len(pairs) == len(rows) and all(len(r) == 5 for r in rows)
     engine = load_engine()
     expected = [f"{s}.{n}" for s, body in engine.to_dict().items() for n in body]
     assert list(pairs) == expected
@@ -146,14 +156,18 @@ def test_keys_lists_every_key_once_with_its_value():
     assert pairs["model.lateral"] == "false"
     for key in engine.numeric_keys():
         assert float(pairs[key]) == engine.get(key) or key == "mounts.k"
+    # unit, range and meaning are the schema's
+    by_key = {r[0]: r for r in rows}
+    assert by_key["mounts.k"][2:] == ["N/m", "> 0 and <= 1e+09", meaning_of(
+        field_info("mounts.k"))]
+    assert by_key["operation.speed_rpm"][2] == "r/min"
+    assert by_key["model.formulation"][2:4] == ["-", "-"]
 
 
 def test_keys_values_are_accepted_back_by_set():
     """Every listed value, fed to --set unchanged, reproduces the same engine."""
-    lines = ok(run_cli("engine", "keys")).splitlines()
     sets = []
-    for line in lines:
-        key, value = line.split(" = ", 1)
+    for key, value, *_ in key_rows(ok(run_cli("engine", "keys"))):
         if value != "(unset)":
             sets += ["--set", f"{key}={value}"]
     assert ok(run_cli("engine", "show", *sets)) == ok(run_cli("engine", "show"))
@@ -210,7 +224,7 @@ def test_export_of_a_file_engine_with_set(tmp_path):
 
 def test_export_to_missing_folder_is_one_line_error(tmp_path):
     one_line_error(run_cli("engine", "export", "--out", str(tmp_path / "no" / "e.toml")),
-                   "--out", "e.toml", "cannot write")
+                   "--out", "e.toml", "does not exist")
 
 
 # -- simulate ------------------------------------------------------------------------
@@ -259,11 +273,11 @@ def test_simulate_options_override_engine_defaults(tmp_path):
     (["--dt-out", "0"], ["--dt-out", "0", "> 0"]),
     (["--dt-out", "-0.001"], ["--dt-out", "-0.001", "> 0"]),
     (["--load-at", "5"], ["--load-at", "5", "[0, --t-end = 3.0]"]),
-    (["--load-at", "-1"], ["--load-at", "-1", "[0"]),
+    (["--load-at", "-1"], ["--load-at", "-1", ">= 0"]),
     (["--load-torque", "-3"], ["--load-torque", "-3", ">= 0"]),
     (["--load-torque", "inf"], ["--load-torque", "inf", "finite"]),
     (["--t-end", "0.01"], ["--t-end", "0.01", "start-up"]),
-    (["--set", "mounts.k=-5"], ["mounts.k", "-5", "greater than 0"]),
+    (["--set", "mounts.k=-5"], ["mounts.k", "-5", "> 0"]),
 ], ids=["t-end<0", "t-end=0", "t-end nan", "dt-out=0", "dt-out<0", "load-at>t-end",
         "load-at<0", "load-torque<0", "load-torque inf", "t-end<start-up", "bad --set"])
 def test_simulate_bad_options_one_line_error(tmp_path, args, fragments):

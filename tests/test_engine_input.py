@@ -55,9 +55,9 @@ BAD_SETS = {
     "unknown key": ("mounts.kk=1", ["mounts.kk", "unknown key", "k, c, spacing"]),
     "unknown section": ("mountz.k=1", ["mountz", "unknown section", "mounts", "geometry"]),
     "negative mass": ("masses.block_mass=-1",
-                      ["masses.block_mass", "-1", "greater than 0"]),
-    "negative stiffness": ("mounts.k=-5", ["mounts.k", "-5", "greater than 0"]),
-    "negative damping": ("mounts.c=-1", ["mounts.c", "-1", "greater than or equal to 0"]),
+                      ["masses.block_mass", "-1", "> 0 and <= 100000 kg"]),
+    "negative stiffness": ("mounts.k=-5", ["mounts.k", "-5", "> 0 and <= 1e+09 N/m"]),
+    "negative damping": ("mounts.c=-1", ["mounts.c", "-1", ">= 0 and <= 1e+07"]),
     "conrod shorter than crank": (
         "geometry.conrod_length=0.01",
         ["geometry.conrod_length", "0.01", "greater than geometry.crank_radius"]),
@@ -74,11 +74,11 @@ BAD_SETS = {
         ["geometry.firing_interval", "1.0", "geometry.crank_pin_angle", "modulo 2 pi"]),
     "above upper bound": (
         "model.side_force_iterations=30",
-        ["model.side_force_iterations", "30", "less than or equal to 20"]),
+        ["model.side_force_iterations", "30", "<= 20"]),
     "non-integer count": ("model.side_force_iterations=2.5",
                           ["model.side_force_iterations", "2.5", "integer"]),
     "angle out of range": ("counterweights.angle=20.0",
-                           ["counterweights.angle", "20.0", "less than or equal to"]),
+                           ["counterweights.angle", "20.0", "<= 12.5664", "rad"]),
     "bad formulation": ("model.formulation=xyz",
                         ["model.formulation", "xyz", "'paper' or 'consistent'"]),
     "missing equals sign": ("mounts.k", ["mounts.k", "section.key=value"]),
@@ -132,9 +132,9 @@ BAD_FILES = {
     "unknown section": (lambda d: {**d, "mountz": {"k": 1.0}},
                         ["mountz", "unknown section", "mounts"]),
     "negative mass": (lambda d: _set(d, "masses.block_mass", -1.0),
-                      ["masses.block_mass", "-1.0", "greater than 0"]),
+                      ["masses.block_mass", "-1.0", "> 0"]),
     "negative stiffness": (lambda d: _set(d, "mounts.k", -5.0),
-                           ["mounts.k", "-5.0", "greater than 0"]),
+                           ["mounts.k", "-5.0", "> 0"]),
     "conrod shorter than crank": (
         lambda d: _set(d, "geometry.conrod_length", 0.01),
         ["geometry.conrod_length", "0.01", "greater than geometry.crank_radius"]),
@@ -210,7 +210,8 @@ def test_invalid_toml_syntax(tmp_path):
 
 def test_error_messages_are_engine_errors_for_library_users(tmp_path):
     """The library raises EngineError (a ValueError) with the same one-line message."""
-    with pytest.raises(EngineError, match=r"^mounts\.k = -5: .*greater than 0$"):
+    with pytest.raises(EngineError,
+                       match=r"^mounts\.k = -5: outside the plausible range > 0 and <= 1e\+09 N/m"):
         load_engine(None, {"mounts.k": -5})
     with pytest.raises(EngineError, match="unknown key"):
         load_engine(None, {"mounts.kk": 1.0})

@@ -27,7 +27,7 @@ import mountopt
 from mountopt.cli import main
 from mountopt.engine import EngineError, engine_to_toml, load_engine
 from mountopt.model.cylinders import cylinders
-from mountopt.model.gas import gas_pressure, hat_weights, piston_area
+from mountopt.model.gas import GasTable, gas_pressure, hat_weights, piston_area
 from mountopt.model.params import Params
 from mountopt.pressure import trace_range_warning, warn_outside_traces
 
@@ -70,7 +70,7 @@ def model_pressure(engine, gas=None):
     values = [float(engine.get(k)) for k in keys]
     vec = ca.vertcat(*[load if k == "gas.load" else values[i] for i, k in enumerate(keys)])
     P = Params(keys, vec)
-    cyls = cylinders(th, thd, 0.0, P, engine.gas_table() if gas is None else gas[0],
+    cyls = cylinders(th, thd, 0.0, P, GasTable.from_engine(engine) if gas is None else gas[0],
                      None if gas is None else gas[1])
     f = ca.Function("p", [th, thd, load], [c.cylinder_force for c in cyls])
     area = float(piston_area(engine.geometry.bore))
@@ -94,7 +94,7 @@ def test_builtin_engine_pressure_is_table1_exactly():
     a, b = BASE.gas_coefficients()
     np.testing.assert_array_equal(a, A1 * 1e3)
     np.testing.assert_array_equal(b, B1 * 1e3)
-    table = BASE.gas_table()
+    table = GasTable.from_engine(BASE)
     assert table.single and table.a.shape == (1, 1, 21)
     # The model's cylinder force with the table equals the old call with (a, b)
     # bit for bit, at any speed and load.
@@ -296,7 +296,7 @@ BAD_TABLES = {
     "b length": ("gas.traces=[{speed_rpm=2000, a=[1.0, 2.0, 3.0], b=[1.0]}]", "none",
                  ["gas.traces[0].b", "1 values", "len(gas.traces[0].a) - 1 = 2"]),
     "speed zero": ("gas.traces=[{speed_rpm=0, a=[1.0, 2.0], b=[1.0]}]", "none",
-                   ["gas.traces", "speed_rpm", "0", "greater than 0"]),
+                   ["gas.traces", "speed_rpm", "0", "> 0"]),
     "speed boolean": ("gas.traces=[{speed_rpm=true, a=[1.0, 2.0], b=[1.0]}]", "none",
                       ["speed_rpm", "True", "not a boolean"]),
     "load text": ('gas.traces=[{speed_rpm=2000, load="full", a=[1.0, 2.0], b=[1.0]}]',
@@ -356,7 +356,7 @@ def test_trace_files_resolve_beside_the_engine_and_export_inline(tmp_path):
     out.write_text(engine_to_toml(e))
     again = load_engine(out)
     assert again.numeric_keys() == e.numeric_keys()
-    t1, t2 = e.gas_table(), again.gas_table()
+    t1, t2 = GasTable.from_engine(e), GasTable.from_engine(again)
     np.testing.assert_array_equal(t1.speeds_rpm, t2.speeds_rpm)
     np.testing.assert_array_equal(t1.a, t2.a)
     np.testing.assert_array_equal(t1.b, t2.b)
@@ -387,7 +387,7 @@ def test_pressure_fit_writes_a_table_of_traces(tmp_path):
     assert "at 4000 r/min, load 0.5" in result.stdout and "4 traces" in result.stdout
     e = load_engine(out)
     assert e.mounts.k == 3e5 and e.gas.file is None and e.gas.a is None
-    table = e.gas_table()
+    table = GasTable.from_engine(e)
     np.testing.assert_array_equal(table.speeds_rpm, [2000.0, 4000.0])
     np.testing.assert_array_equal(table.loads, [0.5, 1.0])
     for (i, j), s in {(0, 0): 0.6, (0, 1): 0.9, (1, 0): 0.8, (1, 1): 1.1}.items():

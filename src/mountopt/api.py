@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from .engine import Engine, load_engine
+from .errors import MountoptInputError
 from .model import EngineModel, build_model
 from .periodic import METHODS, OperatingPoint, PeriodicSolution
 
@@ -12,7 +13,7 @@ from .periodic import METHODS, OperatingPoint, PeriodicSolution
 def make_solver(model: EngineModel, method: str = "collocation", **options: Any):
     """A periodic solver from the registry (``collocation`` or ``shooting``)."""
     if method not in METHODS:
-        raise ValueError(f"method = {method!r}: must be one of " + ", ".join(METHODS))
+        raise MountoptInputError(f"method = {method!r}: must be one of " + ", ".join(METHODS))
     return METHODS[method](model, **options)
 
 
@@ -29,7 +30,7 @@ def solve_periodic(engine: Engine | str | None = None, speed_rpm: float | None =
     elif overrides:
         engine = engine.with_values(overrides)
     if speed_rpm is not None and load_torque is not None:
-        raise ValueError("give either speed_rpm or load_torque, not both")
+        raise MountoptInputError("give either speed_rpm or load_torque, not both")
     if load_torque is not None:
         op = OperatingPoint(load_torque_Nm=load_torque)
     else:

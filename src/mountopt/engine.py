@@ -14,11 +14,12 @@ outside their physical range and inconsistent combinations, with a one-line
 from __future__ import annotations
 
 import csv
+import difflib
 import math
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from pydantic import (
@@ -29,8 +30,10 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from pydantic.fields import FieldInfo
 
 from .errors import MountoptInputError
+from .schema import meaning_of, quantity, range_of, unit_of
 
 BUILTIN_ENGINES = ("karabulut2012",)
 DEFAULT_ENGINE = "karabulut2012"
@@ -48,44 +51,70 @@ class _Section(BaseModel):
 
 
 class EngineInfo(_Section):
-    name: str = "unnamed"
-    description: str = ""
-    citation: str = ""
+    name: str = quantity("unnamed", unit="-", meaning="name shown in reports and figure "
+                         "titles")
+    description: str = quantity("", unit="-", meaning="free text")
+    citation: str = quantity("", unit="-", meaning="where the values come from")
 
 
 class ModelOptions(_Section):
-    formulation: Literal["paper", "consistent"] = "paper"
-    friction_smoothing: float = Field(1e-3, gt=0, le=1)
-    side_force_iterations: int = Field(3, ge=0, le=20)
-    lateral: bool = False
+    formulation: Literal["paper", "consistent"] = quantity(
+        "paper", unit="-", meaning="equations of motion: the paper's eqs (5)-(23) or the "
+        "Lagrangian (energy-consistent) derivation")
+    friction_smoothing: float = quantity(
+        1e-3, unit="-", gt=0, le=1, meaning="regularisation eps of the dry-friction sgn() "
+        "and |.| (exact as eps -> 0)")
+    side_force_iterations: int = quantity(
+        3, unit="-", ge=0, le=20, meaning="fixed-point sweeps of the skirt friction -> "
+        "side force -> accelerations loop")
+    lateral: bool = quantity(False, unit="-", meaning="lateral block translation as a "
+                             "fourth degree of freedom (not in the paper)")
+
+
+# Plausible ranges (docs/engine_format.md): wide enough for any road-vehicle or small
+# industrial engine, finite so that a typing error (1e300 N/m) is refused, not solved.
+_K = {"gt": 0, "le": 1e9}       # N/m: a rubber mount is 1e4..1e7
+_C = {"ge": 0, "le": 1e7}       # N s/m
+_INERTIA = {"le": 1e4}          # kg m^2: also numerical devices (I_CR = 1000 holds speed)
 
 
 class Mounts(_Section):
-    k: float = Field(gt=0, description="N/m, stiffness of one mount (A; B too unless k_b)")
-    c: float = Field(ge=0, description="N s/m, damping of one mount (A; B too unless c_b)")
-    spacing: float = Field(gt=0, description="m, distance between mounts A and B (D)")
-    k_b: float | None = Field(None, gt=0, description="N/m, mount B stiffness if not k")
-    c_b: float | None = Field(None, ge=0, description="N s/m, mount B damping if not c")
-    k_lateral: float = Field(250000.0, gt=0,
-                             description="N/m, lateral stiffness of mount A (B too unless "
-                                         "k_lateral_b); used when model.lateral")
-    c_lateral: float = Field(2000.0, ge=0,
-                             description="N s/m, lateral damping of mount A (B too unless "
-                                         "c_lateral_b); used when model.lateral")
-    k_lateral_b: float | None = Field(None, gt=0, description="N/m, mount B lateral stiffness")
-    c_lateral_b: float | None = Field(None, ge=0, description="N s/m, mount B lateral damping")
-    height: float = Field(0.0, ge=-2.0, le=2.0,
-                          description="m, height of both mounts above the crank centre: the "
-                                      "lateral forces' moment arm about it (0: the paper)")
+    k: float = quantity(unit="N/m", meaning="vertical stiffness of one mount (A; B too "
+                        "unless k_b)", **_K)
+    c: float = quantity(unit="N s/m", meaning="vertical damping of one mount (A; B too "
+                        "unless c_b)", **_C)
+    spacing: float = quantity(unit="m", gt=0, le=5, meaning="distance between mounts A "
+                              "and B (D)")
+    k_b: float | None = quantity(None, unit="N/m", meaning="mount B stiffness if not k",
+                                 **_K)
+    c_b: float | None = quantity(None, unit="N s/m", meaning="mount B damping if not c",
+                                 **_C)
+    k_lateral: float = quantity(250000.0, unit="N/m", meaning="lateral stiffness of mount "
+                                "A (B too unless k_lateral_b); with model.lateral", **_K)
+    c_lateral: float = quantity(2000.0, unit="N s/m", meaning="lateral damping of mount A "
+                                "(B too unless c_lateral_b); with model.lateral", **_C)
+    k_lateral_b: float | None = quantity(None, unit="N/m", meaning="mount B lateral "
+                                         "stiffness if not k_lateral", **_K)
+    c_lateral_b: float | None = quantity(None, unit="N s/m", meaning="mount B lateral "
+                                         "damping if not c_lateral", **_C)
+    height: float = quantity(0.0, unit="m", ge=-2.0, le=2.0,
+                             meaning="height of both mounts above the crank centre: the "
+                                     "lateral forces' moment arm (0: the paper)")
 
 
 class Geometry(_Section):
-    crank_radius: float = Field(gt=0)
-    conrod_length: float = Field(gt=0)
-    bore: float = Field(gt=0)
-    crank_pin_angle: float = Field(ge=0, le=4 * math.pi)
-    firing_interval: float = Field(ge=0, le=4 * math.pi)
-    cylinder_top_height: float = Field(0.30, gt=0)
+    crank_radius: float = quantity(unit="m", gt=0, le=0.5, meaning="crank radius (R)")
+    conrod_length: float = quantity(unit="m", gt=0, le=2.0, meaning="connecting-rod "
+                                    "length, big end to gudgeon pin (l)")
+    bore: float = quantity(unit="m", gt=0, le=1.0, meaning="piston diameter")
+    crank_pin_angle: float = quantity(unit="rad", ge=0, le=4 * math.pi,
+                                      meaning="angle by which crank pin 2 lags pin 1 (eta)")
+    firing_interval: float = quantity(unit="rad", ge=0, le=4 * math.pi,
+                                      meaning="crank angle by which cylinder 2 fires after "
+                                              "cylinder 1")
+    cylinder_top_height: float = quantity(0.30, unit="m", gt=0, le=5.0,
+                                          meaning="crank centre to cylinder top (top-of-"
+                                                  "block displacement outputs)")
 
     @model_validator(mode="after")
     def _check(self) -> Geometry:
@@ -107,40 +136,64 @@ class Geometry(_Section):
 
 
 class Masses(_Section):
-    reciprocating: float = Field(gt=0)
-    conrod_inertia: float = Field(ge=0)
-    crank_flywheel_inertia: float = Field(gt=0)
-    block_roll_inertia: float = Field(gt=0)
-    block_mass: float = Field(gt=0)
+    reciprocating: float = quantity(unit="kg", gt=0, le=100.0, meaning="piston plus one "
+                                    "third of the conrod, per cylinder (m_p)")
+    conrod_inertia: float = quantity(unit="kg m^2", ge=0, le=10.0, meaning="conrod about "
+                                     "the gudgeon pin (I_B)")
+    crank_flywheel_inertia: float = quantity(unit="kg m^2", gt=0, **_INERTIA,
+                                             meaning="crankshaft plus flywheel (I_CR)")
+    block_roll_inertia: float = quantity(unit="kg m^2", gt=0, **_INERTIA,
+                                         meaning="engine body about the crankshaft "
+                                                 "centre (I_C)")
+    block_mass: float = quantity(unit="kg", gt=0, le=1e5, meaning="total mass of the "
+                                 "engine body (m_e)")
 
 
 class Counterweights(_Section):
-    mass: float = Field(ge=0)
-    radius: float = Field(ge=0)
-    angle: float = Field(math.pi, ge=-4 * math.pi, le=4 * math.pi)
+    mass: float = quantity(unit="kg", ge=0, le=100.0, meaning="counterweight mass per "
+                           "cylinder (m_u; 0: none)")
+    radius: float = quantity(unit="m", ge=0, le=1.0, meaning="counterweight mass centre "
+                             "to crankshaft centre (R_u)")
+    angle: float = quantity(math.pi, unit="rad", ge=-4 * math.pi, le=4 * math.pi,
+                            meaning="position from its crank pin in the direction of "
+                                    "rotation (pi: opposite)")
 
 
 class Friction(_Section):
-    piston_hydrodynamic: float = Field(ge=0)
-    piston_dry_coefficient: float = Field(ge=0)
-    ring_dry_force: float = Field(ge=0)
-    main_bearings: float = Field(ge=0)
-    big_end_bearing: float = Field(ge=0)
+    piston_hydrodynamic: float = quantity(unit="N s/m", ge=0, le=1e5,
+                                          meaning="hydrodynamic friction constant of one "
+                                                  "piston (C_P)")
+    piston_dry_coefficient: float = quantity(unit="-", ge=0, le=1.0,
+                                             meaning="dry friction coefficient of the "
+                                                     "piston skirt (C_o)")
+    ring_dry_force: float = quantity(unit="N", ge=0, le=1e5, meaning="dry friction force "
+                                     "of the piston rings, per piston (F)")
+    main_bearings: float = quantity(unit="N m s/rad", ge=0, le=100.0,
+                                    meaning="hydrodynamic friction constant of all main "
+                                            "journals and seals (C_m)")
+    big_end_bearing: float = quantity(unit="N m s/rad", ge=0, le=100.0,
+                                      meaning="hydrodynamic friction constant of one "
+                                              "big-end bearing (C_km)")
 
 
 _GAS_SCALE = {"Pa": 1.0, "kPa": 1e3, "bar": 1e5}
+#: Plausible largest absolute value of a pressure coefficient (Pa): 10 000 bar.
+GAS_COEFFICIENT_MAX_PA = 1e9
+_SPEED_RPM = {"gt": 0, "le": 30000.0}   # r/min
+_LOAD = {"ge": -1e6, "le": 1e6}         # a label: any sensible scale, but finite
 
 
 class GasTrace(_Section):
     """One cylinder-pressure series of a ``[[gas.traces]]`` table, measured at a crank
     speed and load: ``file`` (CSV ``k, A_k, B_k``) or inline ``a``/``b``, in ``gas.unit``."""
 
-    speed_rpm: float = Field(gt=0, description="r/min, crank speed of the trace")
-    load: float = Field(1.0, description="dimensionless load label (e.g. fraction of "
-                                         "full load) of the trace")
-    file: str | None = None
-    a: list[float] | None = None
-    b: list[float] | None = None
+    speed_rpm: float = quantity(unit="r/min", meaning="crank speed of the trace",
+                                **_SPEED_RPM)
+    load: float = quantity(1.0, unit="-", meaning="load label of the trace (e.g. fraction "
+                           "of full load)", **_LOAD)
+    file: str | None = quantity(None, unit="-", meaning="CSV with columns k, A_k, B_k")
+    a: list[float] | None = quantity(None, unit="gas.unit", meaning="inline A_0..A_n")
+    b: list[float] | None = quantity(None, unit="gas.unit", meaning="inline B_1..B_n")
 
     @field_validator("speed_rpm", "load", mode="before")
     @classmethod
@@ -172,13 +225,16 @@ class Gas(_Section):
     ``p = A_0/2 + sum A_k cos(k theta/2) + B_k sin(k theta/2)``.
     """
 
-    file: str | None = None
-    unit: Literal["Pa", "kPa", "bar"] = "kPa"
-    a: list[float] | None = None
-    b: list[float] | None = None
-    load: float = Field(1.0, description="load condition the engine runs at (same "
-                                         "label as the traces' load); used with traces")
-    traces: list[GasTrace] | None = None
+    file: str | None = quantity(None, unit="-", meaning="CSV with columns k, A_k, B_k "
+                                "(Table 1's layout)")
+    unit: Literal["Pa", "kPa", "bar"] = quantity("kPa", unit="-", meaning="unit of the "
+                                                 "coefficients (absolute pressure)")
+    a: list[float] | None = quantity(None, unit="gas.unit", meaning="inline A_0..A_n")
+    b: list[float] | None = quantity(None, unit="gas.unit", meaning="inline B_1..B_n")
+    load: float = quantity(1.0, unit="-", meaning="load condition the engine runs at "
+                           "(same scale as the traces' load)", **_LOAD)
+    traces: list[GasTrace] | None = quantity(None, unit="-", meaning="series measured at "
+                                             "several speeds and loads (a full grid)")
 
     @model_validator(mode="after")
     def _check(self) -> Gas:
@@ -187,6 +243,7 @@ class Gas(_Section):
                 raise ValueError("gas: give either gas.file, the inline gas.a and gas.b, "
                                  "or a table of gas.traces")
             _check_series("gas", self.file, self.a, self.b)
+            _check_magnitude("gas", self.a, self.b, self.unit)
             return self
         if self.file is not None or self.a is not None or self.b is not None:
             given = [f"gas.{n}" for n in ("file", "a", "b") if getattr(self, n) is not None]
@@ -197,6 +254,7 @@ class Gas(_Section):
         seen: dict[tuple[float, float], int] = {}
         for i, tr in enumerate(self.traces):
             _check_series(f"gas.traces[{i}]", tr.file, tr.a, tr.b)
+            _check_magnitude(f"gas.traces[{i}]", tr.a, tr.b, self.unit)
             point = (tr.speed_rpm, tr.load)
             if point in seen:
                 raise ValueError(
@@ -216,13 +274,49 @@ class Gas(_Section):
         return self
 
 
+def _check_magnitude(where: str, a: list | None, b: list | None, unit: str) -> None:
+    """Every coefficient within the plausible GAS_COEFFICIENT_MAX_PA (raises ValueError
+    naming ``<where>.a[i]``)."""
+    limit = GAS_COEFFICIENT_MAX_PA / _GAS_SCALE[unit]
+    for part, values in (("a", a), ("b", b)):
+        for i, v in enumerate(values or []):
+            if abs(v) > limit:
+                raise ValueError(
+                    f"{where}.{part}[{i}] = {v!r}: must be within +/- {limit:g} {unit} "
+                    f"(plausible pressure coefficients, {GAS_COEFFICIENT_MAX_PA:g} Pa)")
+
+
 class Operation(_Section):
-    crankcase_pressure: float = Field(ge=0)
-    startup_moment: float = Field(ge=0)
-    startup_angle: float = Field(1.0, gt=0)
-    paper_time_step: float = Field(2e-4, gt=0)
-    paper_load_torque: float = Field(35.0, ge=0)
-    speed_rpm: float = Field(3000.0, gt=0)
+    crankcase_pressure: float = quantity(unit="Pa", ge=0, le=1e7, meaning="crankcase "
+                                         "pressure under the pistons (p_CH)")
+    startup_moment: float = quantity(unit="N m", ge=0, le=1e5, meaning="start-up moment, "
+                                     "while the crank turns 0..startup_angle (M_S)")
+    startup_angle: float = quantity(1.0, unit="rad", gt=0, le=100.0,
+                                    meaning="crank rotation over which startup_moment acts")
+    paper_time_step: float = quantity(2e-4, unit="s", gt=0, le=1.0,
+                                      meaning="the paper's fixed step; mountopt simulate's "
+                                              "default output interval")
+    paper_load_torque: float = quantity(35.0, unit="N m", ge=0, le=1e5,
+                                        meaning="load at steady running near 3000 r/min; "
+                                                "mountopt simulate's default load")
+    speed_rpm: float = quantity(3000.0, unit="r/min", meaning="default operating speed of "
+                                "periodic, optimize, sweep", **_SPEED_RPM)
+
+
+class GasGrid(NamedTuple):
+    """Pressure series (Pa, absolute) on a full grid of crank speeds and loads: plain
+    data, from which the model builds its :class:`mountopt.model.gas.GasTable`.
+
+    ``speeds_rpm`` (m,) and ``loads`` (n,) strictly increasing; ``a`` (m, n, N+1) holds
+    A_0..A_N and ``b`` (m, n, N) B_1..B_N of the trace at (speed i, load j), series
+    with fewer harmonics padded with zeros. The single ``[gas]`` series is a 1 x 1
+    grid at (``operation.speed_rpm``, ``gas.load``), used at every speed and load.
+    """
+
+    speeds_rpm: np.ndarray
+    loads: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
 
 
 class Engine(BaseModel):
@@ -262,18 +356,23 @@ class Engine(BaseModel):
     def gas_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
         """(A_0..A_n, B_1..B_n) of the pressure series in **Pa** (absolute).
 
-        With ``gas.traces``: the series interpolated at ``operation.speed_rpm`` and
-        ``gas.load`` (the steady pressure at the default operating point; the model
-        itself interpolates at the instantaneous crank speed, :meth:`gas_table`).
+        With ``gas.traces``: the series interpolated (bilinearly, held at the nearest
+        trace outside the grid, as the model does) at ``operation.speed_rpm`` and
+        ``gas.load``: the steady pressure at the default operating point; the model
+        itself interpolates at the instantaneous crank speed (:meth:`gas_grid`).
         """
         if self.gas.traces is None:
             scale = _GAS_SCALE[self.gas.unit]
             if self.gas.a is not None:
                 a, b = np.asarray(self.gas.a, float), np.asarray(self.gas.b, float)
             else:
-                a, b = _read_gas_csv(self.gas.file, self.source_dir)
+                a, b = _read_gas_csv(self.gas.file, self.source_dir, unit=self.gas.unit)
             return a * scale, b * scale
-        return self.gas_table().coefficients(self.operation.speed_rpm, self.gas.load)
+        grid = self.gas_grid()
+        ws = _hat(self.operation.speed_rpm, grid.speeds_rpm)
+        wl = _hat(self.gas.load, grid.loads)
+        return (np.einsum("i,j,ijk->k", ws, wl, grid.a),
+                np.einsum("i,j,ijk->k", ws, wl, grid.b))
 
     def gas_traces(self) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
         """``(speed_rpm, load, a, b)`` of each of ``gas.traces`` (Pa), in file order."""
@@ -283,22 +382,21 @@ class Engine(BaseModel):
             if tr.a is not None:
                 a, b = np.asarray(tr.a, float), np.asarray(tr.b, float)
             else:
-                a, b = _read_gas_csv(tr.file, self.source_dir, f"gas.traces[{i}].file")
+                a, b = _read_gas_csv(tr.file, self.source_dir, f"gas.traces[{i}].file",
+                                     self.gas.unit)
             out.append((tr.speed_rpm, tr.load, a * scale, b * scale))
         return out
 
-    def gas_table(self):
-        """The pressure series on its (speed, load) grid: a
-        :class:`mountopt.model.gas.GasTable` (Pa), 1 x 1 for the single series.
+    def gas_grid(self) -> GasGrid:
+        """The pressure series on its (speed, load) grid (Pa), 1 x 1 for the single
+        series; the model's ``GasTable.from_engine`` builds on it.
 
         Traces with fewer harmonics than the longest one are padded with zeros.
         """
-        from .model.gas import GasTable
-
         if self.gas.traces is None:
             a, b = self.gas_coefficients()
-            return GasTable(np.array([self.operation.speed_rpm]), np.array([self.gas.load]),
-                            a[None, None, :], b[None, None, :])
+            return GasGrid(np.array([self.operation.speed_rpm]), np.array([self.gas.load]),
+                           a[None, None, :], b[None, None, :])
         traces = self.gas_traces()
         speeds = sorted({t[0] for t in traces})
         loads = sorted({t[1] for t in traces})
@@ -309,7 +407,7 @@ class Engine(BaseModel):
             i, j = speeds.index(s), loads.index(v)
             a[i, j, :len(ta)] = ta
             b[i, j, :len(tb)] = tb
-        return GasTable(np.array(speeds), np.array(loads), a, b)
+        return GasGrid(np.array(speeds), np.array(loads), a, b)
 
     def numeric_keys(self) -> list[str]:
         """Engine keys of every numeric (float) value, in a fixed order."""
@@ -323,6 +421,13 @@ class Engine(BaseModel):
         return keys
 
 
+def _hat(x: float, nodes: np.ndarray) -> np.ndarray:
+    """Piecewise-linear interpolation weights of ``x`` on ``nodes``, clamped at the ends
+    (the weights of each node's hat function; ``[1]`` for a single node)."""
+    eye = np.eye(len(nodes))
+    return np.array([np.interp(x, nodes, eye[i]) for i in range(len(nodes))])
+
+
 NUMERIC_SECTIONS = (
     "model", "mounts", "geometry", "masses", "counterweights", "friction", "gas",
     "operation",
@@ -331,6 +436,27 @@ _SECTION_CLASSES: dict[str, type[BaseModel]] = {
     name: field.annotation for name, field in Engine.model_fields.items()
     if name != "source_dir"
 }
+
+
+def field_info(key: str) -> FieldInfo:
+    """The schema field of an engine key (``"mounts.k"``; ``"gas.traces.speed_rpm"``
+    for a field of a trace): unit, meaning and range via :mod:`mountopt.schema`."""
+    parts = key.split(".")
+    if parts[:2] == ["gas", "traces"] and len(parts) == 3:
+        return GasTrace.model_fields[parts[2]]
+    section, name = _split_key(key)
+    _check_known(section, name)
+    return _SECTION_CLASSES[section].model_fields[name]
+
+
+def describe(key: str) -> str:
+    """``"unit; allowed range; meaning"`` of an engine key, for listings and comments."""
+    f = field_info(key)
+    parts = [unit_of(f) or "-"]
+    if range_of(f):
+        parts.append(range_of(f))
+    parts.append(meaning_of(f))
+    return "; ".join(parts)
 
 
 def _split_key(key: str) -> tuple[str, str]:
@@ -348,9 +474,33 @@ def _check_known(section: str, name: str) -> None:
         )
     fields = _SECTION_CLASSES[section].model_fields
     if name not in fields:
+        near = difflib.get_close_matches(name, list(fields), n=1)
+        hint = f" (did you mean {section}.{near[0]}?)" if near else ""
         raise EngineError(
-            f"{section}.{name}: unknown key; keys of [{section}]: " + ", ".join(fields)
+            f"{section}.{name}: unknown key{hint}; keys of [{section}]: " + ", ".join(fields)
         )
+
+
+_RANGE_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
+
+
+def _field_at(loc: tuple) -> FieldInfo | None:
+    """The schema field at a pydantic error location, e.g. ('gas', 'traces', 0, 'load')."""
+    cls: Any = Engine
+    field = None
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        fields = getattr(cls, "model_fields", None)
+        if not fields or part not in fields:
+            return None
+        field = fields[part]
+        cls = field.annotation
+        args = [a for a in getattr(cls, "__args__", ()) if a is not type(None)]
+        while args and not hasattr(cls, "model_fields"):  # list[GasTrace] | None
+            cls = args[0]
+            args = [a for a in getattr(cls, "__args__", ()) if a is not type(None)]
+    return field
 
 
 def _format_error(err: ValidationError, data: dict) -> str:
@@ -363,6 +513,12 @@ def _format_error(err: ValidationError, data: dict) -> str:
     value = e.get("input")
     if isinstance(value, dict):
         return f"[{loc}]: {msg}"
+    field = _field_at(e["loc"])
+    if e["type"] in _RANGE_ERRORS and field is not None:
+        unit = unit_of(field)
+        unit = "" if unit in ("", "-") else f" {unit}"
+        return (f"{loc} = {value!r}: outside the plausible range {range_of(field)}{unit} "
+                f"({meaning_of(field)})")
     return f"{loc} = {value!r}: {msg[:1].lower() + msg[1:]}"
 
 
@@ -387,39 +543,64 @@ def _validate(data: dict, source_dir: str | None) -> Engine:
         engine = Engine.model_validate({**data, "source_dir": source_dir})
     except ValidationError as err:
         raise EngineError(_format_error(err, data)) from None
-    engine.gas_coefficients()  # fail now, not inside a solve, on a bad pressure file
+    engine.gas_grid()  # fail now, not inside a solve, on a bad pressure file
     return engine
 
 
-def _read_gas_csv(name: str, source_dir: str | None, key: str = "gas.file"
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def read_text_file(path: Path, what: str,
+                   error: type[MountoptInputError] = EngineError) -> str:
+    """The UTF-8 text of a regular file; an ``error`` naming ``what`` (e.g.
+    ``"engine = 'x.toml'"``) if it is missing, a directory, not a regular file,
+    unreadable or not UTF-8 (with the byte offset of the first bad byte)."""
+    if path.is_dir():
+        raise error(f"{what}: is a directory, not a file")
+    if not path.exists():
+        raise error(f"{what}: no such file")
+    if not path.is_file():
+        raise error(f"{what}: not a regular file")
+    try:
+        raw = path.read_bytes()
+    except OSError as err:
+        raise error(f"{what}: cannot be read ({err.strerror or err})") from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise error(f"{what}: not UTF-8 text (byte 0x{raw[err.start]:02x} at byte "
+                    f"offset {err.start})") from None
+
+
+def _read_gas_csv(name: str, source_dir: str | None, key: str = "gas.file",
+                  unit: str = "kPa") -> tuple[np.ndarray, np.ndarray]:
     path = Path(name)
     if not path.is_absolute() and source_dir is not None:
         path = Path(source_dir) / path
-    if not path.exists():
+    where = f"{key} = {name!r}"
+    if not path.exists() and not path.is_symlink():
         builtin = resources.files("mountopt.data") / Path(name).name
         if not builtin.is_file():
-            raise EngineError(f"{key} = {name!r}: file not found")
+            raise EngineError(f"{where}: file not found")
         text = builtin.read_text()
     else:
-        text = path.read_text()
+        text = read_text_file(path, where)
     rows = list(csv.DictReader(text.splitlines()))
     need = {"k", "A_k", "B_k"}
     if not rows or not need <= set(rows[0]):
-        have = sorted(rows[0]) if rows else []
-        raise EngineError(
-            f"{key} = {name!r}: columns {have}: must have columns k, A_k, B_k"
-        )
+        have = sorted(str(h) for h in rows[0]) if rows else []
+        raise EngineError(f"{where}: columns {have}: must have columns k, A_k, B_k")
     try:
         k = [int(r["k"]) for r in rows]
         a = [float(r["A_k"]) for r in rows]
-        b = [float(r["B_k"]) if r["B_k"].strip() else 0.0 for r in rows]
-    except ValueError as err:
-        raise EngineError(f"{key} = {name!r}: non-numeric entry ({err})") from None
+        b = [float(r["B_k"]) if (r["B_k"] or "").strip() else 0.0 for r in rows]
+    except (ValueError, TypeError) as err:
+        raise EngineError(f"{where}: non-numeric or missing entry ({err})") from None
     if k != list(range(len(k))):
-        raise EngineError(f"{key} = {name!r}: column k must run 0, 1, 2, ... in order")
+        raise EngineError(f"{where}: column k must run 0, 1, 2, ... in order")
     if not all(math.isfinite(v) for v in a + b):
-        raise EngineError(f"{key} = {name!r}: coefficients must be finite numbers")
+        raise EngineError(f"{where}: coefficients must be finite numbers")
+    try:
+        _check_magnitude(key, a, b[1:], unit)
+    except ValueError as err:
+        raise EngineError(f"{where}: {err}") from None
     return np.array(a), np.array(b[1:])
 
 
@@ -442,16 +623,16 @@ def load_engine(source: str | Path | None = None, overrides: dict[str, Any] | No
         label = name
     else:
         path = Path(source)
-        if not path.is_file():
-            raise EngineError(
-                f"engine = {str(source)!r}: no such file; built-in engines: "
-                + ", ".join(BUILTIN_ENGINES)
-            )
-        text, source_dir, label = path.read_text(), str(path.parent.resolve()), str(path)
+        label = f"engine = {str(source)!r}"
+        if not path.exists() and not path.is_symlink():
+            raise EngineError(f"{label}: no such file; built-in engines: "
+                              + ", ".join(BUILTIN_ENGINES))
+        text = read_text_file(path, label)
+        source_dir, label = str(path.parent.resolve()), f"engine file {path}"
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise EngineError(f"engine file {label}: not valid TOML ({err})") from None
+        raise EngineError(f"{label}: not valid TOML ({err})") from None
     for key, value in (overrides or {}).items():
         section, name = _split_key(key)
         _check_known(section, name)
@@ -475,26 +656,61 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return key, value
 
 
-def engine_to_toml(engine: Engine) -> str:
-    """The resolved engine as an editable, self-contained TOML text."""
-    import tomli_w
+def toml_value(value: Any) -> str:
+    """One engine value written as a TOML value (``(unset)`` for ``None``)."""
+    if value is None:
+        return "(unset)"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        import tomli_w
 
+        return tomli_w.dumps({"v": value}).strip().removeprefix("v = ")
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):  # an inline table, unset entries left out
+        return "{" + ", ".join(f"{k} = {toml_value(v)}" for k, v in value.items()
+                               if v is not None) + "}"
+    if isinstance(value, float | np.floating):
+        return repr(float(value))
+    return repr(value)
+
+
+def engine_to_toml(engine: Engine) -> str:
+    """The resolved engine as an editable, self-contained TOML text.
+
+    Every key carries a comment with its unit, plausible range and meaning (the
+    schema's); the text loads back (:func:`load_engine`) to identical values.
+    """
     data = engine.to_dict()
     scale = _GAS_SCALE[engine.gas.unit]
+    traces = None
     if engine.gas.traces is None:
         a, b = engine.gas_coefficients()
         data["gas"] = {"unit": engine.gas.unit, "a": list(a / scale), "b": list(b / scale)}
         if engine.gas.load != Gas.model_fields["load"].default:
             data["gas"]["load"] = engine.gas.load  # unused by one series, kept anyway
     else:
-        data["gas"] = {"unit": engine.gas.unit, "load": engine.gas.load, "traces": [
-            {"speed_rpm": s, "load": v, "a": list(a / scale), "b": list(b / scale)}
-            for s, v, a, b in engine.gas_traces()]}
-    for section in data.values():
-        for name in [n for n, v in section.items() if v is None]:
-            del section[name]
-    header = (
-        f"# mountopt engine description, exported from {engine.engine.name!r}.\n"
-        "# SI units; every key is documented in docs/engine_format.md.\n"
-    )
-    return header + tomli_w.dumps(data)
+        data["gas"] = {"unit": engine.gas.unit, "load": engine.gas.load}
+        traces = [{"speed_rpm": s, "load": v, "a": list(a / scale), "b": list(b / scale)}
+                  for s, v, a, b in engine.gas_traces()]
+    lines = [
+        f"# mountopt engine description, exported from {engine.engine.name!r}.",
+        "# SI units; every key is documented in docs/engine_format.md; each comment",
+        "# gives the key's unit; plausible range; meaning.",
+    ]
+
+    def body(prefix: str, values: dict[str, Any]) -> None:
+        items = [(k, toml_value(v)) for k, v in values.items() if v is not None]
+        width = max((len(k) + len(t) for k, t in items if len(t) < 40), default=0) + 3
+        for k, text in items:
+            pad = " " * max(2, width - len(k) - len(text))
+            lines.append(f"{k} = {text}{pad}# {describe(f'{prefix}.{k}')}")
+
+    for section, values in data.items():
+        lines += ["", f"[{section}]"]
+        body(section, values)
+    for trace in traces or []:
+        lines += ["", "[[gas.traces]]"]
+        body("gas.traces", trace)
+    return "\n".join(lines) + "\n"

@@ -10,7 +10,7 @@ pressure). :func:`fit_fourier` fits the series the model uses
     p(theta) = A_0/2 + sum_{k=1..N} A_k cos(k theta/2) + B_k sin(k theta/2)
 
 by linear least squares on the samples. Every problem with a trace is a
-``ValueError`` with a one-line message that names it.
+:class:`~mountopt.errors.MountoptInputError` with a one-line message that names it.
 
 Several traces measured at different crank speeds and loads make a table
 (``[[gas.traces]]``, :func:`engine_with_traces`) that the model interpolates;
@@ -27,6 +27,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .engine import read_text_file
+from .errors import MountoptInputError
 from .model.gas import gas_pressure
 
 #: Accepted pressure units of the ``pressure_<unit>`` column (factor to Pa).
@@ -84,22 +86,18 @@ def read_trace(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """(crank angle in deg, absolute pressure in Pa) of a trace CSV, validated.
 
     Lines starting with ``#`` are comments; columns other than the angle and the
-    pressure are ignored. Raises ``ValueError`` (one line, starting ``trace PATH:``)
-    for a missing file, a bad header, non-numeric, empty or non-finite entries, and
-    for the checks of :func:`check_trace`.
+    pressure are ignored. Raises :class:`~mountopt.errors.MountoptInputError` (one
+    line, starting ``trace PATH:``) for a missing, unreadable or non-UTF-8 file, a bad
+    header, non-numeric, empty or non-finite entries, and for the checks of
+    :func:`check_trace`.
     """
     path = Path(path)
     where = f"trace {path}"
-    if not path.is_file():
-        raise ValueError(f"{where}: no such file")
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as err:
-        raise ValueError(f"{where}: cannot be read ({err})") from None
+    text = read_text_file(path, where, MountoptInputError)
     lines = [(i + 1, line) for i, line in enumerate(text.splitlines())
              if line.strip() and not line.lstrip().startswith("#")]
     if not lines:
-        raise ValueError(f"{where}: empty (needs a header row and samples)")
+        raise MountoptInputError(f"{where}: empty (needs a header row and samples)")
     header_line, header_text = lines[0]
     header = [h.strip() for h in next(csv.reader([header_text]))]
     i_angle, i_p, scale = _columns(header, where)
@@ -110,25 +108,25 @@ def read_trace(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         for i, name in ((i_angle, header[i_angle]), (i_p, header[i_p])):
             cell = row[i].strip() if i < len(row) else ""
             if not cell:
-                raise ValueError(f"{where}: line {lineno}: empty {name}")
+                raise MountoptInputError(f"{where}: line {lineno}: empty {name}")
             try:
                 v = float(cell)
             except ValueError:
-                raise ValueError(f"{where}: line {lineno}: {name} = {cell!r} is not a "
+                raise MountoptInputError(f"{where}: line {lineno}: {name} = {cell!r} is not a "
                                  "number") from None
             if not math.isfinite(v):
-                raise ValueError(f"{where}: line {lineno}: {name} = {cell}: must be a "
+                raise MountoptInputError(f"{where}: line {lineno}: {name} = {cell}: must be a "
                                  "finite number (NaN or infinite)")
             values.append(v)
         theta.append(values[0])
         p.append(values[1] * scale)
     if not theta:
-        raise ValueError(f"{where}: no samples below the header (line {header_line})")
+        raise MountoptInputError(f"{where}: no samples below the header (line {header_line})")
     theta_deg, p_pa = np.array(theta), np.array(p)
     try:
         check_trace(theta_deg, p_pa)
-    except ValueError as err:
-        raise ValueError(f"{where}: {err}") from None
+    except MountoptInputError as err:
+        raise MountoptInputError(f"{where}: {err}") from None
     return theta_deg, p_pa
 
 
@@ -137,28 +135,29 @@ def _columns(header: list[str], where: str) -> tuple[int, int, float]:
     if ANGLE_COLUMN not in header:
         other = [h for h in header if h.startswith("crank_angle")]
         hint = (f" (found {other[0]!r}: angles must be in degrees)" if other else "")
-        raise ValueError(f"{where}: no column {ANGLE_COLUMN!r} in the header "
+        raise MountoptInputError(f"{where}: no column {ANGLE_COLUMN!r} in the header "
                          f"{header}{hint}")
     if header.count(ANGLE_COLUMN) > 1:
-        raise ValueError(f"{where}: column {ANGLE_COLUMN!r} appears twice")
+        raise MountoptInputError(f"{where}: column {ANGLE_COLUMN!r} appears twice")
     allowed = ", ".join(PRESSURE_UNITS)
     pcols = [i for i, h in enumerate(header) if h.startswith(PRESSURE_PREFIX)]
     if not pcols:
-        raise ValueError(f"{where}: no pressure column in the header {header}: needs one "
+        raise MountoptInputError(f"{where}: no pressure column in the header {header}: needs one "
                          f"'pressure_<unit>' column, unit one of {allowed}")
     if len(pcols) > 1:
-        raise ValueError(f"{where}: {len(pcols)} pressure columns "
+        raise MountoptInputError(f"{where}: {len(pcols)} pressure columns "
                          f"{[header[i] for i in pcols]}: give exactly one")
     name = header[pcols[0]]
     unit = name.removeprefix(PRESSURE_PREFIX)
     if unit not in PRESSURE_UNITS:
-        raise ValueError(f"{where}: pressure column {name!r}: unknown unit {unit!r}; "
+        raise MountoptInputError(f"{where}: pressure column {name!r}: unknown unit {unit!r}; "
                          f"allowed: {allowed} (case as written)")
     return header.index(ANGLE_COLUMN), pcols[0], PRESSURE_UNITS[unit]
 
 
 def check_trace(theta_deg: np.ndarray, p_pa: np.ndarray) -> None:
-    """Raise ``ValueError`` unless the samples are one cycle of absolute pressure.
+    """Raise :class:`MountoptInputError` unless the samples are one cycle of absolute
+    pressure.
 
     Checks, in this order: equal lengths and at least two samples, finite values,
     strictly increasing angle, pressure > 0 (absolute), span ``last - first`` at
@@ -169,33 +168,33 @@ def check_trace(theta_deg: np.ndarray, p_pa: np.ndarray) -> None:
     theta_deg = np.asarray(theta_deg, float)
     p_pa = np.asarray(p_pa, float)
     if theta_deg.ndim != 1 or theta_deg.shape != p_pa.shape:
-        raise ValueError(f"angle and pressure: {theta_deg.shape} and {p_pa.shape} samples: "
+        raise MountoptInputError(f"angle and pressure: {theta_deg.shape} and {p_pa.shape} samples: "
                          "must be two 1-D arrays of equal length")
     if theta_deg.size < 2:
-        raise ValueError(f"{theta_deg.size} sample(s): a trace needs samples over a "
+        raise MountoptInputError(f"{theta_deg.size} sample(s): a trace needs samples over a "
                          "full cycle")
     for name, v in (("crank angle", theta_deg), ("pressure", p_pa)):
         bad = np.flatnonzero(~np.isfinite(v))
         if bad.size:
-            raise ValueError(f"{name} at sample {bad[0] + 1} is {v[bad[0]]}: must be a "
+            raise MountoptInputError(f"{name} at sample {bad[0] + 1} is {v[bad[0]]}: must be a "
                              "finite number")
     step = np.diff(theta_deg)
     if np.any(step <= 0):
         i = int(np.flatnonzero(step <= 0)[0])
-        raise ValueError(f"crank angle not strictly increasing: sample {i + 2} "
+        raise MountoptInputError(f"crank angle not strictly increasing: sample {i + 2} "
                          f"({theta_deg[i + 1]:g} deg) follows {theta_deg[i]:g} deg")
     if np.any(p_pa <= 0):
         i = int(np.flatnonzero(p_pa <= 0)[0])
-        raise ValueError(f"pressure at {theta_deg[i]:g} deg is {p_pa[i]:g} Pa: must be "
+        raise MountoptInputError(f"pressure at {theta_deg[i]:g} deg is {p_pa[i]:g} Pa: must be "
                          "> 0 (absolute pressure; add the ambient pressure to a gauge "
                          "trace)")
     span = theta_deg[-1] - theta_deg[0]
     if span > CYCLE_DEG + SPAN_TOL_DEG:
-        raise ValueError(f"crank angle spans {span:g} deg ({theta_deg[0]:g} to "
+        raise MountoptInputError(f"crank angle spans {span:g} deg ({theta_deg[0]:g} to "
                          f"{theta_deg[-1]:g}): more than one cycle of 720 deg")
     h = float(step.max())
     if span < CYCLE_DEG - h - SPAN_TOL_DEG:
-        raise ValueError(f"crank angle spans only {span:g} deg ({theta_deg[0]:g} to "
+        raise MountoptInputError(f"crank angle spans only {span:g} deg ({theta_deg[0]:g} to "
                          f"{theta_deg[-1]:g}): a full cycle needs at least 720 deg minus "
                          f"one sample spacing ({CYCLE_DEG - h:g} deg)")
 
@@ -241,26 +240,26 @@ def fit_fourier(theta_deg: np.ndarray, p_pa: np.ndarray,
     """
     if isinstance(harmonics, bool) or not isinstance(harmonics, int | np.integer) or (
             harmonics < 1):
-        raise ValueError(f"harmonics = {harmonics!r}: must be a whole number >= 1")
+        raise MountoptInputError(f"harmonics = {harmonics!r}: must be a whole number >= 1")
     theta_deg = np.asarray(theta_deg, float)
     p_pa = np.asarray(p_pa, float)
     check_trace(theta_deg, p_pa)
     th, p = one_cycle(theta_deg, p_pa)
     n_coef = 2 * harmonics + 1
     if th.size <= n_coef:
-        raise ValueError(f"{th.size} samples in the cycle: too few for {harmonics} "
+        raise MountoptInputError(f"{th.size} samples in the cycle: too few for {harmonics} "
                          f"harmonics, which need more than 2N+1 = {n_coef}")
     gaps = np.append(np.diff(th), th[0] + CYCLE_DEG - th[-1])
     limit = 360.0 / harmonics
     if gaps.max() >= limit:
         i = int(np.argmax(gaps))
-        raise ValueError(f"gap of {gaps[i]:g} deg between samples after {th[i]:g} deg: "
+        raise MountoptInputError(f"gap of {gaps[i]:g} deg between samples after {th[i]:g} deg: "
                          f"too wide for {harmonics} harmonics, which need gaps < 360/N = "
                          f"{limit:g} deg")
     A = basis(th, harmonics)
     coef, _, rank, sv = np.linalg.lstsq(A, p, rcond=None)
     if rank < n_coef or sv[-1] < 1e-8 * sv[0]:
-        raise ValueError(f"the samples do not determine {harmonics} harmonics (least-"
+        raise MountoptInputError(f"the samples do not determine {harmonics} harmonics (least-"
                          f"squares matrix of rank {rank} of {n_coef}, condition "
                          f"{sv[0] / max(sv[-1], 1e-300):.3g}); use fewer harmonics")
     a = coef[:harmonics + 1]

@@ -14,12 +14,18 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
+from .errors import MountoptInputError, NotConvergedError
 from .model import STATE_COLUMNS, EngineModel
 
 
 @dataclass
 class SimulationResult:
-    """Time histories of a transient run; ``table`` has one row per output time."""
+    """Time histories of a transient run; ``table`` has one row per output time.
+
+    ``stalled_at_s``: time (s) at which the crank speed fell to zero after the start-up
+    (the load or the friction stopped the engine); the run ends there, ``success`` is
+    False and ``message`` says so. ``None`` if the engine kept running.
+    """
 
     table: pd.DataFrame
     startup_end_s: float
@@ -28,6 +34,7 @@ class SimulationResult:
     success: bool = True
     message: str = ""
     settings: dict = field(default_factory=dict)
+    stalled_at_s: float | None = None
 
 
 class Simulator:
@@ -93,7 +100,9 @@ class Simulator:
             times.append(t)
             states.append(x)
             if t > 60:
-                raise RuntimeError("the crank did not reach the start-up angle in 60 s")
+                raise NotConvergedError(
+                    f"the crank did not reach the start-up angle {angle:g} rad in 60 s: "
+                    "the start-up moment cannot turn the engine over")
         lo, hi = 0.0, dt  # secant/bisection on the step length
         for _ in range(60):
             mid = 0.5 * (lo + hi)
@@ -128,12 +137,19 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
         Time (s) the load is applied; default ``t_end / 2``.
     dt_out
         Output interval (s); default the paper's step 1/5000 s.
+
+    Returns
+    -------
+    SimulationResult
+        With ``stalled_at_s`` set (and the table ending there) if the crank speed
+        falls to zero after the start-up: the engine stalled, e.g. under a load torque
+        larger than it can carry; its motion after that is not an engine running.
     """
-    if t_end <= 0 or dt_out <= 0:
-        raise ValueError(f"t_end = {t_end}, dt_out = {dt_out}: both must be > 0")
+    if not (t_end > 0 and dt_out > 0):
+        raise MountoptInputError(f"t_end = {t_end}, dt_out = {dt_out}: both must be > 0")
     load_at = t_end / 2 if load_at is None else load_at
     if not 0 <= load_at <= t_end:
-        raise ValueError(f"load_at = {load_at}: must lie in [0, t_end = {t_end}]")
+        raise MountoptInputError(f"load_at = {load_at}: must lie in [0, t_end = {t_end}]")
     sim = simulator or Simulator(model, rtol, atol)
     p = model.p0 if params is None else np.asarray(params, float)
     e = model.engine
@@ -143,7 +159,8 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
                                  dt_out)
     t_s, x_s = t_up[-1], x_up[-1]
     if t_s >= t_end:
-        raise ValueError(f"--t-end = {t_end}: shorter than the start-up phase ({t_s:.3f} s)")
+        raise MountoptInputError(f"--t-end = {t_end}: shorter than the start-up phase "
+                                 f"({t_s:.3f} s)")
     times, states = [np.array([0.0] + t_up)], [np.vstack([x0] + x_up)]
     loads = [np.zeros(len(t_up) + 1)]
     n_up = len(t_up) + 1
@@ -151,13 +168,21 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     chunk = 0.05  # s per integrator call, so a progress bar can move
     iterator = _progress(segments, t_end - t_s, progress)
     x = x_s
+    speed = [STATE_COLUMNS[n] for n in model.state_names].index("crank_speed_rad_s")
+    stalled_at = None
     for t0, t1, m_q in segments:
         t = t0
-        while t1 - t > 1e-12:
+        while t1 - t > 1e-12 and stalled_at is None:
             dur = min(chunk, t1 - t)
             n = max(1, int(round(dur / dt_out)))
             xs = sim.advance(x, dur, p, np.array([m_q, 0.0]), n)
-            times.append(t + dur * np.arange(1, n + 1) / n)
+            ts = t + dur * np.arange(1, n + 1) / n
+            stopped = np.flatnonzero(xs[:, speed] <= 0.0)
+            if stopped.size:  # stalled: keep the rows up to the first at rest, stop
+                k = int(stopped[0]) + 1
+                xs, ts, n = xs[:k], ts[:k], k
+                stalled_at = float(ts[-1])
+            times.append(ts)
             states.append(xs)
             loads.append(np.full(n, m_q))
             x, t = xs[-1], t + dur
@@ -175,10 +200,14 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     table["load_torque_Nm"] = M_q
     for j, name in enumerate(model.output_names):
         table[name] = Y[:, j]
+    message = "" if stalled_at is None else (
+        f"the engine stalled at t = {stalled_at:.4g} s: the crank speed fell to 0 "
+        f"(load torque {load_torque:g} N m from t = {load_at:g} s)")
     return SimulationResult(table=table, startup_end_s=t_s, load_torque_Nm=load_torque,
-                            load_at_s=load_at,
+                            load_at_s=load_at, success=stalled_at is None, message=message,
                             settings={"rtol": rtol, "atol": atol, "dt_out": dt_out,
-                                      "states": model.state_names})
+                                      "states": model.state_names},
+                            stalled_at_s=stalled_at)
 
 
 def _outputs_blocks(sim: Simulator, X: np.ndarray, p: np.ndarray, M_q: np.ndarray

@@ -1,24 +1,34 @@
 """The ``mountopt`` command line: a thin layer, one library call per subcommand.
 
 Each subcommand lives in its own module (``engine_cmd``, ``simulate_cmd``, ...) and
-registers itself on :data:`main`. User errors (bad engine values, bad options,
-unconverged solves) print one line ``mountopt: error: ...`` and exit with status 2
-(bad input) or 1 (a solve that did not converge); never a traceback.
+registers itself on :data:`main`. Exit status, the same for every command:
+
+* 0: success.
+* 1: the input was fine but there is no answer: a solve that did not converge
+  (:class:`mountopt.errors.NotConvergedError`, :class:`NotConverged`) or a
+  simulation that stalled; one line ``mountopt: error: ...`` on stderr.
+* 2: bad input (:class:`mountopt.errors.MountoptInputError`, or an option the parser
+  rejects): one line ``mountopt: error: ...`` on stderr, before any work starts.
+* 3: a bug in mountopt: any other exception, shown with its traceback.
 """
 
 from __future__ import annotations
 
 import importlib
 import sys
+import traceback
 
 import click
 
-from ..engine import EngineError
+from ..errors import MountoptInputError, NotConvergedError
 
 SUBCOMMAND_MODULES = (
     "engine_cmd", "simulate_cmd", "periodic_cmd", "optimize_cmd", "sweep_cmd",
     "pareto_cmd", "plot_cmd", "pressure_cmd", "orders_cmd",
 )
+
+#: Exit status of a bug (an exception that is neither bad input nor a failed solve).
+EXIT_BUG = 3
 
 
 class NotConverged(click.ClickException):
@@ -27,23 +37,108 @@ class NotConverged(click.ClickException):
     exit_code = 1
 
     def show(self, file=None) -> None:
-        click.echo(f"mountopt: error: {self.format_message()}", err=True)
+        error_line(self.format_message())
+
+
+def error_line(message: str) -> None:
+    """Print ``mountopt: error: <message>`` as exactly one line on stderr."""
+    text = " ".join(str(message).split())
+    click.echo(f"mountopt: error: {text}", err=True)
+
+
+def usage_message(err: click.UsageError) -> str:
+    """A click parser error as one line naming the option and the command's help."""
+    from .common import OptionValueError, option_name
+
+    if isinstance(err, OptionValueError):
+        msg = err.message
+    elif isinstance(err, click.NoSuchOption):
+        near = sorted(err.possibilities or [])
+        msg = f"{err.option_name}: no such option" + (
+            f"; did you mean {' or '.join(near)}?" if near else "")
+    elif isinstance(err, click.MissingParameter) and err.param is not None:
+        kind = "argument" if isinstance(err.param, click.Argument) else "option"
+        msg = f"{option_name(err.param)}: missing (a required {kind})"
+    elif isinstance(err, click.BadParameter) and err.param is not None:
+        msg = f"{option_name(err.param)}: {err.message}"
+    else:
+        msg = err.format_message()
+    where = err.ctx.command_path if err.ctx is not None else "mountopt"
+    return f"{msg} (see '{where} --help')"
 
 
 class _Group(click.Group):
-    def invoke(self, ctx: click.Context):
+    """A group whose sub-groups are the same kind, listing commands with their full
+    one-line descriptions, and applying the exit-status rules of the module doc."""
+
+    group_class = type  # sub-groups (engine, pressure) are _Group too
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        rows = []
+        for name in self.list_commands(ctx):
+            cmd = self.get_command(ctx, name)
+            if cmd is not None and not cmd.hidden:
+                # The first line of the docstring, never cut to fit (click's default
+                # shortens it at 45 characters).
+                rows.append((name, cmd.short_help or (cmd.help or "").split("\n")[0]))
+        if rows:
+            with formatter.section("Commands"):
+                formatter.write_dl(rows)
+
+    def resolve_command(self, ctx: click.Context, args: list[str]):
+        name = args[0] if args else ""
+        if args and self.get_command(ctx, name) is None and not name.startswith("-"):
+            import difflib
+
+            names = self.list_commands(ctx)
+            near = difflib.get_close_matches(name, names, n=1)
+            hint = f"did you mean {near[0]}? " if near else ""
+            raise click.UsageError(f"{name}: no such command; {hint}commands: "
+                                   + ", ".join(names), ctx)
+        return super().resolve_command(ctx, args)
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, False, **extra)
+        args = sys.argv[1:] if args is None else list(args)
+        if not args:
+            args = ["--help"]  # `mountopt` alone: the help, exit 0
         try:
-            return super().invoke(ctx)
-        except (EngineError, ValueError, KeyError) as err:
-            msg = err.args[0] if isinstance(err, KeyError) and err.args else str(err)
-            click.echo(f"mountopt: error: {msg}", err=True)
+            rv = super().main(args, prog_name or "mountopt", complete_var, False, **extra)
+        except click.UsageError as err:  # the parser's own errors: one line
+            error_line(usage_message(err))
             sys.exit(2)
+        except click.ClickException as err:  # NotConverged
+            err.show()
+            sys.exit(err.exit_code)
+        except click.Abort:
+            error_line("aborted")
+            sys.exit(1)
+        except MountoptInputError as err:
+            error_line(str(err))
+            sys.exit(2)
+        except NotConvergedError as err:
+            error_line(str(err))
+            sys.exit(1)
+        except Exception:  # a bug: show it as one
+            traceback.print_exc()
+            click.echo(f"mountopt: internal error (exit status {EXIT_BUG}): this is a bug "
+                       "in mountopt, not a problem with the input; please report it with "
+                       "the traceback above", err=True)
+            sys.exit(EXIT_BUG)
+        sys.exit(rv if isinstance(rv, int) else 0)
 
 
-@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group("mountopt", cls=_Group,
+             context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="mountopt")
 def main() -> None:
-    """Design engine mounts, counterweights and flywheel from engine dynamics."""
+    """Design engine mounts, counterweights and flywheel from engine dynamics.
+
+    Exit status: 0 success; 1 a solve that did not converge or a stalled simulation;
+    2 bad input (one line 'mountopt: error: ...'); 3 a bug in mountopt (a traceback).
+    """
 
 
 for _name in SUBCOMMAND_MODULES:

@@ -1,16 +1,244 @@
-"""Options shared by the subcommands: engine selection and ``--set`` overrides."""
+"""What the subcommands share: option types, output-path checks, the engine options,
+the optimisation option group of ``optimize`` and ``pareto`` and the spec built from it.
+
+Every check here runs while the command line is parsed or right after the engine is
+loaded, before any solve: bad input is one line ``mountopt: error: ...`` (exit 2).
+
+Output paths (``--out``, ``--plot``): the directory must exist and be writable; mountopt
+creates no directories (a typing error in a path is refused, not silently created).
+"""
 
 from __future__ import annotations
 
+import contextlib
+import difflib
 import json
 import math
-from collections.abc import Callable
+import operator
+import os
+import re
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import fields
+from pathlib import Path
+from typing import Any, NoReturn
 
 import click
+import numpy as np
 
-from ..engine import Engine, load_engine, parse_assignment
+from ..engine import Engine, field_info, load_engine, parse_assignment
+from ..errors import MountoptInputError
+from ..schema import range_of, unit_of
+
+#: Image formats of ``--plot`` (all written by matplotlib's Agg, PDF, SVG, PS backends).
+PLOT_FORMATS = (".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg")
 
 
+# -- input errors from library parsers -----------------------------------------------
+@contextlib.contextmanager
+def input_errors() -> Iterator[None]:
+    """Treat a ``ValueError`` of the enclosed *pure parsing/validation* call as bad input.
+
+    Only around library functions whose documented contract is to raise a one-line
+    ``ValueError`` for bad user input and that do no other work (``parse_values``,
+    ``parse_sample``, ``make_plan``, ``resolve_free``, ``objective_terms``); once those
+    raise :class:`MountoptInputError` themselves this is a no-op. Never around a solve.
+    """
+    try:
+        yield
+    except MountoptInputError:
+        raise
+    except ValueError as err:
+        raise MountoptInputError(str(err)) from None
+
+
+def grid(text: str, option: str, *, key: str | None = None, log: bool = False,
+         positive: bool = False) -> np.ndarray:
+    """A grid or list option (``A:B:N`` or ``A,B,...``), each value inside the plausible
+    range of engine key ``key`` (if given)."""
+    from ..grids import parse_values
+
+    with input_errors():
+        values = parse_values(text, option, log=log, positive=positive)
+    if key is not None:
+        for v in values:
+            check_in_range(key, float(v), f"{option} = {text}")
+    return values
+
+
+def check_in_range(key: str, value: float, where: str) -> None:
+    """``value`` inside the plausible range of engine key ``key`` (schema), else a
+    one-line error starting with ``where``."""
+    f = field_info(key)
+    ok = math.isfinite(value)
+    for meta in f.metadata:
+        for attr, test in (("gt", operator.gt), ("ge", operator.ge), ("lt", operator.lt),
+                           ("le", operator.le)):
+            bound = getattr(meta, attr, None)
+            if bound is not None and not test(value, bound):
+                ok = False
+    if not ok:
+        unit = unit_of(f)
+        unit = "" if unit in ("", "-") else f" {unit}"
+        raise MountoptInputError(f"{where}: {value:g} is outside the plausible range of "
+                                 f"{key}, {range_of(f)}{unit}")
+
+
+# -- parameter types: parser errors as one line naming the option ----------------------
+class OptionValueError(click.BadParameter):
+    """A rejected option value; ``message`` is the whole one-line text."""
+
+
+def option_name(param: click.Parameter | None) -> str:
+    """``--intervals`` for an option, ``TRACE`` for an argument."""
+    if param is None:
+        return "value"
+    if isinstance(param, click.Argument):
+        return (param.metavar or param.name.upper()).rstrip(".")
+    return max(param.opts, key=len)
+
+
+def refuse(value: Any, param: click.Parameter | None, what: str) -> NoReturn:
+    raise OptionValueError(f"{option_name(param)} = {value}: {what}")
+
+
+class Integer(click.ParamType):
+    """A whole number in ``[lo, hi]``."""
+
+    name = "integer"
+
+    def __init__(self, lo: int | None = None, hi: int | None = None):
+        self.lo, self.hi = lo, hi
+        if hi is None:
+            self.what = "an integer" + ("" if lo is None else f" >= {lo}")
+        else:
+            self.what = f"an integer from {lo} to {hi}"
+
+    def convert(self, value, param, ctx):
+        if isinstance(value, int) and not isinstance(value, bool):
+            v = value
+        else:
+            try:
+                v = int(str(value).strip())
+            except ValueError:
+                refuse(value, param, self.what)
+        if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
+            refuse(value, param, self.what)
+        return v
+
+
+class Number(click.ParamType):
+    """A finite number in a plausible range (``gt``/``ge``/``le``), with its unit."""
+
+    name = "number"
+
+    def __init__(self, unit: str = "", gt: float | None = None, ge: float | None = None,
+                 le: float | None = None):
+        self.gt, self.ge, self.le = gt, ge, le
+        parts = [f"{s} {v:g}" for s, v in ((">", gt), (">=", ge), ("<=", le))
+                 if v is not None]
+        self.what = ("a finite number" + (" " + " and ".join(parts) if parts else "")
+                     + (f" {unit}" if unit else ""))
+
+    def convert(self, value, param, ctx):
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            refuse(value, param, self.what)
+        if not math.isfinite(v) or (self.gt is not None and not v > self.gt) or (
+                self.ge is not None and not v >= self.ge) or (
+                self.le is not None and not v <= self.le):
+            refuse(value, param, self.what)
+        return v
+
+
+class Choice(click.Choice):
+    """``click.Choice`` whose error is one line: the allowed names and the nearest."""
+
+    def convert(self, value, param, ctx):
+        if value in self.choices:
+            return value
+        near = difflib.get_close_matches(str(value), list(self.choices), n=1)
+        hint = f" (did you mean {near[0]}?)" if near else ""
+        refuse(value, param, "one of " + ", ".join(self.choices) + hint)
+
+
+class OutputFile(click.ParamType):
+    """A file to write: checked when the command line is parsed (see the module doc)."""
+
+    name = "file"
+
+    def __init__(self, suffixes: Sequence[str] | None = None):
+        self.suffixes = tuple(suffixes) if suffixes else None
+
+    def convert(self, value, param, ctx):
+        check_output_path(str(value), option_name(param), self.suffixes)
+        return str(value)
+
+
+def check_output_path(path: str, option: str, suffixes: Sequence[str] | None = None
+                      ) -> None:
+    """Raise a one-line :class:`MountoptInputError` unless ``path`` can be written.
+
+    Refused: an empty name, a directory, a path under a regular file, a directory that
+    does not exist (none is created), one that is not writable, an existing read-only
+    file, and (with ``suffixes``) any other extension than those listed.
+    """
+    where = f"{option} = {path}"
+    if not path.strip():
+        raise MountoptInputError(f"{option} = '': give a file name")
+    p = Path(path)
+    if p.is_dir():
+        raise MountoptInputError(f"{where}: is a directory; give a file name")
+    if suffixes is not None and p.suffix.lower() not in suffixes:
+        what = f"format {p.suffix!r} not supported" if p.suffix else "no file extension"
+        raise MountoptInputError(f"{where}: {what}; allowed: " + ", ".join(suffixes))
+    parent = p.parent
+    for up in [parent, *parent.parents]:
+        if up.exists() and not up.is_dir():
+            raise MountoptInputError(f"{where}: {str(up)!r} is a file, not a directory")
+        if up.exists():
+            break
+    if not parent.is_dir():
+        raise MountoptInputError(f"{where}: directory {str(parent)!r} does not exist "
+                                 "(mountopt creates no directories)")
+    if p.exists():
+        if not p.is_file():
+            raise MountoptInputError(f"{where}: exists and is not a regular file")
+        if not os.access(p, os.W_OK):
+            raise MountoptInputError(f"{where}: the existing file is not writable")
+    elif not os.access(parent, os.W_OK | os.X_OK):
+        raise MountoptInputError(f"{where}: directory {str(parent)!r} is not writable")
+
+
+def plot_path(**kw: Any) -> OutputFile:
+    """``--plot FILE``: an output path with an image extension of :data:`PLOT_FORMATS`."""
+    return OutputFile(PLOT_FORMATS, **kw)
+
+
+class InputFile(click.ParamType):
+    """An existing, readable regular file (a trace, a table)."""
+
+    name = "file"
+
+    def convert(self, value, param, ctx):
+        check_input_file(str(value), option_name(param))
+        return str(value)
+
+
+def check_input_file(path: str, name: str) -> None:
+    p = Path(path)
+    where = f"{name} = {path}"
+    if p.is_dir():
+        raise MountoptInputError(f"{where}: is a directory, not a file")
+    if not p.exists():
+        raise MountoptInputError(f"{where}: no such file")
+    if not p.is_file():
+        raise MountoptInputError(f"{where}: not a regular file")
+    if not os.access(p, os.R_OK):
+        raise MountoptInputError(f"{where}: not readable (permission denied)")
+
+
+# -- engine selection ---------------------------------------------------------------
 def engine_options(f: Callable) -> Callable:
     """Add ``--engine FILE|NAME`` and repeatable ``--set section.key=value``."""
     f = click.option("--set", "assignments", multiple=True, metavar="SECTION.KEY=VALUE",
@@ -42,5 +270,306 @@ def layout_warnings(engine: Engine) -> list[str]:
             "axis (their axial offset); the planar model does not include it"]
 
 
+def speeds_option(text: str | None, engine: Engine, option: str = "--speed-rpm"
+                  ) -> list[float]:
+    """``--speed-rpm`` values (r/min) inside the plausible range of
+    ``operation.speed_rpm``; the engine's own speed if not given."""
+    if text is None:
+        return [float(engine.operation.speed_rpm)]
+    return grid(text, option, key="operation.speed_rpm", positive=True).tolist()
+
+
 def echo_json(data: dict) -> None:
     click.echo(json.dumps(data, indent=2, allow_nan=False))
+
+
+# -- metric names (docs/metrics.md), without a solve ----------------------------------
+def metric_names(lateral: bool = False) -> list[str]:
+    """Every key of :func:`mountopt.metrics.compute_metrics` (besides ``converged``,
+    ``message``, ``method``) for a 3-DOF or lateral (4-DOF) model."""
+    from ..metrics import ORDERS, force_signals, spectrum_signals
+
+    names = ["load_torque_Nm", "mean_speed_rad_s", "mean_speed_rpm", "mean_power_W",
+             "friction_loss_W", "speed_fluctuation", "crank_speed_min_rad_s",
+             "crank_speed_max_rad_s", "roll_mean_rad", "roll_amplitude_rad", "bounce_mean_m",
+             "bounce_amplitude_m", "top_lateral_amplitude_m", "top_vertical_amplitude_m",
+             "top_displacement_amplitude_m"]
+    for sig in force_signals(lateral):
+        names += [f"{sig}_{s}_N" for s in ("mean", "amplitude", "peak_to_peak", "rms",
+                                           "peak")]
+    names.append("max_mount_force_amplitude_N")
+    if lateral:
+        names += ["lateral_mean_m", "lateral_amplitude_m", "transmitted_force_vector_rms_N",
+                  "transmitted_force_vector_amplitude_N"]
+    names += ["crank_torque_min_Nm", "crank_torque_max_Nm", "crank_torque_range_Nm"]
+    for sig in spectrum_signals(lateral):
+        names += [f"{sig}_order_{o:g}" for o in ORDERS]
+    return names
+
+
+#: Metrics of compute_metrics the optimiser's NLP does not express (docs/optimize.md).
+NOT_IN_OPTIMISER = ("mean_speed_rpm", "crank_speed_min_rad_s", "crank_speed_max_rad_s",
+                    "crank_torque_min_Nm")
+
+
+def optimiser_metrics(engine: Engine) -> list[str]:
+    """Metric names an optimisation target or constraint may use for this engine."""
+    return [n for n in metric_names(engine.model.lateral) if n not in NOT_IN_OPTIMISER]
+
+
+def upper_bound_only(name: str) -> bool:
+    """Metrics the NLP writes as epigraphs (max/min): minimised or bounded above only."""
+    return ("_amplitude" in name or "_peak" in name or name in (
+        "speed_fluctuation", "crank_torque_range_Nm", "crank_torque_max_Nm"))
+
+
+def check_metric(name: str, allowed: list[str], option: str, text: str | None = None
+                 ) -> str:
+    """``name`` if it is one of ``allowed``, else one line with the nearest names."""
+    if name in allowed:
+        return name
+    near = difflib.get_close_matches(name, allowed, n=3, cutoff=0.5)
+    hint = ("nearest: " + ", ".join(near)) if near else (
+        "allowed: " + ", ".join(n for n in allowed if "_order_" not in n)
+        + ", <signal>_order_<n>")
+    raise MountoptInputError(f"{option} {text or name}: unknown metric {name!r}; {hint} "
+                             "(docs/metrics.md)")
+
+
+# -- the optimisation option group of optimize and pareto ------------------------------
+def _spec_default(name: str) -> Any:
+    from ..optimize import OptimizationSpec
+
+    for f in fields(OptimizationSpec):
+        if f.name == name:
+            return f.default_factory() if callable(f.default_factory) else f.default
+    raise KeyError(name)
+
+
+def _show(value: Any) -> str:
+    """A default as typed on the command line: ``k,c``, ``0.05:0.5``, ``none``."""
+    if isinstance(value, list):
+        return ",".join(str(v) for v in value)
+    if isinstance(value, tuple):
+        return ":".join(f"{v:g}" for v in value)
+    return "none" if value is None else str(value)
+
+
+def optimization_options(f: Callable) -> Callable:
+    """The options ``optimize`` and ``pareto`` share, with the engine options; their
+    defaults are :class:`~mountopt.optimize.OptimizationSpec`'s (not restated)."""
+    from ..optimize.problem import FORCE_METRICS
+
+    d = _spec_default
+    opts = [
+        click.option("--force-metric", type=Choice(list(FORCE_METRICS)), default=None,
+                     help="Measure of the transmitted force F_A + F_B "
+                          f"[default: {d('force_metric')}]."),
+        click.option("--free", default=None, metavar="NAME[,NAME...]",
+                     help="Design variables: aliases k,c,k_a,c_a,k_b,c_b,cw_mass,cw_angle,"
+                          "flywheel,spacing,k_lat,c_lat,height or engine keys "
+                          f"[default: {_show(d('free'))}]."),
+        click.option("--bound", "bounds", multiple=True, metavar="KEY=LO:HI",
+                     help="Bounds of a free variable (repeatable), inside the key's "
+                          "plausible range (docs/engine_format.md)."),
+        click.option("--speed-rpm", default=None, metavar="RPM[,RPM...]",
+                     help="Operating speed(s), r/min [default: operation.speed_rpm]."),
+        click.option("--aggregate", type=Choice(["max", "sum"]), default=None,
+                     help="Combine several speeds: worst case (max) or sum "
+                          f"[default: {d('aggregate')}]."),
+        click.option("--max-fluctuation", default=None, metavar="FRACTION|baseline|none",
+                     help="Speed fluctuation limit, a fraction in (0, 10], 'baseline' "
+                          f"(the baseline design's) or 'none' [default: "
+                          f"{_show(d('max_fluctuation'))}]."),
+        click.option("--max-static-roll", default=None, metavar="RAD|none",
+                     help="Static roll limit under the load, rad in (0, 1], or 'none' "
+                          f"[default: {_show(d('max_static_roll'))}]."),
+        click.option("--max-static-bounce", default=None, metavar="M|none",
+                     help="Static bounce limit under the load, m in (0, 1], or 'none' "
+                          f"[default: {_show(d('max_static_bounce'))}]."),
+        click.option("--isolation/--no-isolation", default=None,
+                     help="Block natural frequencies <= lowest excitation / sqrt(2) "
+                          f"[default: {'on' if d('isolation') else 'off'}]."),
+        click.option("--damping-ratio", default=None, metavar="LO:HI|none",
+                     help="Bounds of the block modes' damping ratios, 0 <= LO < HI <= 10, "
+                          f"or 'none' [default: {_show(d('damping_ratio'))}]."),
+        click.option("--constraint", "constraints", multiple=True, metavar="NAME<=VALUE",
+                     help="Bound any metric at every operating point (repeatable), e.g. "
+                          "speed_fluctuation<=0.05; NAME from docs/metrics.md."),
+        click.option("--intervals", type=Integer(4, 2000), default=None,
+                     help="Collocation mesh intervals, 4..2000 (default from "
+                          "docs/periodic.md)."),
+        click.option("--jit", is_flag=True,
+                     help="Compile the per-point derivative code with the C compiler "
+                          "(cached on disk: a few seconds once, then faster solves)."),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return engine_options(f)
+
+
+#: Names of the shared options as they reach the command function.
+OPTIMIZATION_PARAMS = ("force_metric", "free", "bounds", "speed_rpm", "aggregate",
+                       "max_fluctuation", "max_static_roll", "max_static_bounce",
+                       "isolation", "damping_ratio", "constraints", "intervals", "jit",
+                       "engine_source", "assignments")
+
+
+def _limit(text: str | None, option: str, name: str, hi: float, baseline: bool = False):
+    if text is None:
+        return _spec_default(name)
+    if text.strip().lower() == "none":
+        return None
+    if baseline and text.strip().lower() == "baseline":
+        return "baseline"
+    what = f"a number in (0, {hi:g}]" + (", 'baseline'" if baseline else "") + " or 'none'"
+    try:
+        value = float(text)
+    except ValueError:
+        raise MountoptInputError(f"{option} = {text}: {what}") from None
+    if not (math.isfinite(value) and 0 < value <= hi):
+        raise MountoptInputError(f"{option} = {text}: {what}")
+    return value
+
+
+def parse_constraint(text: str, allowed: list[str]) -> tuple[str, str, float]:
+    """``NAME<=VALUE`` or ``NAME>=VALUE`` with a known metric and a finite value."""
+    m = re.fullmatch(r"\s*([\w.]+)\s*(<=|>=)\s*(\S+)\s*", text)
+    if not m:
+        raise MountoptInputError(f"--constraint {text}: must be NAME<=VALUE or "
+                                 "NAME>=VALUE, e.g. speed_fluctuation<=0.05")
+    name, sense, raw = m.groups()
+    check_metric(name, allowed, "--constraint", text)
+    try:
+        value = float(raw)
+    except ValueError:
+        raise MountoptInputError(f"--constraint {text}: {raw!r} is not a number") from None
+    if not math.isfinite(value):
+        raise MountoptInputError(f"--constraint {text}: the value must be a finite number")
+    if sense == ">=" and upper_bound_only(name):
+        raise MountoptInputError(f"--constraint {text}: {name} is a max/min metric; it can "
+                                 "only be bounded above (<=)")
+    return name, sense, value
+
+
+def parse_bound(text: str, engine: Engine) -> tuple[str, tuple[float, float]]:
+    """``KEY=LO:HI`` (KEY an alias or engine key): finite, LO < HI, both inside the
+    key's plausible range."""
+    from ..optimize import ALIASES
+
+    key, sep, rng = text.partition("=")
+    lo_s, sep2, hi_s = rng.partition(":")
+    if not sep or not sep2 or not key.strip():
+        raise MountoptInputError(f"--bound {text}: must be KEY=LO:HI, e.g. "
+                                 "mounts.k=1e5:1e6")
+    key = ALIASES.get(key.strip(), key.strip())
+    try:
+        lo, hi = float(lo_s), float(hi_s)
+    except ValueError:
+        raise MountoptInputError(f"--bound {text}: LO and HI must be numbers") from None
+    if not (math.isfinite(lo) and math.isfinite(hi)):
+        raise MountoptInputError(f"--bound {text}: LO and HI must be finite numbers")
+    if not lo < hi:
+        raise MountoptInputError(f"--bound {text}: LO must be less than HI")
+    if key not in engine.numeric_keys() + ["mounts.k_b", "mounts.c_b"]:
+        with input_errors():
+            field_info(key)  # unknown key: the engine's own message
+        raise MountoptInputError(f"--bound {text}: {key} is not a numeric engine value")
+    for v in (lo, hi):
+        check_in_range(key, v, f"--bound {text}")
+    return key, (lo, hi)
+
+
+def parse_weights(text: str | None) -> dict[str, float] | None:
+    """``--weights force=W,block=W,fluctuation=W``: finite weights >= 0, one > 0."""
+    from ..optimize.problem import WEIGHT_TERMS
+
+    if text is None:
+        return None
+    out = {}
+    for item in text.split(","):
+        name, sep, raw = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise MountoptInputError(f"--weights {text}: must be NAME=W,..., e.g. "
+                                     "force=1,block=0.5")
+        if name not in WEIGHT_TERMS:
+            raise MountoptInputError(f"--weights {text}: unknown term {name!r}; allowed: "
+                                     + ", ".join(WEIGHT_TERMS))
+        try:
+            w = float(raw)
+        except ValueError:
+            raise MountoptInputError(f"--weights {text}: {raw!r} is not a number") from None
+        if not (math.isfinite(w) and w >= 0):
+            raise MountoptInputError(f"--weights {text}: {name} must be a finite number >= 0")
+        out[name] = w
+    if not any(w > 0 for w in out.values()):
+        raise MountoptInputError(f"--weights {text}: at least one weight must be > 0")
+    return out
+
+
+def check_target(target: str, allowed: list[str]) -> str:
+    from ..optimize.problem import TARGETS
+
+    if target in TARGETS:
+        return target
+    if target.startswith("min:"):
+        check_metric(target[4:], allowed, "--target", target)
+        return target
+    near = difflib.get_close_matches(target, list(TARGETS), n=1)
+    hint = f" (did you mean {near[0]}?)" if near else ""
+    raise MountoptInputError(f"--target = {target}: one of " + ", ".join(TARGETS)
+                             + f" or min:METRIC{hint}")
+
+
+def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
+    """The :class:`~mountopt.optimize.OptimizationSpec` of the shared options (and
+    ``extra`` fields such as ``target``), every value checked before any solve."""
+    from ..optimize import OptimizationSpec
+    from ..optimize.design import resolve_free
+    from ..optimize.problem import objective_terms
+
+    allowed = optimiser_metrics(engine)
+    o = options
+    free = _spec_default("free") if o["free"] is None else o["free"].split(",")
+    bounds = dict(parse_bound(b, engine) for b in o["bounds"])
+    zeta = _spec_default("damping_ratio")
+    if o["damping_ratio"] is not None:
+        zeta = parse_damping_ratio(o["damping_ratio"])
+    values = {
+        "free": free, "bounds": bounds,
+        "speeds_rpm": speeds_option(o["speed_rpm"], engine),
+        "max_fluctuation": _limit(o["max_fluctuation"], "--max-fluctuation",
+                                  "max_fluctuation", 10.0, baseline=True),
+        "max_static_roll": _limit(o["max_static_roll"], "--max-static-roll",
+                                  "max_static_roll", 1.0),
+        "max_static_bounce": _limit(o["max_static_bounce"], "--max-static-bounce",
+                                    "max_static_bounce", 1.0),
+        "damping_ratio": zeta,
+        "constraints": [parse_constraint(c, allowed) for c in o["constraints"]],
+        "jit": bool(o["jit"]),
+    }
+    for name in ("force_metric", "aggregate", "isolation"):
+        if o[name] is not None:
+            values[name] = o[name]
+    if "target" in extra:
+        check_target(extra["target"], allowed)
+    spec = OptimizationSpec(**values, **extra)
+    with input_errors():  # pure checks of the library, no solve
+        objective_terms(spec)
+        resolve_free(spec.free, engine, spec.bounds)
+    return spec
+
+
+def parse_damping_ratio(text: str) -> tuple[float, float] | None:
+    if text.strip().lower() == "none":
+        return None
+    what = "LO:HI with 0 <= LO < HI <= 10, or 'none'"
+    lo_s, sep, hi_s = text.partition(":")
+    try:
+        lo, hi = float(lo_s), float(hi_s)
+    except ValueError:
+        raise MountoptInputError(f"--damping-ratio = {text}: {what}") from None
+    if not sep or not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi <= 10):
+        raise MountoptInputError(f"--damping-ratio = {text}: {what}")
+    return (lo, hi)

@@ -2,19 +2,25 @@
 
 from __future__ import annotations
 
-import re
-
 import click
-import numpy as np
 
 from ..engine import engine_to_toml
-from ..grids import parse_values
+from ..errors import MountoptInputError
 from ..optimize import OptimizationSpec, optimize
-from ..optimize.design import parse_bound
-from ..optimize.problem import FORCE_METRICS, TARGETS
+from ..optimize.problem import TARGETS
 from ..pressure import warn_outside_traces
 from . import NotConverged, main
-from .common import echo_json, engine_options, resolve_engine
+from .common import (
+    Integer,
+    OutputFile,
+    build_spec,
+    echo_json,
+    optimization_options,
+    parse_weights,
+    plot_path,
+    resolve_engine,
+)
+from .engine_cmd import write_text
 
 REPORT_METRICS = [
     ("transmitted_force_amplitude_N", "F_A + F_B amplitude", 1, "N"),
@@ -33,113 +39,36 @@ REPORT_METRICS = [
 ]
 
 
-def _limit(text: str | None, option: str, default):
-    if text is None:
-        return default
-    if text.lower() == "none":
-        return None
-    if text.lower() == "baseline" and option == "--max-fluctuation":
-        return "baseline"
-    try:
-        value = float(text)
-    except ValueError:
-        raise ValueError(f"{option} = {text!r}: must be a number or 'none'") from None
-    if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{option} = {text!r}: must be a finite number > 0 (or 'none')")
-    return value
-
-
-def _parse_constraint(text: str) -> tuple[str, str, float]:
-    m = re.fullmatch(r"\s*([\w.]+)\s*(<=|>=)\s*(\S+)\s*", text)
-    if not m:
-        raise ValueError(f"--constraint {text!r}: must be NAME<=VALUE or NAME>=VALUE, e.g. "
-                         "speed_fluctuation<=0.05")
-    try:
-        value = float(m.group(3))
-    except ValueError:
-        raise ValueError(f"--constraint {text!r}: {m.group(3)!r} is not a number") from None
-    return m.group(1), m.group(2), value
-
-
-def _parse_weights(text: str | None) -> dict[str, float] | None:
-    if text is None:
-        return None
-    out = {}
-    for item in text.split(","):
-        if "=" not in item:
-            raise ValueError(f"--weights {text!r}: must be NAME=W,..., e.g. force=1,block=0.5")
-        k, v = item.split("=", 1)
-        try:
-            out[k.strip()] = float(v)
-        except ValueError:
-            raise ValueError(f"--weights {text!r}: {v!r} is not a number") from None
-    return out
-
-
 @main.command("optimize")
-@click.option("--target", default="min-mount-force", show_default=True,
-              help="One of " + ", ".join(TARGETS) + ", or min:METRIC.")
-@click.option("--force-metric", type=click.Choice(list(FORCE_METRICS)), default="amplitude",
-              show_default=True, help="Measure of the transmitted force F_A + F_B.")
+@click.option("--target", default=None,
+              help="One of " + ", ".join(TARGETS) + ", or min:METRIC "
+                   f"[default: {OptimizationSpec.target}].")
 @click.option("--weights", default=None, metavar="force=W,block=W,fluctuation=W",
-              help="Weights of the baseline-normalised terms (target weighted).")
-@click.option("--free", default="k,c", show_default=True,
-              help="Design variables: aliases k,c,k_a,c_a,k_b,c_b,cw_mass,cw_angle,flywheel,"
-                   "spacing or engine keys.")
-@click.option("--bound", "bounds", multiple=True, metavar="KEY=LO:HI",
-              help="Bounds of a free variable (repeatable).")
-@click.option("--speed-rpm", default=None, metavar="RPM[,RPM...]",
-              help="Operating speed(s), r/min (default operation.speed_rpm).")
-@click.option("--aggregate", type=click.Choice(["max", "sum"]), default="max",
-              show_default=True, help="Combine several speeds: worst case or mean.")
-@click.option("--max-fluctuation", default=None,
-              help="Speed fluctuation limit (fraction), 'baseline' (default) or 'none'.")
-@click.option("--max-static-roll", default=None, help="rad (default 0.01) or 'none'.")
-@click.option("--max-static-bounce", default=None, help="m (default 0.001) or 'none'.")
-@click.option("--isolation/--no-isolation", default=True, show_default=True,
-              help="Block natural frequencies <= lowest excitation / sqrt(2).")
-@click.option("--damping-ratio", default="0.05:0.5", show_default=True,
-              help="Bounds LO:HI of the roll and bounce damping ratios, or 'none'.")
-@click.option("--constraint", "constraints", multiple=True, metavar="NAME<=VALUE",
-              help="Any metric bounded, per operating point (repeatable).")
-@click.option("--starts", type=int, default=1, show_default=True,
-              help="Multi-start: number of starting designs (Latin hypercube).")
-@click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--intervals", type=int, default=None, help="Collocation mesh intervals.")
-@click.option("--jit", is_flag=True,
-              help="Compile the per-point derivative code with the C compiler (cached on "
-                   "disk: a few seconds once, then faster solves).")
+              help="Weights (finite, >= 0) of the baseline-normalised terms of --target "
+                   "weighted.")
+@optimization_options
+@click.option("--starts", type=Integer(1, 1000), default=None,
+              help="Multi-start: number of starting designs (Latin hypercube), 1..1000 "
+                   f"[default: {OptimizationSpec.starts}].")
+@click.option("--seed", type=Integer(0), default=None,
+              help=f"Random seed of the multi-start designs [default: {OptimizationSpec.seed}].")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
-@click.option("--out", type=click.Path(dir_okay=False), default=None,
+@click.option("--out", type=OutputFile(), default=None, metavar="FILE.toml",
               help="Write the optimised engine as a TOML engine file.")
-@click.option("--plot", type=click.Path(dir_okay=False), default=None,
-              help="PNG: mount forces before/after and their order spectra.")
-@engine_options
-def optimize_cmd(target, force_metric, weights, free, bounds, speed_rpm, aggregate,
-                 max_fluctuation, max_static_roll, max_static_bounce, isolation,
-                 damping_ratio, constraints, starts, seed, intervals, jit, as_json, out,
-                 plot, engine_source, assignments):
+@click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
+              help="Figure: mount forces before/after and their order spectra.")
+def optimize_cmd(target, weights, starts, seed, as_json, out, plot, **shared):
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
-    engine = resolve_engine(engine_source, assignments)
-    speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
-              if speed_rpm else [engine.operation.speed_rpm])
-    warn_outside_traces(engine, speeds)
-    if damping_ratio.lower() == "none":
-        zeta = None
-    else:
-        lo, hi = parse_values(damping_ratio.replace(":", ","), "--damping-ratio")
-        zeta = (float(lo), float(hi))
-    spec = OptimizationSpec(
-        target=target, force_metric=force_metric, weights=_parse_weights(weights),
-        free=free.split(","), bounds=dict(parse_bound(b) for b in bounds),
-        speeds_rpm=speeds, aggregate=aggregate,
-        max_fluctuation=_limit(max_fluctuation, "--max-fluctuation", "baseline"),
-        max_static_roll=_limit(max_static_roll, "--max-static-roll", 0.01),
-        max_static_bounce=_limit(max_static_bounce, "--max-static-bounce", 1e-3),
-        isolation=isolation, damping_ratio=zeta,
-        constraints=[_parse_constraint(c) for c in constraints], starts=starts, seed=seed,
-        jit=jit)
-    result = optimize(engine, spec, n_intervals=intervals)
+    engine = resolve_engine(shared["engine_source"], shared["assignments"])
+    extra = {k: v for k, v in (("target", target), ("starts", starts), ("seed", seed))
+             if v is not None}
+    if weights is not None:
+        if (target or OptimizationSpec.target) != "weighted":
+            raise MountoptInputError("--weights: only with --target weighted")
+        extra["weights"] = parse_weights(weights)
+    spec = build_spec(engine, shared, **extra)
+    warn_outside_traces(engine, spec.speeds_rpm)
+    result = optimize(engine, spec, n_intervals=shared["intervals"])
     data = result_to_dict(result)
     if as_json:
         echo_json(data)
@@ -149,8 +78,7 @@ def optimize_cmd(target, force_metric, weights, free, bounds, speed_rpm, aggrega
         raise NotConverged(f"no optimum: {result.message}. The request may be infeasible "
                            "(check the limits and bounds); no design is reported")
     if out:
-        with open(out, "w") as fh:
-            fh.write(engine_to_toml(result.engine_optimum))
+        write_text(out, engine_to_toml(result.engine_optimum), "--out")
     if plot:
         from ..plotting.optimize import plot_optimization
 

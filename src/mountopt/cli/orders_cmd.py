@@ -9,18 +9,31 @@ then exits with status 1, after writing.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import click
 import numpy as np
 
 from ..api import make_solver
-from ..grids import parse_values
+from ..errors import MountoptInputError
 from ..model import build_model
-from ..orders import DEFAULT_QUANTITY, QUANTITIES, block_modes, columns, order_map
+from ..orders import (
+    DEFAULT_QUANTITY,
+    LATERAL_QUANTITIES,
+    QUANTITIES,
+    block_modes,
+    columns,
+    order_map,
+)
 from ..pressure import warn_outside_traces
 from . import NotConverged, main
-from .common import engine_options, resolve_engine
+from .common import (
+    Choice,
+    Integer,
+    OutputFile,
+    engine_options,
+    plot_path,
+    resolve_engine,
+    speeds_option,
+)
 
 DEFAULT_SPEEDS = "800:5000:43"
 
@@ -28,15 +41,16 @@ DEFAULT_SPEEDS = "800:5000:43"
 @main.command()
 @click.option("--speed-rpm", default=DEFAULT_SPEEDS, show_default=True,
               metavar="A:B:N|A,B,...", help="Mean crank speeds, r/min (solved in order).")
-@click.option("--quantity", type=click.Choice(list(QUANTITIES)), default=DEFAULT_QUANTITY,
+@click.option("--quantity", type=Choice(list(QUANTITIES)), default=DEFAULT_QUANTITY,
               show_default=True, help="Output whose orders are mapped.")
-@click.option("--out", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv",
+@click.option("--out", type=OutputFile(), default=None, metavar="FILE.csv",
               help="CSV with one row per speed.")
-@click.option("--plot", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
-              help="PNG of the order map (frequency and order views, overall level).")
-@click.option("--intervals", type=int, default=None,
-              help="Collocation mesh intervals (default from docs/periodic.md).")
-@click.option("--degree", type=int, default=None, help="Collocation polynomial degree.")
+@click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
+              help="Figure of the order map (frequency and order views, overall level).")
+@click.option("--intervals", type=Integer(4, 2000), default=None,
+              help="Collocation mesh intervals, 4..2000 (default from docs/periodic.md).")
+@click.option("--degree", type=Integer(1, 9), default=None,
+              help="Collocation polynomial degree, 1..9.")
 @click.option("--jit", is_flag=True,
               help="Compile the model to C first (5-15 s once; ~10x faster solves).")
 @engine_options
@@ -44,11 +58,11 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, engine_source
            assignments):
     """Order map: engine-order amplitudes of an output against crank speed."""
     engine = resolve_engine(engine_source, assignments)
-    speeds = parse_values(speed_rpm, "--speed-rpm", positive=True)
+    speeds = speeds_option(speed_rpm, engine)
+    if quantity in LATERAL_QUANTITIES and not engine.model.lateral:
+        raise MountoptInputError(f"--quantity = {quantity}: needs lateral block motion "
+                                 "(--set model.lateral=true)")
     warn_outside_traces(engine, speeds)
-    for option, path in (("--out", out), ("--plot", plot)):  # fail before the solves
-        if path and not Path(path).resolve().parent.is_dir():
-            raise ValueError(f"{option} {path!r}: the directory does not exist")
     options = {k: v for k, v in (("n_intervals", intervals), ("degree", degree))
                if v is not None}
     model = build_model(engine, jit=jit)
@@ -56,19 +70,11 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, engine_source
     table = order_map(solver, speeds, quantity)
     modes = block_modes(model)
     if out:
-        try:
-            table.to_csv(out, index=False)
-        except OSError as err:
-            raise ValueError(f"--out {out!r}: cannot write the file "
-                             f"({err.strerror or err})") from None
+        table.to_csv(out, index=False)
     if plot:
         from ..plotting.orders import plot_order_map
 
-        try:
-            plot_order_map(table, plot, quantity, natural_hz=modes)
-        except OSError as err:
-            raise ValueError(f"--plot {plot!r}: cannot write the file "
-                             f"({err.strerror or err})") from None
+        plot_order_map(table, plot, quantity, natural_hz=modes)
     _summary(table, quantity, modes)
     if out:
         click.echo(f"wrote {out}")

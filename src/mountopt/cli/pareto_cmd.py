@@ -4,68 +4,47 @@ from __future__ import annotations
 
 import click
 
-from ..grids import parse_values
-from ..optimize import OptimizationSpec
-from ..optimize.design import parse_bound
-from ..optimize.problem import FORCE_METRICS
-from ..pareto import pareto_front
+from ..errors import MountoptInputError
+from ..pareto import OBJECTIVE_ALIASES, objective_metric, pareto_front
 from ..pressure import warn_outside_traces
 from . import main
-from .common import engine_options, resolve_engine
-from .optimize_cmd import _limit, _parse_constraint
+from .common import (
+    Integer,
+    OutputFile,
+    build_spec,
+    check_metric,
+    optimiser_metrics,
+    optimization_options,
+    plot_path,
+    resolve_engine,
+)
+
+#: The objective names besides the metric names (``mount-force`` follows --force-metric).
+OBJECTIVE_NAMES = ("mount-force", *OBJECTIVE_ALIASES)
+DEFAULT_POINTS = 25
 
 
 @main.command("pareto")
 @click.option("--objectives", default="mount-force,block-amplitude", show_default=True,
-              help="Two or three of mount-force, block-amplitude, speed-fluctuation or any "
-                   "metric name; the first is minimised, the others bounded.")
-@click.option("--force-metric", type=click.Choice(list(FORCE_METRICS)), default="amplitude",
-              show_default=True)
-@click.option("--free", default="k,c", show_default=True, help="Design variables.")
-@click.option("--bound", "bounds", multiple=True, metavar="KEY=LO:HI")
-@click.option("--speed-rpm", default=None, metavar="RPM[,RPM...]")
-@click.option("--aggregate", type=click.Choice(["max", "sum"]), default="max",
-              show_default=True)
-@click.option("--max-fluctuation", default=None)
-@click.option("--max-static-roll", default=None)
-@click.option("--max-static-bounce", default=None)
-@click.option("--isolation/--no-isolation", default=True, show_default=True)
-@click.option("--damping-ratio", default="0.05:0.5", show_default=True)
-@click.option("--constraint", "constraints", multiple=True, metavar="NAME<=VALUE",
-              help="Bound any metric at every point of the front (repeatable), e.g. "
-                   "speed_fluctuation<=0.05.")
-@click.option("--points", type=int, default=25, show_default=True)
-@click.option("--intervals", type=int, default=None, help="Collocation mesh intervals.")
-@click.option("--jit", is_flag=True,
-              help="Compile the per-point derivative code with the C compiler (cached on "
-                   "disk: a few seconds once, then faster solves).")
-@click.option("--out", type=click.Path(dir_okay=False), required=True,
+              help="Two or three of " + ", ".join(OBJECTIVE_NAMES) + " or any metric "
+                   "name; the first is minimised, the others bounded.")
+@optimization_options
+@click.option("--points", type=Integer(2, 10000), default=DEFAULT_POINTS, show_default=True,
+              help="Points on the front, the single-objective ends included (>= the "
+                   "number of objectives).")
+@click.option("--out", type=OutputFile([".csv"]), required=True, metavar="FILE.csv",
               help="CSV, written row by row; re-running resumes.")
-@click.option("--plot", type=click.Path(dir_okay=False), default=None)
-@engine_options
-def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max_fluctuation,
-               max_static_roll, max_static_bounce, isolation, damping_ratio, constraints,
-               points, intervals, jit, out, plot, engine_source, assignments):
+@click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
+              help="Figure of the front (the first two objectives) with the ends and the "
+                   "baseline design.")
+def pareto_cmd(objectives, points, out, plot, **shared):
     """Trade-off front between transmitted force, block motion and speed fluctuation."""
-    engine = resolve_engine(engine_source, assignments)
-    speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
-              if speed_rpm else [engine.operation.speed_rpm])
-    warn_outside_traces(engine, speeds)
-    zeta = None
-    if damping_ratio.lower() != "none":
-        lo, hi = parse_values(damping_ratio.replace(":", ","), "--damping-ratio")
-        zeta = (float(lo), float(hi))
-    spec = OptimizationSpec(
-        force_metric=force_metric, free=free.split(","),
-        bounds=dict(parse_bound(b) for b in bounds), speeds_rpm=speeds, aggregate=aggregate,
-        max_fluctuation=_limit(max_fluctuation, "--max-fluctuation", "baseline"),
-        max_static_roll=_limit(max_static_roll, "--max-static-roll", 0.01),
-        max_static_bounce=_limit(max_static_bounce, "--max-static-bounce", 1e-3),
-        isolation=isolation, damping_ratio=zeta,
-        constraints=[_parse_constraint(c) for c in constraints], jit=jit)
-    names = [o.strip() for o in objectives.split(",")]
-    df = pareto_front(engine, names, spec, points=points, out=out, n_intervals=intervals,
-                      progress=True)
+    engine = resolve_engine(shared["engine_source"], shared["assignments"])
+    spec = build_spec(engine, shared)
+    names = check_objectives(objectives, points, spec.force_metric, optimiser_metrics(engine))
+    warn_outside_traces(engine, spec.speeds_rpm)
+    df = pareto_front(engine, names, spec, points=points, out=out,
+                      n_intervals=shared["intervals"], progress=True)
     ok = df[df["converged"]]
     click.echo(f"{len(df)} points: {int((df['pareto_rank'] == 0).sum())} on the front, "
                f"{int((df['pareto_rank'] == 1).sum())} dominated, "
@@ -79,3 +58,23 @@ def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max
         from ..plotting.pareto import plot_pareto
 
         plot_pareto(df, plot)
+
+
+def check_objectives(text: str, points: int, force_metric: str, allowed: list[str]
+                     ) -> list[str]:
+    """The ``--objectives`` names, checked: two or three different known metrics, and
+    ``--points`` at least their number."""
+    names = [o.strip() for o in text.split(",")]
+    if len(names) not in (2, 3) or not all(names):
+        raise MountoptInputError(f"--objectives {text}: give two or three metrics, e.g. "
+                                 "mount-force,block-amplitude")
+    for name in names:
+        if name not in OBJECTIVE_NAMES:
+            check_metric(name, allowed + list(OBJECTIVE_NAMES), "--objectives", text)
+    metrics = [objective_metric(n, force_metric) for n in names]
+    if len(set(metrics)) != len(metrics):
+        raise MountoptInputError(f"--objectives {text}: names the same metric twice")
+    if points < len(names):
+        raise MountoptInputError(f"--points = {points}: must be >= {len(names)} (one point "
+                                 "per single-objective optimum at least)")
+    return names

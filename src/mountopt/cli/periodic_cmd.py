@@ -2,19 +2,31 @@
 
 from __future__ import annotations
 
+import math
+
 import click
 import numpy as np
 import pandas as pd
 
 from ..api import make_solver
-from ..grids import parse_values
+from ..errors import MountoptInputError
 from ..metrics import compute_metrics
 from ..model import build_model
 from ..periodic import METHODS, OperatingPoint
 from ..periodic.continuation import continuation
 from ..pressure import warn_outside_traces
 from . import NotConverged, main
-from .common import echo_json, engine_options, resolve_engine
+from .common import (
+    Choice,
+    Integer,
+    Number,
+    OutputFile,
+    echo_json,
+    engine_options,
+    plot_path,
+    resolve_engine,
+    speeds_option,
+)
 
 SUMMARY = [  # (metric key, label, scale, unit) of the readable table
     ("mean_speed_rpm", "mean speed", 1, "r/min"),
@@ -63,45 +75,48 @@ def format_metrics(metrics: dict) -> str:
 @main.command()
 @click.option("--speed-rpm", default=None, metavar="RPM|A:B:N|A,B",
               help="Mean crank speed(s), r/min (default operation.speed_rpm).")
-@click.option("--load-torque", type=float, default=None, metavar="NM",
-              help="Give the load torque instead; the mean speed is then the unknown.")
-@click.option("--method", type=click.Choice(list(METHODS)), default="collocation",
-              show_default=True)
-@click.option("--intervals", type=int, default=None,
-              help="Collocation mesh intervals (default from docs/periodic.md).")
-@click.option("--degree", type=int, default=None, help="Collocation polynomial degree.")
-@click.option("--out", type=click.Path(dir_okay=False), default=None,
+@click.option("--load-torque", type=Number("N m", ge=-1e5, le=1e5), default=None,
+              metavar="NM",
+              help="Give the load torque (N m) instead; the mean speed is then the unknown.")
+@click.option("--method", type=Choice(list(METHODS)), default="collocation",
+              show_default=True, help="Periodic solver (docs/periodic.md).")
+@click.option("--intervals", type=Integer(4, 2000), default=None,
+              help="Collocation mesh intervals, 4..2000 (default from docs/periodic.md).")
+@click.option("--degree", type=Integer(1, 9), default=None,
+              help="Collocation polynomial degree, 1..9.")
+@click.option("--out", type=OutputFile(), default=None, metavar="FILE.csv",
               help="CSV with one row per sample of the cycle (single operating point).")
-@click.option("--plot", type=click.Path(dir_okay=False), default=None,
-              help="PNG of the cycle and the order spectra (single operating point).")
+@click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
+              help="Figure of the cycle and the order spectra (single operating point).")
 @click.option("--json", "as_json", is_flag=True, help="Print the metrics as JSON.")
 @engine_options
 def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_json,
              engine_source, assignments):
     """Periodic steady state (one 4-stroke cycle) by collocation or shooting."""
-    engine = resolve_engine(engine_source, assignments)
     if speed_rpm is not None and load_torque is not None:
-        raise ValueError("--speed-rpm and --load-torque: give one, not both")
+        raise MountoptInputError("--speed-rpm and --load-torque: give one, not both")
+    if method != "collocation" and (intervals is not None or degree is not None):
+        raise MountoptInputError("--intervals/--degree: only for --method collocation")
+    engine = resolve_engine(engine_source, assignments)
     if load_torque is not None:
         ops = [OperatingPoint(load_torque_Nm=load_torque)]
     else:
-        text = str(engine.operation.speed_rpm) if speed_rpm is None else speed_rpm
-        ops = [OperatingPoint.from_rpm(v)
-               for v in parse_values(text, "--speed-rpm", positive=True)]
-        warn_outside_traces(engine, [op.speed_rad_s * 30 / np.pi for op in ops])
+        speeds = speeds_option(speed_rpm, engine)
+        ops = [OperatingPoint.from_rpm(v) for v in speeds]
+        warn_outside_traces(engine, speeds)
     if len(ops) > 1 and (out or plot):
-        raise ValueError("--out and --plot: only with a single operating point")
+        raise MountoptInputError("--out and --plot: only with a single operating point")
     options = {}
-    if method == "collocation":
-        if intervals is not None:
-            options["n_intervals"] = intervals
-        if degree is not None:
-            options["degree"] = degree
-    elif intervals is not None or degree is not None:
-        raise ValueError("--intervals/--degree: only for --method collocation")
+    if intervals is not None:
+        options["n_intervals"] = intervals
+    if degree is not None:
+        options["degree"] = degree
     solver = make_solver(build_model(engine), method, **options)
     sols = list(continuation(solver, ops))
     metrics = [compute_metrics(s) for s in sols]
+    for s, m in zip(sols, metrics, strict=True):
+        if s.converged:
+            check_finite(m, s.operating_point.label())
     failed = [s for s in sols if not s.converged]
     if len(ops) == 1:
         sol, m = sols[0], metrics[0]
@@ -141,6 +156,14 @@ def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_js
                                "converge: " + "; ".join(
                                    f"{s.operating_point.label()}: {s.message}"
                                    for s in failed))
+
+
+def check_finite(metrics: dict, where: str) -> None:
+    """A converged solve whose metrics are not all finite is no answer (exit 1)."""
+    bad = [k for k, v in metrics.items() if isinstance(v, float) and not math.isfinite(v)]
+    if bad:
+        raise NotConverged(f"periodic solve at {where}: non-finite results ({', '.join(bad[:3])}"
+                           f"{', ...' if len(bad) > 3 else ''}); no result is reported")
 
 
 def _jsonable(m: dict) -> dict:

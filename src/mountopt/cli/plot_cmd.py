@@ -15,19 +15,33 @@ import click
 import numpy as np
 import pandas as pd
 
+from ..errors import MountoptInputError
 from ..sweep.recorder import EXACT_FLOATS
 from . import main
+from .common import InputFile, check_output_path, plot_path
 
 
 def read_any_table(path: str | Path) -> pd.DataFrame:
-    """A CSV or Parquet table as pandas reads it (no kind-specific typing)."""
+    """A CSV or Parquet table as pandas reads it (no kind-specific typing).
+
+    A file pandas cannot read (not CSV, not UTF-8, not Parquet) is bad input: one
+    line naming it.
+    """
     path = Path(path)
     suffix = path.suffix.lower()
-    if suffix == ".parquet":
-        return pd.read_parquet(path)
-    if suffix == ".csv":
+    if suffix not in (".csv", ".parquet"):
+        raise MountoptInputError(f"TABLE = {path}: must be a .csv or .parquet file")
+    try:
+        if suffix == ".parquet":
+            return pd.read_parquet(path)
         return pd.read_csv(path, keep_default_na=False, na_values=[""], **EXACT_FLOATS)
-    raise ValueError(f"TABLE {str(path)!r}: must be a .csv or .parquet file")
+    except ImportError as err:
+        raise MountoptInputError(f"TABLE = {path}: reading Parquet needs pyarrow "
+                                 f"({err})") from None
+    except (ValueError, OSError) as err:  # the file's content, as the reader saw it
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise MountoptInputError(f"TABLE = {path}: not a readable {suffix[1:]} table "
+                                 f"({first})") from None
 
 
 def table_kind(df: pd.DataFrame, path: str | Path) -> str:
@@ -38,7 +52,7 @@ def table_kind(df: pd.DataFrame, path: str | Path) -> str:
         return "pareto"
     if {"point", "converged"} <= set(df.columns):
         return "sweep"
-    raise ValueError(f"TABLE {str(path)!r}: not a mountopt sweep table (no 'point' and "
+    raise MountoptInputError(f"TABLE = {path}: not a mountopt sweep table (no 'point' and "
                      "'converged' columns)")
 
 
@@ -53,16 +67,16 @@ def plot_sweep_table(df: pd.DataFrame, path: Path, x: str | None, y: str | None,
     metrics = [c for c in df.columns[df.columns.get_loc("converged"):]
                if c not in ("converged", "message")]
     if x is None or z is None:
-        raise ValueError("mountopt plot: a sweep table needs --x and --z (and --y for "
+        raise MountoptInputError("mountopt plot: a sweep table needs --x and --z (and --y for "
                          "a contour)")
     for option, col, allowed in (("--x", x, inputs), ("--y", y, inputs),
                                  ("--z", z, metrics)):
         if col is not None and col not in allowed:
             kind = "input" if option != "--z" else "metric"
-            raise ValueError(f"{option} {col}: not an {kind} column of {path.name}; "
+            raise MountoptInputError(f"{option} {col}: not an {kind} column of {path.name}; "
                              f"{kind} columns: " + ", ".join(allowed))
     if y is not None and y == x:
-        raise ValueError(f"--y {y}: must differ from --x")
+        raise MountoptInputError(f"--y {y}: must differ from --x")
     df = _select(df, where, inputs, path)
     plot_sweep(df, x, z, y=y, path=out)
 
@@ -71,12 +85,12 @@ def _select(df: pd.DataFrame, where: dict[str, float], inputs: list[str],
             path: Path) -> pd.DataFrame:
     for col, value in where.items():
         if col not in inputs:
-            raise ValueError(f"--where {col}: not an input column of {path.name}; input "
+            raise MountoptInputError(f"--where {col}: not an input column of {path.name}; input "
                              "columns: " + ", ".join(inputs))
         keep = np.isclose(df[col].to_numpy(float), value, rtol=1e-9, atol=0)
         if not keep.any():
             have = ", ".join(f"{v:.6g}" for v in np.unique(df[col])[:12])
-            raise ValueError(f"--where {col}={value:g}: no such value; the table has "
+            raise MountoptInputError(f"--where {col}={value:g}: no such value; the table has "
                              f"{have}")
         df = df[keep]
     return df
@@ -88,7 +102,7 @@ def plot_pareto_table(df: pd.DataFrame, path: Path, x, y, z, where, out_path: Pa
     from ..plotting.pareto import plot_pareto
 
     if any(v is not None for v in (x, y, z)) or where:
-        raise ValueError("--x/--y/--z/--where: not used for Pareto tables (the first two "
+        raise MountoptInputError("--x/--y/--z/--where: not used for Pareto tables (the first two "
                          "objectives are plotted)")
     plot_pareto(df, out_path)
 
@@ -104,28 +118,31 @@ def parse_where(text: str) -> tuple[str, float]:
             raise ValueError
         return col.strip(), float(value)
     except ValueError:
-        raise ValueError(f"--where {text!r}: must be COLUMN=NUMBER, e.g. "
+        raise MountoptInputError(f"--where {text!r}: must be COLUMN=NUMBER, e.g. "
                          "speed_rpm=3000") from None
 
 
 @main.command("plot")
-@click.argument("table", type=click.Path(exists=True, dir_okay=False))
+@click.argument("table", type=InputFile())
 @click.option("--x", "x", default=None, metavar="COLUMN", help="Input column on the x axis.")
 @click.option("--y", "y", default=None, metavar="COLUMN",
               help="Second input column: draw a contour map instead of lines.")
 @click.option("--z", "z", default=None, metavar="METRIC", help="Metric to draw.")
 @click.option("--where", "wheres", multiple=True, metavar="COLUMN=VALUE",
               help="Keep only the rows with this input value (repeatable).")
-@click.option("--out", default=None, type=click.Path(dir_okay=False), metavar="FILE.png",
+@click.option("--out", default=None, type=plot_path(), metavar="FILE.png",
               help="Image to write (default: TABLE with the extension .png).")
 def plot_cmd(table, x, y, z, wheres, out):
     """Plot a sweep table: contour over --x and --y, or lines against --x."""
     path = Path(table)
+    out_path = Path(out) if out else path.with_suffix(".png")
+    if not out:
+        check_output_path(str(out_path), "--out (default: TABLE as .png)")
+    where = dict(parse_where(w) for w in wheres)
     df = read_any_table(path)
     kind = table_kind(df, path)
     if kind not in PLOTTERS:
-        raise ValueError(f"TABLE {path.name}: plotting {kind} tables is not available yet")
-    out_path = Path(out) if out else path.with_suffix(".png")
-    where = dict(parse_where(w) for w in wheres)
+        raise MountoptInputError(f"TABLE {path.name}: plotting {kind} tables is not "
+                                 "available yet")
     PLOTTERS[kind](df, path, x, y, z, where, out_path)
     click.echo(f"wrote {out_path}")

@@ -19,6 +19,7 @@ import click
 import numpy as np
 
 from ..engine import EngineError, engine_to_toml, load_engine
+from ..errors import MountoptInputError
 from ..model.gas import gas_pressure
 from ..pressure import (
     DEFAULT_HARMONICS,
@@ -28,12 +29,23 @@ from ..pressure import (
     read_trace,
 )
 from . import main
-from .common import engine_options, resolve_engine
+from .common import (
+    InputFile,
+    Integer,
+    OutputFile,
+    check_in_range,
+    engine_options,
+    plot_path,
+    resolve_engine,
+)
 from .engine_cmd import write_text
 
 #: The reloaded engine's pressure must equal the fit to this, relative to the peak
 #: (the coefficients pass through decimal text in kPa: a few ulp each).
 ROUND_TRIP_RTOL = 1e-12
+#: Most harmonics a fit may have (the paper's Table 1 has 20; a trace sampled every
+#: 0.5 deg resolves up to 719).
+MAX_HARMONICS = 200
 
 
 @main.group()
@@ -42,43 +54,40 @@ def pressure() -> None:
 
 
 @pressure.command()
-@click.argument("traces", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--harmonics", type=int, default=DEFAULT_HARMONICS, show_default=True,
-              help="Number N of harmonics (2N+1 coefficients A_0..A_N, B_1..B_N).")
+@click.argument("traces", nargs=-1, required=True, type=InputFile(), metavar="TRACE...")
+@click.option("--harmonics", type=Integer(1, MAX_HARMONICS), default=DEFAULT_HARMONICS,
+              show_default=True,
+              help=f"Number N of harmonics, 1..{MAX_HARMONICS} (2N+1 coefficients "
+                   "A_0..A_N, B_1..B_N).")
 @click.option("--speed-rpm", "speeds", default=None, metavar="S1,S2,...",
               help="Crank speed (r/min) of each trace, in order: writes a [[gas.traces]] "
                    "table (needed for several traces).")
 @click.option("--load", "loads", default=None, metavar="L1,L2,...",
               help="Load label of each trace (e.g. fraction of full load; default 1 each).")
-@click.option("--out", required=True, type=click.Path(dir_okay=False), metavar="FILE.toml",
+@click.option("--out", required=True, type=OutputFile(), metavar="FILE.toml",
               help="Engine TOML to write: the base engine with the fitted [gas].")
-@click.option("--plot", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
-              help="PNG of the trace and the fit over the cycle (several traces: one "
+@click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
+              help="Figure of the trace and the fit over the cycle (several traces: one "
                    "file each, FILE_<speed>rpm_load<load>.png).")
 @engine_options
 def fit(traces, harmonics, speeds, loads, out, plot, engine_source, assignments):
     """Fit the pressure series to each TRACE (CSV: crank_angle_deg, pressure_<unit>)."""
-    base = resolve_engine(engine_source, assignments)
-    speed_list = _numbers(speeds, "--speed-rpm", len(traces))
-    load_list = _numbers(loads, "--load", len(traces))
+    speed_list = _numbers(speeds, "--speed-rpm", len(traces), "gas.traces.speed_rpm")
+    load_list = _numbers(loads, "--load", len(traces), "gas.traces.load")
     if speed_list is None:
         if len(traces) > 1:
-            raise ValueError(f"{len(traces)} traces: give --speed-rpm with the crank speed "
-                             "of each (e.g. --speed-rpm 2000,4000)")
+            raise MountoptInputError(f"{len(traces)} traces: give --speed-rpm with the "
+                                     "crank speed of each (e.g. --speed-rpm 2000,4000)")
         if load_list is not None:
-            raise ValueError("--load: needs --speed-rpm (a table of traces)")
-    for s in speed_list or []:
-        if not s > 0:
-            raise ValueError(f"--speed-rpm {speeds}: speed {s:g} must be > 0")
-    if plot and not Path(plot).resolve().parent.is_dir():
-        raise ValueError(f"--plot {plot!r}: the directory does not exist")
+            raise MountoptInputError("--load: needs --speed-rpm (a table of traces)")
+    base = resolve_engine(engine_source, assignments)
     fits = []
     for trace in traces:
         theta, p = read_trace(trace)
         try:
             fits.append((theta, p, fit_fourier(theta, p, harmonics)))
-        except ValueError as e:
-            raise ValueError(f"trace {trace}: {e}") from None
+        except MountoptInputError as e:
+            raise MountoptInputError(f"trace {trace}: {e}") from None
     if speed_list is None:
         theta, p, (a, b, err, theta_used, _) = fits[0]
         note = (f"cylinder pressure fitted to {Path(traces[0]).name} ({harmonics} "
@@ -96,7 +105,7 @@ def fit(traces, harmonics, speeds, loads, out, plot, engine_source, assignments)
                 base, [(s, v, f.a, f.b) for (s, v), (_, _, f) in
                        zip(points, fits, strict=True)], note)
         except EngineError as e:
-            raise ValueError(f"--speed-rpm {speeds}"
+            raise MountoptInputError(f"--speed-rpm {speeds}"
                              + (f" --load {loads}" if loads else "") + f": {e}") from None
     write_text(out, engine_to_toml(engine), "--out")
     _check_written(out, [(pt, f.a, f.b, f.error.peak_pa) for pt, (_, _, f) in
@@ -120,16 +129,13 @@ def fit(traces, harmonics, speeds, loads, out, plot, engine_source, assignments)
                 path = str(stem.with_name(f"{stem.stem}_{point[0]:g}rpm_load{point[1]:g}"
                                           f"{stem.suffix or '.png'}"))
                 title = f"cylinder pressure at {point[0]:g} r/min, load {point[1]:g}"
-            try:
-                plot_pressure_fit(theta, p, f.a, f.b, path, title=title)
-            except OSError as err:
-                raise ValueError(f"--plot {plot!r}: cannot write the file "
-                                 f"({err.strerror or err})") from None
+            plot_pressure_fit(theta, p, f.a, f.b, path, title=title)
             click.echo(f"wrote {path}")
 
 
-def _numbers(text: str | None, option: str, count: int) -> list[float] | None:
-    """A comma-separated list of ``count`` finite numbers (None if not given)."""
+def _numbers(text: str | None, option: str, count: int, key: str) -> list[float] | None:
+    """A comma-separated list of ``count`` numbers inside the plausible range of the
+    engine key ``key`` (None if not given)."""
     if text is None:
         return None
     values = []
@@ -137,13 +143,16 @@ def _numbers(text: str | None, option: str, count: int) -> list[float] | None:
         try:
             v = float(item)
         except ValueError:
-            raise ValueError(f"{option} {text}: {item.strip()!r} is not a number") from None
+            raise MountoptInputError(f"{option} {text}: {item.strip()!r} is not a "
+                                     "number") from None
         if not math.isfinite(v):
-            raise ValueError(f"{option} {text}: {item.strip()} must be a finite number")
+            raise MountoptInputError(f"{option} {text}: {item.strip()} must be a finite "
+                                     "number")
+        check_in_range(key, v, f"{option} {text}")
         values.append(v)
     if len(values) != count:
-        raise ValueError(f"{option} {text}: {len(values)} value(s) for {count} trace(s): "
-                         "give one per trace, in the order of the traces")
+        raise MountoptInputError(f"{option} {text}: {len(values)} value(s) for {count} "
+                                 "trace(s): give one per trace, in the order of the traces")
     return values
 
 
@@ -163,6 +172,6 @@ def _check_written(out: str, fits: list) -> None:
         a2, b2 = written.get(point, (np.zeros(0), np.zeros(0)))
         dev = np.max(np.abs(gas_pressure(th, a2, b2) - gas_pressure(th, a, b))) if (
             a2.shape == a.shape and b2.shape == b.shape) else np.inf
-        if not dev <= ROUND_TRIP_RTOL * peak:
-            raise ValueError(f"--out {out}: the written engine's pressure differs from the "
+        if not dev <= ROUND_TRIP_RTOL * peak:  # a bug, not the user's input
+            raise RuntimeError(f"--out {out}: the written engine's pressure differs from the "
                              f"fit by {dev:.3g} Pa (internal error)")

@@ -3,50 +3,52 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import click
 
+from ..errors import MountoptInputError
 from ..model import build_model
 from ..simulate import SimulationResult, simulate_startup
-from . import main
-from .common import engine_options, resolve_engine
+from . import NotConverged, main
+from .common import Number, OutputFile, engine_options, plot_path, resolve_engine
 
 SUMMARY_WINDOW_S = 0.1
+#: Longest simulated time accepted (s): one hour of engine time at the paper's step.
+MAX_T_END_S = 3600.0
 
 
 @main.command()
 @engine_options
-@click.option("--t-end", "t_end", type=float, default=3.0, show_default=True,
-              metavar="S", help="End time of the run (s).")
-@click.option("--load-torque", "load_torque", type=float, default=None, metavar="NM",
+@click.option("--t-end", "t_end", type=Number("s", gt=0, le=MAX_T_END_S), default=3.0,
+              show_default=True, metavar="S", help="End time of the run (s).")
+@click.option("--load-torque", "load_torque", type=Number("N m", ge=0, le=1e5),
+              default=None, metavar="NM",
               help="Load torque M_Q (N m) [default: operation.paper_load_torque].")
-@click.option("--load-at", "load_at", type=float, default=None, metavar="S",
-              help="Time the load is applied (s) [default: t-end / 2].")
-@click.option("--dt-out", "dt_out", type=float, default=None, metavar="S",
-              help="Output interval (s) [default: operation.paper_time_step].")
-@click.option("--out", "out", required=True, metavar="FILE.csv",
+@click.option("--load-at", "load_at", type=Number("s", ge=0, le=MAX_T_END_S), default=None,
+              metavar="S", help="Time the load is applied (s) [default: t-end / 2].")
+@click.option("--dt-out", "dt_out", type=Number("s", gt=0, le=1.0), default=None,
+              metavar="S", help="Output interval (s) [default: operation.paper_time_step].")
+@click.option("--out", "out", required=True, metavar="FILE.csv", type=OutputFile(),
               help="CSV file for the time histories (one row per output time).")
-@click.option("--plot", "plot", default=None, metavar="FILE.png",
+@click.option("--plot", "plot", default=None, metavar="FILE.png", type=plot_path(),
               help="Also save a figure of the run.")
 def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: float,
              load_torque: float | None, load_at: float | None, dt_out: float | None,
              out: str, plot: str | None) -> None:
-    """Simulate start-up from rest, unloaded run-up, then a constant load."""
+    """Simulate start-up from rest, unloaded run-up, then a constant load.
+
+    If the engine stalls (the crank speed falls to zero, e.g. under too large a load)
+    the table and plot end there and the command exits with status 1.
+    """
     eng = resolve_engine(engine_source, assignments)
     load_torque = eng.operation.paper_load_torque if load_torque is None else load_torque
     dt_out = eng.operation.paper_time_step if dt_out is None else dt_out
     check_options(t_end, load_torque, load_at, dt_out)
-    for option, path in (("--out", out), ("--plot", plot)):
-        if path is not None:
-            check_writable(option, path)
     result = simulate_startup(build_model(eng), t_end=t_end, load_torque=load_torque,
                               load_at=load_at, dt_out=dt_out, progress=True)
-    try:
-        result.table.to_csv(out, index=False)
-    except OSError as err:
-        raise ValueError(f"--out {out!r}: cannot write the file ({err.strerror})") from None
-    click.echo(format_summary(transient_summary(result)))
+    result.table.to_csv(out, index=False)
+    if result.stalled_at_s is None:
+        click.echo(format_summary(transient_summary(result)))
     click.echo(f"wrote {out}")
     if plot is not None:
         from ..plotting.transient import plot_transient
@@ -54,28 +56,24 @@ def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: flo
         plot_transient(result.table, plot, title=f"{eng.engine.name}: start-up",
                        startup_end_s=result.startup_end_s, load_at_s=result.load_at_s)
         click.echo(f"wrote {plot}")
+    if result.stalled_at_s is not None:
+        raise NotConverged(f"{result.message}; the table ends there (no running state "
+                           "to summarise)")
 
 
 def check_options(t_end: float, load_torque: float, load_at: float | None,
                   dt_out: float) -> None:
-    """Raise a one-line ValueError naming the first bad option, its value and the range."""
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"--t-end = {t_end}: must be a finite time > 0 s")
-    if not (math.isfinite(dt_out) and 0 < dt_out <= t_end):
-        raise ValueError(f"--dt-out = {dt_out}: must be > 0 s and <= --t-end = {t_end}")
-    if not (math.isfinite(load_torque) and load_torque >= 0):
-        raise ValueError(f"--load-torque = {load_torque}: must be a finite torque >= 0 N m")
-    if load_at is not None and not (math.isfinite(load_at) and 0 <= load_at <= t_end):
-        raise ValueError(f"--load-at = {load_at}: must lie in [0, --t-end = {t_end}] s")
-
-
-def check_writable(option: str, path: str) -> None:
-    """Fail before a long run if ``path`` cannot be created (missing folder, a folder)."""
-    p = Path(path)
-    if p.is_dir():
-        raise ValueError(f"{option} {path!r}: is a directory; give a file name")
-    if not p.parent.is_dir():
-        raise ValueError(f"{option} {path!r}: folder {str(p.parent)!r} does not exist")
+    """Raise a one-line error naming the first bad option, its value and the range
+    (the options that depend on each other; each alone is checked by its type)."""
+    if not dt_out <= t_end:
+        raise MountoptInputError(f"--dt-out = {dt_out}: must be > 0 s and <= --t-end = "
+                                 f"{t_end}")
+    if load_at is not None and not load_at <= t_end:
+        raise MountoptInputError(f"--load-at = {load_at}: must lie in [0, --t-end = "
+                                 f"{t_end}] s")
+    if not (math.isfinite(load_torque) and load_torque >= 0):  # the engine's default
+        raise MountoptInputError(f"--load-torque = {load_torque}: must be a finite torque "
+                                 ">= 0 N m")
 
 
 def transient_summary(result: SimulationResult, window: float = SUMMARY_WINDOW_S

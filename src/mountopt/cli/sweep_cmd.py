@@ -3,27 +3,39 @@
 from __future__ import annotations
 
 import click
+import numpy as np
 
-from ..grids import parse_values
+from ..errors import MountoptInputError
 from ..pressure import warn_outside_traces
 from ..sweep import parse_sample, sweep
+from ..sweep.plan import check_key
 from . import main
-from .common import engine_options, resolve_engine
+from .common import (
+    Choice,
+    Integer,
+    OutputFile,
+    engine_options,
+    grid,
+    input_errors,
+    resolve_engine,
+    speeds_option,
+)
 
 
 def parse_vary(text: str) -> tuple[str, str]:
     """``--vary KEY=GRID`` as ``(key, grid text)``."""
     key, sep, spec = text.partition("=")
     if not sep or not key.strip() or not spec.strip():
-        raise ValueError(f"--vary {text!r}: must be section.key=GRID, e.g. "
-                         "mounts.k=1e5:1e6:19 or mounts.c=500,1000,2000")
+        raise MountoptInputError(f"--vary {text}: must be section.key=GRID, e.g. "
+                                 "mounts.k=1e5:1e6:19 or mounts.c=500,1000,2000")
     return key.strip(), spec.strip()
 
 
 @main.command("sweep")
 @click.option("--vary", "varies", multiple=True, metavar="KEY=A:B:N|A,B,..",
               help="An engine value and its grid (repeatable): N values from A to B, or "
-                   "a list. Full factorial over all --vary.")
+                   "a list, inside the key's plausible range. Full factorial over all "
+                   "--vary.")
 @click.option("--log", "log_keys", multiple=True, metavar="KEY",
               help="Space this key's A:B:N grid logarithmically (repeatable).")
 @click.option("--speed-rpm", default=None, metavar="RPM|A:B:N|A,B",
@@ -32,17 +44,18 @@ def parse_vary(text: str) -> tuple[str, str]:
 @click.option("--sample", default=None, metavar="full|lhs:N",
               help="lhs:N: a Latin hypercube of N points in the --vary ranges instead of "
                    "the full factorial (at every speed).")
-@click.option("--seed", type=int, default=None, help="Random seed of --sample lhs (default 0).")
-@click.option("--jobs", type=int, default=1, show_default=True,
-              help="Local worker processes.")
+@click.option("--seed", type=Integer(0), default=None,
+              help="Random seed of --sample lhs (default 0).")
+@click.option("--jobs", type=Integer(1, 256), default=1, show_default=True,
+              help="Local worker processes, 1..256.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (instead of --jobs).")
 @click.option("--spectra", is_flag=True,
               help="Also record engine-order spectra (orders 0.5..10) of forces and motions.")
-@click.option("--jit", type=click.Choice(["auto", "on", "off"]), default="auto",
+@click.option("--jit", type=Choice(["auto", "on", "off"]), default="auto",
               show_default=True,
               help="Compile the model in each worker (auto: for sweeps of 150+ points).")
-@click.option("--out", required=True, type=click.Path(dir_okay=False), metavar="FILE",
+@click.option("--out", required=True, type=OutputFile([".csv", ".parquet"]), metavar="FILE",
               help="Table to write, .csv or .parquet; an existing one of the same sweep "
                    "is resumed.")
 @click.option("--progress/--no-progress", default=True, show_default=True,
@@ -51,17 +64,28 @@ def parse_vary(text: str) -> tuple[str, str]:
 def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectra, jit,
               out, progress, engine_source, assignments):
     """Sweep engine values (and speeds); one row per point in a CSV or Parquet table."""
+    if scheduler is not None and jobs != 1:
+        raise MountoptInputError("--jobs and --scheduler: give one, not both (the "
+                                 "cluster's workers are the jobs)")
     engine = resolve_engine(engine_source, assignments)
     vary: dict[str, str] = {}
     for text in varies:
         key, spec = parse_vary(text)
         if key in vary:
-            raise ValueError(f"--vary {key}: given twice")
+            raise MountoptInputError(f"--vary {key}: given twice")
+        with input_errors():
+            check_key(key)
+        grid(spec, f"--vary {key}", key=key, log=key in log_keys)
         vary[key] = spec
-    speeds = None if speed_rpm is None else parse_values(speed_rpm, "--speed-rpm",
-                                                         positive=True)
+    for key in log_keys:
+        if key not in vary:
+            raise MountoptInputError(f"--log {key}: not one of the --vary keys ("
+                                     + (", ".join(vary) or "none given") + ")")
+    speeds = None if speed_rpm is None else np.array(speeds_option(speed_rpm, engine))
+    with input_errors():
+        sampling = parse_sample(sample, seed)
     warn_outside_traces(engine, [engine.operation.speed_rpm] if speeds is None else speeds)
-    df = sweep(engine, vary, speeds_rpm=speeds, sample=parse_sample(sample, seed),
+    df = sweep(engine, vary, speeds_rpm=speeds, sample=sampling,
                jobs=jobs, scheduler=scheduler, out=out, progress=progress,
                log=log_keys, spectra=spectra, jit={"auto": "auto", "on": True,
                                                    "off": False}[jit])

@@ -45,7 +45,7 @@ def cylinders(theta: ca.SX, theta_dot: Expr, theta_ddot: Expr, P: Params,
     """Both cylinders; ``theta`` must be a symbolic primitive (derivatives taken).
 
     ``gas`` is the engine's :class:`~mountopt.model.gas.GasTable`
-    (``engine.gas_table()``), or the coefficients ``gas_a, gas_b`` of one series (Pa).
+    (``GasTable.from_engine(engine)``), or the coefficients ``gas_a, gas_b`` of one series (Pa).
     A table of several traces is interpolated at the instantaneous crank speed
     ``theta_dot`` (in r/min) and at ``P["gas.load"]``: both cylinders see the
     same interpolated series, each at its own firing phase.

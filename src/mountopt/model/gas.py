@@ -70,6 +70,13 @@ class GasTable:
     a: np.ndarray
     b: np.ndarray
 
+    @classmethod
+    def from_engine(cls, engine) -> GasTable:
+        """The table of an engine description's pressure data
+        (:meth:`mountopt.engine.Engine.gas_grid`, Pa)."""
+        grid = engine.gas_grid()
+        return cls(grid.speeds_rpm, grid.loads, grid.a, grid.b)
+
     @property
     def single(self) -> bool:
         """One series, independent of speed and load."""

@@ -10,6 +10,7 @@ import casadi as ca
 import numpy as np
 
 from .cylinders import cylinders
+from .gas import GasTable
 from .params import Params
 from .system import FORMULATIONS, EngineModel
 
@@ -28,7 +29,7 @@ def held_crank_state_matrix(model: EngineModel, params: np.ndarray | None = None
     n = model.n_q
     P = Params(model.param_keys, ca.SX.sym("p", len(model.param_keys)))
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
-    cyls = cylinders(q[0], qd[0], qdd[0], P, model.engine.gas_table())
+    cyls = cylinders(q[0], qd[0], qdd[0], P, GasTable.from_engine(model.engine))
     equations = FORMULATIONS[model.engine.model.formulation]
     res, _, _ = equations(q, qd, qdd, [ca.SX(0), ca.SX(0)], cyls, P, ca.SX(0), ca.SX(0))
     held = ca.substitute(res[1:], ca.vertcat(q[0], qd[0], qdd[0]), ca.DM.zeros(3))

@@ -21,6 +21,7 @@ from ..engine import Engine
 from ..jitcache import jit_compiler
 from . import consistent, paper
 from .cylinders import cylinders
+from .gas import GasTable
 from .params import Params, parameter_keys, parameter_values
 
 FORMULATIONS = {"paper": paper.equations, "consistent": consistent.equations}
@@ -151,7 +152,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     P = Params(keys, p)
     q, qd = x[:n_q], x[n_q:]
     qdd = ca.SX.sym("qdd", n_q)
-    gas = engine.gas_table()
+    gas = GasTable.from_engine(engine)
     equations = FORMULATIONS[engine.model.formulation]
     cyls = cylinders(q[0], qd[0], qdd[0], P, gas)
 
