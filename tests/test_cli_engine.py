@@ -136,11 +136,16 @@ def test_set_applies_dependent_values_together():
 
 
 def key_rows(text: str) -> list[list[str]]:
-    """The rows of ``mountopt engine keys`` (columns separated by two or more spaces:
-    key, value, unit, allowed range, meaning), after the header."""
+    """The rows of ``mountopt engine keys``: ``key = value  # unit  allowed  meaning``
+    (the comment's columns two or more spaces apart), after the header comment."""
     lines = text.splitlines()
-    assert re.split(r"\s{2,}", lines[0]) == ["key", "value", "unit", "allowed", "meaning"]
-    return [re.split(r"\s{2,}", line, maxsplit=4) for line in lines[1:]]
+    assert re.split(r"\s{2,}", lines[0]) == ["# key = value", "# unit", "allowed", "meaning"]
+    rows = []
+    for line in lines[1:]:
+        key, rest = line.split(" = ", 1)
+        value, comment = rest.rsplit("  # ", 1)
+        rows.append([key, value.rstrip(), *re.split(r"\s{2,}", comment, maxsplit=2)])
+    return rows
 
 
 def test_keys_lists_every_key_once_with_its_value():
@@ -158,7 +163,7 @@ def test_keys_lists_every_key_once_with_its_value():
         assert float(pairs[key]) == engine.get(key) or key == "mounts.k"
     # unit, range and meaning are the schema's
     by_key = {r[0]: r for r in rows}
-    assert by_key["mounts.k"][2:] == ["N/m", "> 0 and <= 1e+09", meaning_of(
+    assert by_key["mounts.k"][2:] == ["N/m", "> 0 and <= 1e+12", meaning_of(
         field_info("mounts.k"))]
     assert by_key["operation.speed_rpm"][2] == "r/min"
     assert by_key["model.formulation"][2:4] == ["-", "-"]

@@ -55,9 +55,9 @@ BAD_SETS = {
     "unknown key": ("mounts.kk=1", ["mounts.kk", "unknown key", "k, c, spacing"]),
     "unknown section": ("mountz.k=1", ["mountz", "unknown section", "mounts", "geometry"]),
     "negative mass": ("masses.block_mass=-1",
-                      ["masses.block_mass", "-1", "> 0 and <= 100000 kg"]),
-    "negative stiffness": ("mounts.k=-5", ["mounts.k", "-5", "> 0 and <= 1e+09 N/m"]),
-    "negative damping": ("mounts.c=-1", ["mounts.c", "-1", ">= 0 and <= 1e+07"]),
+                      ["masses.block_mass", "-1", "> 0 and <= 1e+10 kg"]),
+    "negative stiffness": ("mounts.k=-5", ["mounts.k", "-5", "> 0 and <= 1e+12 N/m"]),
+    "negative damping": ("mounts.c=-1", ["mounts.c", "-1", ">= 0 and <= 1e+08"]),
     "conrod shorter than crank": (
         "geometry.conrod_length=0.01",
         ["geometry.conrod_length", "0.01", "greater than geometry.crank_radius"]),
@@ -211,7 +211,7 @@ def test_invalid_toml_syntax(tmp_path):
 def test_error_messages_are_engine_errors_for_library_users(tmp_path):
     """The library raises EngineError (a ValueError) with the same one-line message."""
     with pytest.raises(EngineError,
-                       match=r"^mounts\.k = -5: outside the plausible range > 0 and <= 1e\+09 N/m"):
+                       match=r"^mounts\.k = -5: outside the plausible range > 0 and <= 1e\+12 N/m"):
         load_engine(None, {"mounts.k": -5})
     with pytest.raises(EngineError, match="unknown key"):
         load_engine(None, {"mounts.kk": 1.0})

@@ -72,10 +72,12 @@ class ModelOptions(_Section):
 
 
 # Plausible ranges (docs/engine_format.md): wide enough for any road-vehicle or small
-# industrial engine, finite so that a typing error (1e300 N/m) is refused, not solved.
-_K = {"gt": 0, "le": 1e9}       # N/m: a rubber mount is 1e4..1e7
-_C = {"ge": 0, "le": 1e7}       # N s/m
-_INERTIA = {"le": 1e4}          # kg m^2: also numerical devices (I_CR = 1000 holds speed)
+# industrial engine and for the modelling devices the physics checks use (a block or
+# crank of 1e9 kg / kg m^2 held still by its own inertia, lateral mounts of 1e10 N/m as
+# a rigid limit), finite so that a typing error (1e300 N/m) is refused, not solved.
+_K = {"gt": 0, "le": 1e12}      # N/m: a rubber mount is 1e4..1e7
+_C = {"ge": 0, "le": 1e8}       # N s/m
+_HEAVY = {"gt": 0, "le": 1e10}  # kg, kg m^2
 
 
 class Mounts(_Section):
@@ -140,13 +142,13 @@ class Masses(_Section):
                                     "third of the conrod, per cylinder (m_p)")
     conrod_inertia: float = quantity(unit="kg m^2", ge=0, le=10.0, meaning="conrod about "
                                      "the gudgeon pin (I_B)")
-    crank_flywheel_inertia: float = quantity(unit="kg m^2", gt=0, **_INERTIA,
+    crank_flywheel_inertia: float = quantity(unit="kg m^2", **_HEAVY,
                                              meaning="crankshaft plus flywheel (I_CR)")
-    block_roll_inertia: float = quantity(unit="kg m^2", gt=0, **_INERTIA,
+    block_roll_inertia: float = quantity(unit="kg m^2", **_HEAVY,
                                          meaning="engine body about the crankshaft "
                                                  "centre (I_C)")
-    block_mass: float = quantity(unit="kg", gt=0, le=1e5, meaning="total mass of the "
-                                 "engine body (m_e)")
+    block_mass: float = quantity(unit="kg", **_HEAVY, meaning="total mass of the engine "
+                                 "body (m_e)")
 
 
 class Counterweights(_Section):
@@ -511,6 +513,10 @@ def _format_error(err: ValidationError, data: dict) -> str:
     if msg.startswith(loc.split(".")[0]) or not loc:
         return msg  # our own validators already name the field
     value = e.get("input")
+    if e["type"] == "missing":
+        what = "section" if "." not in loc else "key"
+        name = f"[{loc}]" if what == "section" else loc
+        return f"{name}: missing; a required {what} (docs/engine_format.md)"
     if isinstance(value, dict):
         return f"[{loc}]: {msg}"
     field = _field_at(e["loc"])

@@ -56,6 +56,8 @@ def usage_message(err: click.UsageError) -> str:
         near = sorted(err.possibilities or [])
         msg = f"{err.option_name}: no such option" + (
             f"; did you mean {' or '.join(near)}?" if near else "")
+    elif isinstance(err, click.BadOptionUsage) and "requires" in err.message:
+        msg = f"{err.option_name}: needs a value"
     elif isinstance(err, click.MissingParameter) and err.param is not None:
         kind = "argument" if isinstance(err.param, click.Argument) else "option"
         msg = f"{option_name(err.param)}: missing (a required {kind})"

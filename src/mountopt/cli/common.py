@@ -79,8 +79,8 @@ def check_in_range(key: str, value: float, where: str) -> None:
     if not ok:
         unit = unit_of(f)
         unit = "" if unit in ("", "-") else f" {unit}"
-        raise MountoptInputError(f"{where}: {value:g} is outside the plausible range of "
-                                 f"{key}, {range_of(f)}{unit}")
+        raise MountoptInputError(f"{where}: {key} = {value!r}: outside the plausible range "
+                                 f"{range_of(f)}{unit}")
 
 
 # -- parameter types: parser errors as one line naming the option ----------------------
@@ -191,7 +191,9 @@ def check_output_path(path: str, option: str, suffixes: Sequence[str] | None = N
         raise MountoptInputError(f"{where}: is a directory; give a file name")
     if suffixes is not None and p.suffix.lower() not in suffixes:
         what = f"format {p.suffix!r} not supported" if p.suffix else "no file extension"
-        raise MountoptInputError(f"{where}: {what}; allowed: " + ", ".join(suffixes))
+        allowed = ", ".join(suffixes[:-1]) + " or " + suffixes[-1] if len(suffixes) > 1 \
+            else suffixes[0]
+        raise MountoptInputError(f"{where}: {what}; must end with {allowed}")
     parent = p.parent
     for up in [parent, *parent.parents]:
         if up.exists() and not up.is_dir():

@@ -19,9 +19,8 @@ from ..schema import meaning_of, range_of, unit_of
 from . import main
 from .common import OutputFile, engine_options, resolve_engine
 
-#: Column headers of ``mountopt engine keys``.
-KEY_COLUMNS = ("key", "value", "unit", "allowed", "meaning")
-
+#: Header of ``mountopt engine keys`` (a TOML comment, like the columns after ``#``).
+KEY_HEADER = ("# key = value", "unit", "allowed", "meaning")
 
 @main.group()
 def engine() -> None:
@@ -49,7 +48,7 @@ def export(engine_source: str | None, assignments: tuple[str, ...], out: str) ->
 @engine.command()
 @engine_options
 def keys(engine_source: str | None, assignments: tuple[str, ...]) -> None:
-    """List every engine key: value, unit, plausible range and meaning, one per line."""
+    """List every engine key = value, with its unit, plausible range and meaning."""
     click.echo(format_key_table(key_table(resolve_engine(engine_source, assignments))))
 
 
@@ -71,16 +70,18 @@ def key_table(eng: Engine) -> list[tuple[str, str, str, str, str]]:
 
 
 def format_key_table(rows: list[tuple[str, ...]]) -> str:
-    """Aligned columns; a value longer than 24 characters (a list) pushes the rest."""
-    widths = [max(len(KEY_COLUMNS[i]), *(min(len(r[i]), 24) for r in rows))
-              for i in range(4)]
-    lines = []
-    for row in [KEY_COLUMNS, *rows]:
-        cells = []
-        for i, cell in enumerate(row[:4]):
-            cells.append(cell.ljust(widths[i]))
-        lines.append("  ".join(cells) + "  " + row[4])
-    return "\n".join(line.rstrip() for line in lines)
+    """One line per key, ``key = value`` (what ``--set`` accepts) and then, as an aligned
+    TOML comment, the columns unit, allowed range and meaning (two spaces apart).
+    A value longer than 48 characters (a list) pushes its comment to the right."""
+    head = [f"{k} = {v}" for k, v, *_ in rows]
+    w0 = max(len(KEY_HEADER[0]), *(len(h) for h in head if len(h) <= 48))
+    w1 = max(len(KEY_HEADER[1]), *(len(r[2]) for r in rows))
+    w2 = max(len(KEY_HEADER[2]), *(len(r[3]) for r in rows))
+    lines = [f"{KEY_HEADER[0]:<{w0}}  # {KEY_HEADER[1]:<{w1}}  {KEY_HEADER[2]:<{w2}}  "
+             f"{KEY_HEADER[3]}"]
+    for h, (_, _, unit, allowed, meaning) in zip(head, rows, strict=True):
+        lines.append(f"{h:<{w0}}  # {unit:<{w1}}  {allowed:<{w2}}  {meaning}")
+    return "\n".join(lines)
 
 
 def engine_items(eng: Engine) -> list[tuple[str, str]]:

@@ -29,7 +29,7 @@ DEFAULT_POINTS = 25
               help="Two or three of " + ", ".join(OBJECTIVE_NAMES) + " or any metric "
                    "name; the first is minimised, the others bounded.")
 @optimization_options
-@click.option("--points", type=Integer(2, 10000), default=DEFAULT_POINTS, show_default=True,
+@click.option("--points", type=Integer(1, 10000), default=DEFAULT_POINTS, show_default=True,
               help="Points on the front, the single-objective ends included (>= the "
                    "number of objectives).")
 @click.option("--out", type=OutputFile([".csv"]), required=True, metavar="FILE.csv",
@@ -73,8 +73,9 @@ def check_objectives(text: str, points: int, force_metric: str, allowed: list[st
             check_metric(name, allowed + list(OBJECTIVE_NAMES), "--objectives", text)
     metrics = [objective_metric(n, force_metric) for n in names]
     if len(set(metrics)) != len(metrics):
-        raise MountoptInputError(f"--objectives {text}: names the same metric twice")
+        raise MountoptInputError(f"--objectives {text}: names the same metric twice; give "
+                                 "two or three different metrics")
     if points < len(names):
-        raise MountoptInputError(f"--points = {points}: must be >= {len(names)} (one point "
+        raise MountoptInputError(f"--points {points}: must be >= {len(names)} (one point "
                                  "per single-objective optimum at least)")
     return names

@@ -73,8 +73,9 @@ def plot_sweep_table(df: pd.DataFrame, path: Path, x: str | None, y: str | None,
                                  ("--z", z, metrics)):
         if col is not None and col not in allowed:
             kind = "input" if option != "--z" else "metric"
-            raise MountoptInputError(f"{option} {col}: not an {kind} column of {path.name}; "
-                             f"{kind} columns: " + ", ".join(allowed))
+            raise MountoptInputError(f"{option} {col}: not {'an' if kind == 'input' else 'a'} "
+                                     f"{kind} column of {path.name}; {kind} columns: "
+                                     + ", ".join(allowed))
     if y is not None and y == x:
         raise MountoptInputError(f"--y {y}: must differ from --x")
     df = _select(df, where, inputs, path)

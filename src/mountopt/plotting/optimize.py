@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..metrics import ORDERS, order_spectrum
+from . import wrap_title
 
 
 def plot_optimization(result, path: str | Path) -> None:
@@ -36,12 +37,16 @@ def plot_optimization(result, path: str | Path) -> None:
         ax_t.set_xlabel("crank angle (deg)")
         ax_t.set_ylabel("mount force on block (N)")
         ax_t.set_title(f"{rpm:g} r/min")
-        ax_t.legend(fontsize=7, ncol=2)
         ax_t.grid(alpha=0.3)
         ax_s.set_xlabel("engine order")
         ax_s.set_ylabel("amplitude (N)")
-        ax_s.legend(fontsize=8)
+        ax_s.set_title(f"order spectrum of F_A + F_B at {rpm:g} r/min")
         ax_s.grid(alpha=0.3)
+    # One legend for all panels, below them: the same curves in every row.
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    bars, bar_labels = axes[0, 1].get_legend_handles_labels()
+    fig.legend(handles + bars, labels + ["spectrum " + b for b in bar_labels],
+               loc="outside lower center", ncol=4, fontsize=8)
     design = ", ".join(f"{k} = {v:.4g}" for k, v in result.design.items())
-    fig.suptitle(f"{result.target}: {design}")
+    fig.suptitle(wrap_title(f"{result.target}: {design}", fig.get_figwidth()))
     fig.savefig(path, dpi=110)

@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from . import legend_beside
+
 #: Display scale and unit of each quantity's SI unit.
 DISPLAY = {"N": (1.0, "N"), "rad": (1e3, "mrad"), "m": (1e3, "mm")}
 #: Colour range of the logarithmic colour scales: this fraction of the largest amplitude.
@@ -133,7 +135,7 @@ def plot_order_map(table: pd.DataFrame, path: str | Path, quantity: str | None =
     ax_l.set_xlabel("mean crank speed (r/min)")
     ax_l.set_ylabel(f"overall level ({shown})")
     ax_l.grid(alpha=0.3)
-    ax_l.legend(fontsize=8)
+    legend_beside(ax_l)
     label = quantity.replace("_", " ")
     fig.suptitle(title or f"Order map of the {label} ({len(speed)} speeds, "
                  f"{int(ok.sum())} converged)")

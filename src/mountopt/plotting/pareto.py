@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from . import legend_beside
+
 
 def plot_pareto(df: pd.DataFrame, path: str | Path, baseline: dict | None = None) -> None:
     """Save a PNG of the first two objectives of a ``mountopt pareto`` table.
@@ -17,7 +19,7 @@ def plot_pareto(df: pd.DataFrame, path: str | Path, baseline: dict | None = None
     from matplotlib.figure import Figure
 
     cols = [c for c in df.columns if c.startswith("objective_")][:2]
-    fig = Figure(figsize=(7, 5), layout="constrained")
+    fig = Figure(figsize=(8.5, 5), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
     front = df[df["pareto_rank"] == 0].sort_values(cols[0])
@@ -38,5 +40,5 @@ def plot_pareto(df: pd.DataFrame, path: str | Path, baseline: dict | None = None
     ax.set_ylabel(cols[1].removeprefix("objective_"))
     ax.set_title("Pareto front" + (f" ({failed} failed points)" if failed else ""))
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    legend_beside(ax)
     fig.savefig(path, dpi=110)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..metrics import ORDERS, order_spectrum
 from ..periodic import PeriodicSolution
+from . import legend_beside, wrap_title
 
 
 def plot_periodic(sol: PeriodicSolution, path: str | Path, title: str | None = None) -> None:
@@ -17,7 +18,7 @@ def plot_periodic(sol: PeriodicSolution, path: str | Path, title: str | None = N
 
     s = sol.samples()
     deg = np.degrees(s["crank_angle_rad"])
-    fig = Figure(figsize=(11, 8), layout="constrained")
+    fig = Figure(figsize=(12, 8), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots(3, 2)
     ax[0, 0].plot(deg, s["crank_speed_rad_s"] * 30 / np.pi)
@@ -30,7 +31,7 @@ def plot_periodic(sol: PeriodicSolution, path: str | Path, title: str | None = N
                        ("transmitted_force_N", "F_A + F_B")):
         ax[1, 1].plot(deg, s[col], label=label)
     ax[1, 1].set_ylabel("mount force on block (N)")
-    ax[1, 1].legend(fontsize=8)
+    legend_beside(ax[1, 1])
     for a in ax[:2].ravel():
         a.set_xlabel("crank angle (deg)")
         a.set_xlim(0, 720)
@@ -43,7 +44,7 @@ def plot_periodic(sol: PeriodicSolution, path: str | Path, title: str | None = N
                      width=width, label=label)
     ax[2, 0].set_xlabel("engine order")
     ax[2, 0].set_ylabel("force amplitude (N)")
-    ax[2, 0].legend(fontsize=8)
+    legend_beside(ax[2, 0])
     for i, (col, label, scale) in enumerate((("roll_rad", "roll (mrad)", 1e3),
                                              ("bounce_m", "bounce (mm)", 1e3))):
         ax[2, 1].bar(ORDERS + (i - 0.5) * width * 1.5,
@@ -51,7 +52,8 @@ def plot_periodic(sol: PeriodicSolution, path: str | Path, title: str | None = N
                      label=label)
     ax[2, 1].set_xlabel("engine order")
     ax[2, 1].set_ylabel("amplitude")
-    ax[2, 1].legend(fontsize=8)
-    fig.suptitle(title or f"Periodic steady state at {sol.mean_speed * 30 / np.pi:.0f} r/min, "
-                 f"load {sol.load_torque:.2f} N m ({sol.method})")
+    legend_beside(ax[2, 1])
+    fig.suptitle(wrap_title(title or f"Periodic steady state at "
+                            f"{sol.mean_speed * 30 / np.pi:.0f} r/min, load "
+                            f"{sol.load_torque:.2f} N m ({sol.method})", fig.get_figwidth()))
     fig.savefig(path, dpi=110)

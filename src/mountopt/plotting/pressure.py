@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model.gas import gas_pressure
+from . import legend_beside
 
 
 def plot_pressure_fit(theta_deg: np.ndarray, p_pa: np.ndarray, a: np.ndarray,
@@ -30,7 +31,7 @@ def plot_pressure_fit(theta_deg: np.ndarray, p_pa: np.ndarray, a: np.ndarray,
     ax_p.plot(dense, fit / 1e5, color="C3", lw=1.2,
               label=f"fit, {len(a) - 1} harmonics")
     ax_p.set_ylabel("cylinder pressure (bar, absolute)")
-    ax_p.legend()
+    legend_beside(ax_p)
     ax_r.plot(theta_deg, residual / 1e3, color="C0", lw=0.8)
     ax_r.axhline(0, color="0.5", lw=0.6)
     ax_r.set_ylabel("fit - trace (kPa)")

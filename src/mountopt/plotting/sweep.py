@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from . import legend_beside
+
 #: Axis labels for the columns that are not engine keys.
 LABELS = {"speed_rpm": "mean crank speed (r/min)"}
 
@@ -111,7 +113,7 @@ def _lines(ax, df: pd.DataFrame, x: str, z: str, ok: np.ndarray) -> None:
     ax.set_ylabel(_label(z))
     ax.grid(alpha=0.3)
     if others or not ok.all():
-        ax.legend(fontsize=8)
+        legend_beside(ax)
 
 
 def _contour(fig, ax, df: pd.DataFrame, x: str, y: str, z: str, ok: np.ndarray) -> None:
@@ -139,4 +141,4 @@ def _contour(fig, ax, df: pd.DataFrame, x: str, y: str, z: str, ok: np.ndarray) 
     ax.set_xlabel(_label(x))
     ax.set_ylabel(_label(y))
     if not ok.all():
-        ax.legend(fontsize=8, loc="upper right")
+        legend_beside(ax)
