@@ -7,7 +7,9 @@ checks hold for values given in an engine file and for ``--set`` overrides.
 
 from __future__ import annotations
 
+import json
 import math
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -17,7 +19,14 @@ import tomli_w
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import EngineError, load_engine, parse_assignment
+from mountopt.engine import (
+    _SECTION_CLASSES,
+    EngineError,
+    GasTrace,
+    load_engine,
+    parse_assignment,
+)
+from mountopt.schema import range_of, unit_of
 
 
 def run_cli(*args: str):
@@ -232,3 +241,55 @@ def test_model_params_validates_like_set():
         m.params({"mounts.stiffness": 1.0})
     # Opting out (values validated elsewhere) skips the check.
     assert m.params({"mounts.k": -1.0}, validate=False)[m.param_index("mounts.k")] == -1.0
+
+
+# -- docs/engine_format.md agrees with the schema ----------------------------------------
+DOC = Path(__file__).resolve().parents[1] / "docs" / "engine_format.md"
+
+
+def doc_tables() -> dict[str, list[dict[str, str]]]:
+    """``{section: [row as {column: cell}]}`` of the key tables of engine_format.md."""
+    tables: dict[str, list[dict[str, str]]] = {}
+    section, header = None, None
+    for line in DOC.read_text().splitlines():
+        m = re.match(r"^##+ .*`\[\[?([a-z.]+)\]\]?`", line)
+        if m:
+            section, header = m.group(1), None
+        elif line.startswith("| Key |"):
+            header = [c.strip() for c in line.strip().strip("|").split("|")]
+        elif header and section and line.startswith("| `"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            tables.setdefault(section, []).append(dict(zip(header, cells, strict=True)))
+    return tables
+
+
+def test_docs_tables_list_every_key_with_the_schemas_unit_range_and_default():
+    tables = doc_tables()
+    sections = {s: cls.model_fields for s, cls in _SECTION_CLASSES.items()}
+    sections["gas.traces"] = GasTrace.model_fields
+    assert set(tables) == set(sections)
+    for section, fields in sections.items():
+        documented = {}
+        for row in tables[section]:
+            for key in re.findall(r"`([a-z_]+)`", row["Key"]):
+                documented[key] = row
+        assert set(documented) == set(fields), section
+        for key, row in documented.items():
+            f, where = fields[key], f"{section}.{key}"
+            if "Unit" in row:
+                assert row["Unit"] == unit_of(f), where
+            if range_of(f):
+                assert f"`{range_of(f)}`" in row["Allowed"], (where, row["Allowed"])
+            default = row["Default"]
+            if f.is_required():
+                assert default == "required", where
+            elif f.default is None:
+                assert default.startswith(("unset", "-")), (where, default)
+            elif isinstance(f.default, bool):
+                assert default == f"`{str(f.default).lower()}`", where
+            elif isinstance(f.default, str):
+                assert default == f"`{json.dumps(f.default)}`", where
+            else:
+                shown = default.strip("`")
+                value = math.pi if shown == "pi" else float(shown)
+                assert value == f.default, (where, default)
