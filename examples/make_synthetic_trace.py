@@ -27,7 +27,8 @@ SEED = 2012
 OUT = Path(__file__).with_name("synthetic_pressure_trace.csv")
 
 
-def main() -> None:
+def trace_text() -> str:
+    """The CSV text of the synthetic trace (deterministic: fixed seed)."""
     a, b = load_engine().gas_coefficients()  # Pa
     theta_deg = np.arange(720.0)
     p_bar = gas_pressure(np.radians(theta_deg), a, b) / 1e5
@@ -42,7 +43,11 @@ def main() -> None:
         "crank_angle_deg,pressure_bar",
     ]
     lines += [f"{t:g},{p:.4f}" for t, p in zip(theta_deg, p_bar, strict=True)]
-    OUT.write_text("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    OUT.write_text(trace_text())
     print(f"wrote {OUT}")
 
 

@@ -140,3 +140,21 @@ def test_every_option_has_help_text(path):
     missing = [p.name for p in cmd.params if isinstance(p, click.Option) and not p.help]
     assert not missing, f"mountopt {path}: options without help: {missing}"
     assert run_cli(*path.split(), "--help").exit_code == 0
+
+
+# -- metric names are known before any solve ----------------------------------------------
+@pytest.mark.parametrize("lateral", [False, True])
+def test_metric_names_without_a_solve_are_those_of_compute_metrics(lateral):
+    """The CLI refuses unknown metric names before solving, from a list that must be
+    exactly the keys compute_metrics returns (a real solve here)."""
+    import mountopt
+    from mountopt.cli.common import metric_names
+    from mountopt.metrics import compute_metrics
+
+    sol = mountopt.solve_periodic(speed_rpm=3000, overrides={"model.lateral": lateral},
+                                  n_intervals=30)
+    keys = set(compute_metrics(sol.require_converged())) - {"converged", "message",
+                                                            "method"}
+    names = metric_names(lateral)
+    assert len(names) == len(set(names))
+    assert set(names) == keys

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -223,3 +225,38 @@ def test_bad_requests_exit_2_with_one_line(args, words):
     msg = assert_one_line_error(run(*args), 2)
     for word in words:
         assert word in msg, msg
+
+
+# -- the numbers the docs quote -----------------------------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _quoted_block(path: Path, first: str) -> list[str]:
+    """The lines of the fenced block of ``path`` whose first line starts with ``first``."""
+    text = path.read_text()
+    start = text.index("```\n" + first) + 4
+    return text[start:text.index("```", start)].rstrip("\n").splitlines()
+
+
+def _without_time(line: str) -> str:
+    return re.sub(r", [0-9.]+ s$", ", T s", line)
+
+
+@pytest.mark.slow
+def test_docs_quote_the_default_run():
+    """README and docs/optimize.md section 6 print `mountopt optimize`'s output: every
+    line they show (README: a selection, '...' for the rest) is the command's, the
+    solve time aside (timings are not asserted; benchmarks/optimize.py measures them)."""
+    result = run()
+    assert result.exit_code == 0, result.output
+    output = [_without_time(x) for x in result.stdout.rstrip("\n").splitlines()]
+    docs = [_without_time(x) for x in _quoted_block(ROOT / "docs" / "optimize.md",
+                                                     "target min-mount-force")]
+    assert docs == output
+    readme = [_without_time(x) for x in _quoted_block(ROOT / "README.md",
+                                                      "target min-mount-force")]
+    shown = [x for x in readme if x != "..."]
+    assert len(shown) >= 5 and all(x in output for x in shown)
+    iterations = re.search(r"(\d+) iterations", output[0]).group(1)
+    assert f"{iterations} IPOPT iterations" in (ROOT / "docs" / "optimize.md").read_text()
+    assert f"IPOPT takes {iterations} iterations" in (ROOT / "README.md").read_text()

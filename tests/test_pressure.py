@@ -15,6 +15,9 @@ sampling (the matrix is then not orthogonal but still well conditioned).
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 from click.testing import CliRunner
@@ -177,3 +180,42 @@ def test_cli_writes_engine_that_reproduces_the_fit(tmp_path):
         1e-12 * fit.error.peak_pa)
     # The reported RMS is the fit's.
     assert f"RMS {fit.error.rms_pa / 1e3:.4g} kPa" in result.stdout
+
+
+# -- the shipped synthetic example trace -------------------------------------------------
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def test_example_trace_is_the_scripts_output_and_marked_synthetic():
+    spec = importlib.util.spec_from_file_location("make_synthetic_trace",
+                                                  EXAMPLES / "make_synthetic_trace.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    text = (EXAMPLES / "synthetic_pressure_trace.csv").read_text()
+    assert text == script.trace_text()
+    assert text.startswith("# SYNTHETIC")
+
+
+def test_fit_of_the_example_trace_recovers_table1_within_its_noise(tmp_path):
+    """``mountopt pressure fit examples/...`` (the README's command) gives Table 1 back,
+    each coefficient within 5 standard deviations of the least-squares estimate under
+    the trace's known noise (0.02 bar + 0.5 % per sample, and the 1e-4 bar rounding)."""
+    out = tmp_path / "fitted.toml"
+    result = CliRunner().invoke(main, ["pressure", "fit",
+                                       str(EXAMPLES / "synthetic_pressure_trace.csv"),
+                                       "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    a, b = load_engine(out).gas_coefficients()
+    theta = np.radians(np.arange(720.0))
+    k = np.arange(1, 21)
+    # the least-squares matrix of the series, built here independently of the module
+    A = np.hstack([np.full((720, 1), 0.5), np.cos(np.outer(theta / 2, k)),
+                   np.sin(np.outer(theta / 2, k))])
+    p_true = A @ np.concatenate([A_TABLE, B_TABLE])
+    sigma = 0.02e5 + 0.005 * p_true
+    var = sigma**2 + (10.0**2) / 12  # Pa^2; rounding to 1e-4 bar = 10 Pa
+    pinv = np.linalg.pinv(A)
+    std = np.sqrt(np.einsum("ij,j,ij->i", pinv, var, pinv))
+    err = np.concatenate([a - A_TABLE, b - B_TABLE])
+    assert np.all(np.abs(err) <= 5 * std), np.max(np.abs(err) / std)
+    assert np.max(np.abs(err) / std) > 0.5  # the noise is really there
