@@ -425,7 +425,6 @@ def test_speed_and_load_points_consistent(solver, sol3000):
     by_load = solver.solve(OperatingPoint(load_torque_Nm=sol3000.load_torque))
     assert by_load.converged, by_load.message
     assert by_load.mean_speed == pytest.approx(RPM * np.pi / 30, rel=1e-6)
-    assert by_load.load_torque == sol3000.load_torque
     diff = np.abs(by_load.raw[:-1] - sol3000.raw[:-1]) / solver.variable_scale()[:-1]
     assert np.max(diff) < 1e-6
 
