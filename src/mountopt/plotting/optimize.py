@@ -27,12 +27,15 @@ def plot_optimization(result, path: str | Path) -> None:
             s = sol.samples()
             deg = np.degrees(s["crank_angle_rad"])
             style = "--" if label == "baseline" else "-"
-            for col, name in (("mount_a_force_N", "F_A"), ("mount_b_force_N", "F_B"),
-                              ("transmitted_force_N", "F_A + F_B")):
-                ax_t.plot(deg, s[col], style, lw=1.2, label=f"{name} {label}")
+            for i, (col, name) in enumerate((("mount_a_force_N", "F_A"),
+                                             ("mount_b_force_N", "F_B"),
+                                             ("transmitted_force_N", "F_A + F_B"))):
+                # one colour per signal: dashed before, solid after
+                ax_t.plot(deg, s[col], style, color=f"C{i}", lw=1.2,
+                          label=f"{name} {label}")
             amps = order_spectrum(sol, s["transmitted_force_N"].to_numpy())
             ax_s.bar(ORDERS + (k - 0.5) * width, amps, width=width,
-                     label=f"F_A + F_B {label}")
+                     color="0.6" if label == "baseline" else "C2", label=f"F_A + F_B {label}")
         ax_t.set_xlim(0, 720)
         ax_t.set_xlabel("crank angle (deg)")
         ax_t.set_ylabel("mount force on block (N)")
