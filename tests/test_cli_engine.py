@@ -233,6 +233,7 @@ def test_export_to_missing_folder_is_one_line_error(tmp_path):
 
 
 # -- simulate ------------------------------------------------------------------------
+@pytest.mark.slow
 def test_simulate_short_run_writes_csv_plot_and_summary(tmp_path):
     csv, png = tmp_path / "run.csv", tmp_path / "run.png"
     out = ok(run_cli("simulate", "--t-end", "0.3", "--load-at", "0.2",
@@ -298,6 +299,7 @@ def test_simulate_unwritable_output_fails_before_running(tmp_path):
                            "--plot", str(tmp_path)), "--plot", "directory")
 
 
+@pytest.mark.slow
 def test_cli_import_does_not_load_matplotlib():
     """matplotlib is imported only when a figure is drawn (--plot)."""
     code = ("import sys, mountopt.cli, mountopt.plotting.transient; "

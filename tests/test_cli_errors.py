@@ -76,6 +76,7 @@ def test_not_converged_is_one_line_exit_1(monkeypatch):
     assert "did not converge" in one_line(result)
 
 
+@pytest.mark.slow
 def test_a_bug_exits_3_from_the_installed_command():
     """The real process (not CliRunner): a non-input exception gives status 3."""
     code = ("import sys, mountopt.cli.common as c\n"
@@ -95,6 +96,7 @@ def test_a_bug_exits_3_from_the_installed_command():
 
 
 # -- a stalled simulation is no answer ---------------------------------------------------
+@pytest.mark.slow
 def test_simulate_reports_a_stall_and_exits_1(tmp_path):
     """With 1e4 N m of load (the engine carries ~50) the crank stops within
     milliseconds: the run ends there, says so, and no running summary is printed."""
@@ -143,6 +145,7 @@ def test_every_option_has_help_text(path):
 
 
 # -- metric names are known before any solve ----------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("lateral", [False, True])
 def test_metric_names_without_a_solve_are_those_of_compute_metrics(lateral):
     """The CLI refuses unknown metric names before solving, from a list that must be

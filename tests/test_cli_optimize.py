@@ -86,6 +86,7 @@ def solved(tmp_path_factory):
     return json.loads(result.stdout), recorded, out, plot
 
 
+@pytest.mark.slow
 def test_json_keys_and_values(solved):
     data, _, _, _ = solved
     assert JSON_KEYS <= set(data)
@@ -113,6 +114,7 @@ def test_json_keys_and_values(solved):
                if isinstance(v, float))
 
 
+@pytest.mark.slow
 def test_multistart_spread(solved):
     data, recorded, _, _ = solved
     starts = data["starts"]
@@ -129,6 +131,7 @@ def test_multistart_spread(solved):
         table.stdout)
 
 
+@pytest.mark.slow
 def test_readable_table(solved):
     data, recorded, _, _ = solved
     result = run_replaying(recorded, *SOLVED_ARGS)
@@ -154,6 +157,7 @@ def test_readable_table(solved):
     assert "|static roll| <= 0.01 rad" in active and "damping ratio roll >= 0.05" in active
 
 
+@pytest.mark.slow
 def test_out_engine_file_runs_in_periodic(solved):
     data, _, out, _ = solved
     engine = load_engine(out)
@@ -174,12 +178,14 @@ def test_out_engine_file_runs_in_periodic(solved):
         data["metrics_optimum"][0]["transmitted_force_amplitude_N"], rel=1e-8)
 
 
+@pytest.mark.slow
 def test_plot_is_png(solved):
     _, _, _, plot = solved
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and plot.stat().st_size > 10000
 
 
 # -- infeasible and malformed requests ---------------------------------------------------
+@pytest.mark.slow
 def test_unreachable_fluctuation_limit_is_reported_not_faked(tmp_path):
     """The largest flywheel allowed (0.5 kg m^2) still leaves ~0.7 % fluctuation, so a
     0.1 % limit is infeasible: IPOPT says so, the CLI exits 1 with one line and

@@ -65,6 +65,7 @@ def at_3000(tmp_path_factory):
     return json.loads(result.stdout), pd.read_csv(out), plot
 
 
+@pytest.mark.slow
 def test_json_keys_and_units(at_3000):
     metrics, _, _ = at_3000
     assert JSON_KEYS <= set(metrics)
@@ -77,6 +78,7 @@ def test_json_keys_and_units(at_3000):
     assert all(math.isfinite(v) for v in numeric_values(metrics).values())
 
 
+@pytest.mark.slow
 def test_out_table_and_amplitudes(at_3000):
     metrics, table, _ = at_3000
     assert set(OUT_COLUMNS) <= set(table.columns) and table.columns[0] == OUT_COLUMNS[0]
@@ -93,11 +95,13 @@ def test_out_table_and_amplitudes(at_3000):
         (speed.max() - speed.min()) / metrics["mean_speed_rad_s"], rel=1e-12)
 
 
+@pytest.mark.slow
 def test_plot_is_png(at_3000):
     _, _, plot = at_3000
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and plot.stat().st_size > 10000
 
 
+@pytest.mark.slow
 def test_load_torque_operating_point_readable():
     """--load-torque 35: the mean speed becomes the unknown. The load falls with speed
     (35.54 N m at 3000 r/min), so 35 N m runs a little faster than 3000 r/min."""
@@ -110,6 +114,7 @@ def test_load_torque_operating_point_readable():
     assert 3000 < float(lines["mean speed"]) < 3500
 
 
+@pytest.mark.slow
 def test_speed_list_prints_one_row_per_speed():
     result = run("--speed-rpm", "1000:5000:3")
     assert result.exit_code == 0, result.output
@@ -119,6 +124,7 @@ def test_speed_list_prints_one_row_per_speed():
     assert all(r[1] == "True" for r in rows)
 
 
+@pytest.mark.slow
 def test_shooting_method(tmp_path, at_3000):
     """The one shooting run (several seconds): same steady state, uniform samples.
 
@@ -157,6 +163,7 @@ def test_speed_and_load_together_rejected():
     assert_one_line_error(result, 2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("as_json", [False, True])
 def test_not_converged_exits_nonzero_without_metrics(as_json):
     """500 N m cannot be carried (test_periodic): exit 1, one error line, no numbers.

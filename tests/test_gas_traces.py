@@ -204,6 +204,7 @@ def test_gas_coefficients_of_a_table_are_at_the_operating_point():
 
 
 # -- periodic solutions ----------------------------------------------------------
+@pytest.mark.slow
 def test_identical_traces_give_the_single_series_periodic_solution():
     ref = mountopt.solve_periodic(BASE, speed_rpm=3000)
     e = traces_engine([trace(2000.0), trace(4000.0)])
@@ -215,6 +216,7 @@ def test_identical_traces_give_the_single_series_periodic_solution():
     np.testing.assert_allclose(sol.states, ref.states, rtol=1e-8, atol=1e-10)
 
 
+@pytest.mark.slow
 def test_torque_against_speed_follows_the_traces():
     """Traces 0.9 x Table 1 at 2000 and 1.1 x Table 1 at 4000 r/min.
 
@@ -376,6 +378,7 @@ def write_trace(path, scale):
     return str(path)
 
 
+@pytest.mark.slow
 def test_pressure_fit_writes_a_table_of_traces(tmp_path):
     files = [write_trace(tmp_path / f"t{i}.csv", s)
              for i, s in enumerate((0.6, 0.9, 0.8, 1.1))]
@@ -441,6 +444,7 @@ def test_optimiser_default_bounds_of_gas_load_are_the_traces_loads():
         resolve_free(["gas.load"], traces_engine([trace(2000), trace(4000)]), {})
 
 
+@pytest.mark.slow
 def test_commands_warn_when_the_speed_is_outside_the_traces(tmp_path):
     from mountopt.engine import engine_to_toml
 

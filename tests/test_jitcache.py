@@ -43,6 +43,7 @@ def test_hit_needs_no_compiler_and_a_changed_source_misses(tmp_path, monkeypatch
     assert jitcache.main(["3.x", fail, "-shared", str(obj), "-o", "x.so"]) != 0
 
 
+@pytest.mark.slow
 def test_cached_jit_model_is_identical(tmp_path, monkeypatch):
     from mountopt.engine import load_engine
     from mountopt.model import build_model

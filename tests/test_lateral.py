@@ -85,6 +85,7 @@ def test_lateral_false_is_the_three_dof_model(form):
     assert m4.output_names[:len(m.output_names)] == m.output_names
 
 
+@pytest.mark.slow
 def test_paper_lateral_is_one_way_coupled():
     """Paper formulation, mounts at crank-centre height: the lateral equation reads
     the 3-DOF states but feeds nothing back, so every 3-DOF quantity of the periodic
@@ -111,6 +112,7 @@ def test_paper_lateral_is_one_way_coupled():
         assert np.max(np.abs(a[col] - b[col])) <= 1e-8 * np.ptp(a[col])
 
 
+@pytest.mark.slow
 def test_consistent_tends_to_three_dof_as_lateral_mounts_stiffen():
     """Consistent formulation: with stiff lateral mounts the block's lateral motion is
     quasi-static, x ~ F_free / k_lat, and couples back through the mechanism's inertia
@@ -173,6 +175,7 @@ def test_lateral_free_force_is_the_counterweights(form, fraction):
     assert first == pytest.approx(2 * fraction * unit, abs=1e-8 * unit)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", FORMS)
 def test_lateral_first_order_force_in_the_periodic_steady_state(form):
     """The running engine (gas, friction, fluctuating speed, moving block) at 3000
@@ -288,6 +291,7 @@ def test_modal_closed_forms_match_the_linearised_model(form):
     assert sorted(n for n, _ in modes) == ["bounce", "lateral", "roll"]
 
 
+@pytest.mark.slow
 def test_order_map_of_lateral_force_and_its_error_on_a_3dof_model():
     from mountopt.orders import order_map
 
@@ -303,6 +307,7 @@ def test_order_map_of_lateral_force_and_its_error_on_a_3dof_model():
 
 
 # -- 4. the commands take it -----------------------------------------------------------
+@pytest.mark.slow
 def test_cli_periodic_and_sweep_with_lateral_motion(tmp_path):
     from click.testing import CliRunner
 
@@ -331,6 +336,7 @@ def test_cli_periodic_and_sweep_with_lateral_motion(tmp_path):
 
 
 # -- 5. the optimiser takes it ---------------------------------------------------------
+@pytest.mark.slow
 def test_optimiser_counterweight_tradeoff_matches_periodic_solver_minimum():
     """min transmitted-force vector RMS over the counterweight mass (paper formulation,
     mounts at crank-centre height, lateral mounts equal to the vertical ones). IPOPT's
@@ -376,6 +382,7 @@ def test_optimiser_counterweight_tradeoff_matches_periodic_solver_minimum():
     assert m_opt / full == pytest.approx(0.5, abs=2e-3)
 
 
+@pytest.mark.slow
 def test_isolation_limit_covers_the_lateral_mode():
     """With lateral motion, the default isolation constraint bounds all three block
     modes: minimum transmitted force with k, c, k_lat free at 1200 r/min (limit 14.1 Hz
@@ -400,6 +407,7 @@ def test_isolation_limit_covers_the_lateral_mode():
     print("modes at the optimum (Hz):", [(n, round(w / 2 / np.pi, 3)) for n, w in modes])
 
 
+@pytest.mark.slow
 def test_collocation_and_shooting_agree_with_lateral_motion():
     """The two periodic methods, generalised to the 8-state model, on the fully coupled
     case (consistent formulation, mounts 0.1 m below the crank centre) at 3000 r/min.

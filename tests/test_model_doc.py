@@ -104,6 +104,7 @@ def differences():
 
 
 # -- 1. overall effect ---------------------------------------------------------------------
+@pytest.mark.slow
 def test_overall_effect_numbers():
     rows = table("numbers")
     keys = [r[1].strip("`") for r in rows]
@@ -123,6 +124,7 @@ def test_overall_effect_numbers():
 
 
 # -- 2. momentum conservation --------------------------------------------------------------
+@pytest.mark.slow
 def test_momentum_conservation():
     """Mean transmitted force: zero for the consistent formulation, not for the paper's.
 
@@ -246,6 +248,7 @@ def test_consistent_side_force_balances_the_block():
 
 
 # -- 5. attribution ------------------------------------------------------------------------
+@pytest.mark.slow
 def test_attribution_table():
     rows = NUM.attribution()
     printed = table("attribution")

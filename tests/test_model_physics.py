@@ -371,6 +371,7 @@ def _side_force_zeros(m, p) -> np.ndarray:
     return 0.5 * (lo + hi)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", FORMS)
 def test_friction_smoothing_converges_to_exact(form):
     """Piston friction at a fixed crank speed over a cycle vs exact sgn() and |.|.
@@ -439,6 +440,7 @@ def test_friction_smoothing_converges_to_exact(form):
         assert perr[-1] < 1e-9 * np.mean(np.abs(exact * v))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("form", FORMS)
 def test_friction_smoothing_startup_converges(form):
     """0.2 s of the start-up scenario: the final state converges as eps -> 0.

@@ -159,6 +159,7 @@ def free_box(engine):
     return spec, optimize(engine, spec, n_intervals=N)
 
 
+@pytest.mark.slow
 def test_optimum_beats_grid_without_constraints(engine, setup, free_box):
     spec, result = free_box
     ks = np.linspace(*FREE_BOUNDS["mounts.k"], 7)
@@ -191,6 +192,7 @@ def constrained_box(engine):
     return spec, optimize(engine, spec, n_intervals=N)
 
 
+@pytest.mark.slow
 def test_optimum_beats_feasible_grid_with_constraints(engine, setup, constrained_box):
     spec, result = constrained_box
     ks = np.linspace(*CONSTRAINED_BOUNDS["mounts.k"], 7)
@@ -213,6 +215,7 @@ def test_optimum_beats_feasible_grid_with_constraints(engine, setup, constrained
 
 
 # -- 4. NLP objective against the independent re-solve ----------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["free_box", "constrained_box"])
 def test_nlp_objective_equals_resolved_metric(request, setup, which):
     """The NLP's amplitude is (hi - lo)/2 of epigraph bounds on outputs interpolated
@@ -327,6 +330,7 @@ def elasticity(J, x0, value):
     return J * x0[None, :] / value[:, None]
 
 
+@pytest.mark.slow
 def test_metric_function_values_are_compute_metrics(fd):
     """Same samples, same quadrature: values agree to the O(h^5) interpolation
     difference of the outputs (measured <= 5e-9 relative: top displacement)."""
@@ -334,10 +338,12 @@ def test_metric_function_values_are_compute_metrics(fd):
         assert v == pytest.approx(fd["base_metrics"][name], rel=1e-7), name
 
 
+@pytest.mark.slow
 def test_fd_stencil_does_not_switch_extreme_sample(fd):
     assert fd["switches"] == []
 
 
+@pytest.mark.slow
 def test_derivatives_match_finite_differences(fd):
     e_ad = elasticity(fd["J_ad"], fd["x0"], fd["value"])
     e_fd = elasticity(fd["J_fd"], fd["x0"], fd["value"])
@@ -354,6 +360,7 @@ def test_derivatives_match_finite_differences(fd):
     assert e_ad[i, j] == pytest.approx(-1.0, abs=0.01)
 
 
+@pytest.mark.slow
 def test_implicit_derivative_matches_fd_of_same_function(fd):
     """The same check against FD of metric_function itself (isolates CasADi's
     implicit-function derivative through the rootfinder from the definitions)."""
@@ -362,6 +369,7 @@ def test_implicit_derivative_matches_fd_of_same_function(fd):
     assert np.all(np.abs(e_ad - e_fd) <= FD_RTOL * np.maximum(np.abs(e_fd), E_FLOOR))
 
 
+@pytest.mark.slow
 def test_nlp_reduced_gradient_matches_metric_function(engine, setup, fd):
     """The NLP's own functions (full space: design s, collocation unknowns, lifted
     partial sums) give the same reduced gradient as metric_function.
@@ -448,6 +456,7 @@ def balance_case(overrides: dict):
         F_opt=result.metrics_optimum[0]["transmitted_force_order_1"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("formulation", ["paper", "consistent"])
 def test_counterweight_recovers_balancing_rule_idealised(formulation):
     """Crank speed constant (huge flywheel), no friction, no gas: the only first-order
@@ -470,6 +479,7 @@ def test_counterweight_recovers_balancing_rule_idealised(formulation):
     assert c["F_opt"] <= c["F_m0"]
 
 
+@pytest.mark.slow
 def test_counterweight_on_full_engine_within_derived_bound():
     """With gas, friction and the 4.2 % speed fluctuation (paper formulation) the
     optimum is m_u = 0.70334 kg, 0.48 % above m_p R / R_u. The order-1 force at

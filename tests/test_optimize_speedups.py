@@ -28,6 +28,7 @@ def _derivatives(problem: DesignProblem, x: np.ndarray, lam: np.ndarray):
     return J, np.triu(H)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("overrides,speeds", [
     ({}, [3000.0]),
     ({"model.formulation": "consistent"}, [1200.0, 3000.0]),
@@ -49,6 +50,7 @@ def test_structured_equals_generic(overrides, speeds):
     assert np.max(np.abs(Hf - Hs)) <= 1e-9 * np.max(np.abs(Hs))
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(shutil.which("gcc") is None and shutil.which("cc") is None,
                     reason="no C compiler")
 def test_compiled_equals_interpreted(tmp_path, monkeypatch):

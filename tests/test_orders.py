@@ -78,6 +78,7 @@ def _assert_same_spectrum(row_values, reference):
     np.testing.assert_allclose(row_values, reference, rtol=RTOL_MAP, atol=RTOL_MAP * scale)
 
 
+@pytest.mark.slow
 def test_map_row_equals_spectrum_of_direct_solve(force_map, direct):
     table, sols = force_map
     assert list(table["speed_rpm"]) == SPEEDS and table["converged"].all()
@@ -156,6 +157,7 @@ def _run(*args):
     return runner.invoke(main, ["orders", *args])
 
 
+@pytest.mark.slow
 def test_cli_writes_csv_and_png(tmp_path, direct):
     out, png = tmp_path / "orders.csv", tmp_path / "waterfall.png"
     result = _run("--speed-rpm", "1000:3000:3", "--intervals", str(INTERVALS),
@@ -171,6 +173,7 @@ def test_cli_writes_csv_and_png(tmp_path, direct):
     assert png.stat().st_size > 20_000 and png.read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_cli_unconverged_speed_exit_1_after_writing(tmp_path):
     out = tmp_path / "orders.csv"
     result = _run("--speed-rpm", "30,3000", "--intervals", str(INTERVALS), "--quantity",

@@ -100,6 +100,7 @@ def shooting3000(model, sol3000):
 
 
 # -- 1. three methods agree --------------------------------------------------------------
+@pytest.mark.slow
 def test_collocation_and_shooting_agree(model, solver, sol3000, shooting3000):
     """Mount forces over the cycle and the load torque agree at 3000 r/min.
 
@@ -138,6 +139,7 @@ def test_collocation_and_shooting_agree(model, solver, sol3000, shooting3000):
         assert a[key] == pytest.approx(b[key], rel=1e-4), key
 
 
+@pytest.mark.slow
 def test_transient_settles_onto_collocation_orbit(model, solver, sol3000):
     """A plain CVODES run with collocation's load torque settles onto its orbit.
 
@@ -271,6 +273,7 @@ def smooth_model():
     return build_model(load_engine(None, SMOOTH))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scheme", ["radau", "legendre"])
 def test_mesh_convergence_order(smooth_model, scheme):
     """Smooth engine (dry friction off): the theoretical orders.
@@ -284,6 +287,7 @@ def test_mesh_convergence_order(smooth_model, scheme):
     assert err["load"][-1] < 1e-6 and err["force"][-1] < 1e-4
 
 
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "dry friction: sgn(piston speed) (tanh over 1 mm/s, ~1e-4 rad of crank angle) "
     "jumps at every TDC/BDC and |side force| has kinks, so the right-hand side is not "
@@ -430,6 +434,7 @@ def test_speed_and_load_points_consistent(solver, sol3000):
 
 
 # -- 7. continuation over speed ------------------------------------------------------------
+@pytest.mark.slow
 def test_continuation_over_speed_figure8_trend(solver):
     """800..5000 r/min: all converge; load torque and speed fluctuation fall with speed.
 

@@ -20,6 +20,7 @@ def result(tmp_path_factory):
     return mod.main(tmp_path_factory.mktemp("cw"), quick=True)
 
 
+@pytest.mark.slow
 def test_files_written(result):
     out = result["out_dir"]
     for name in ("sweep.csv", "sweep_paper.csv", "optima.csv", "summary.json",
@@ -27,6 +28,7 @@ def test_files_written(result):
         assert (out / name).stat().st_size > 0, name
 
 
+@pytest.mark.slow
 def test_tradeoff_shape_and_optima(result):
     t = result["table"]
     assert t["converged"].all() and len(t) == 6

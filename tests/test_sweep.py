@@ -69,6 +69,7 @@ def data_lines(path: Path) -> int:
 
 
 # -- (a) resume ----------------------------------------------------------------------------
+@pytest.mark.slow
 def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path, reference):
     """SIGKILL mid-chunk, plus a torn last line, then the same command to completion."""
     out = tmp_path / "sweep.csv"
@@ -91,6 +92,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path, reference):
     assert final["point"].is_unique
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
 def test_crashed_sweep_resumes_without_duplicates(tmp_path, reference, monkeypatch,
                                                   suffix):
@@ -117,6 +119,7 @@ def test_crashed_sweep_resumes_without_duplicates(tmp_path, reference, monkeypat
     assert_same_table(read_table(out), reference)
 
 
+@pytest.mark.slow
 def test_a_different_plan_is_refused_not_mixed(tmp_path, reference):
     out = tmp_path / "sweep.csv"
     out.write_text("point\n")
@@ -132,6 +135,7 @@ def test_a_different_plan_is_refused_not_mixed(tmp_path, reference):
 
 
 # -- (b) runners -----------------------------------------------------------------------
+@pytest.mark.slow
 def test_jobs_and_dask_give_the_serial_table(reference, tmp_path):
     parallel = sweep(None, VARY, speeds_rpm=[3000], jobs=2, log=["mounts.k"])
     assert parallel.attrs["sweep"]["runner"] == "processes (2)"
@@ -180,6 +184,7 @@ def test_bad_sweeps_are_one_line_errors_with_status_2(tmp_path, args, expected):
     assert not out.exists(), "nothing is written before the plan is valid"
 
 
+@pytest.mark.slow
 def test_bad_out_extension_and_plot_columns(tmp_path, reference):
     res = CliRunner().invoke(main, [*CLI_ARGS, "--out", str(tmp_path / "x.txt")])
     assert res.exit_code == 2 and "must end with .csv or .parquet" in res.output
@@ -206,6 +211,7 @@ def test_unconverged_point_is_a_row_with_empty_metrics(tmp_path):
 
 
 # -- (e) agreement with a direct solve ------------------------------------------------------
+@pytest.mark.slow
 def test_sweep_metrics_equal_a_direct_periodic_solve(reference):
     row = reference.iloc[8]  # last of its chunk: reached by two warm starts
     sol = solve_periodic(None, speed_rpm=3000, overrides={
@@ -240,6 +246,7 @@ def test_plan_points_chunks_and_sampling():
     assert "mounts.k_b" in unset.engine.numeric_keys()
 
 
+@pytest.mark.slow
 def test_plot_contour_and_lines(tmp_path, reference):
     table = tmp_path / "ref.csv"
     reference.to_csv(table, index=False)

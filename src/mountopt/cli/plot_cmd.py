@@ -134,7 +134,7 @@ def parse_where(text: str) -> tuple[str, float]:
 @click.option("--out", default=None, type=plot_path(), metavar="FILE.png",
               help="Image to write (default: TABLE with the extension .png).")
 def plot_cmd(table, x, y, z, wheres, out):
-    """Plot a sweep table: contour over --x and --y, or lines against --x."""
+    """Plot a sweep table (contour over --x and --y, or lines against --x) or a front."""
     path = Path(table)
     out_path = Path(out) if out else path.with_suffix(".png")
     if not out:
