@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -84,6 +86,7 @@ def solved(tmp_path_factory):
     return json.loads(result.stdout), recorded, out, plot
 
 
+@pytest.mark.slow
 def test_json_keys_and_values(solved):
     data, _, _, _ = solved
     assert JSON_KEYS <= set(data)
@@ -111,6 +114,7 @@ def test_json_keys_and_values(solved):
                if isinstance(v, float))
 
 
+@pytest.mark.slow
 def test_multistart_spread(solved):
     data, recorded, _, _ = solved
     starts = data["starts"]
@@ -127,6 +131,7 @@ def test_multistart_spread(solved):
         table.stdout)
 
 
+@pytest.mark.slow
 def test_readable_table(solved):
     data, recorded, _, _ = solved
     result = run_replaying(recorded, *SOLVED_ARGS)
@@ -152,6 +157,7 @@ def test_readable_table(solved):
     assert "|static roll| <= 0.01 rad" in active and "damping ratio roll >= 0.05" in active
 
 
+@pytest.mark.slow
 def test_out_engine_file_runs_in_periodic(solved):
     data, _, out, _ = solved
     engine = load_engine(out)
@@ -172,12 +178,14 @@ def test_out_engine_file_runs_in_periodic(solved):
         data["metrics_optimum"][0]["transmitted_force_amplitude_N"], rel=1e-8)
 
 
+@pytest.mark.slow
 def test_plot_is_png(solved):
     _, _, _, plot = solved
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and plot.stat().st_size > 10000
 
 
 # -- infeasible and malformed requests ---------------------------------------------------
+@pytest.mark.slow
 def test_unreachable_fluctuation_limit_is_reported_not_faked(tmp_path):
     """The largest flywheel allowed (0.5 kg m^2) still leaves ~0.7 % fluctuation, so a
     0.1 % limit is infeasible: IPOPT says so, the CLI exits 1 with one line and
@@ -223,3 +231,38 @@ def test_bad_requests_exit_2_with_one_line(args, words):
     msg = assert_one_line_error(run(*args), 2)
     for word in words:
         assert word in msg, msg
+
+
+# -- the numbers the docs quote -----------------------------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _quoted_block(path: Path, first: str) -> list[str]:
+    """The lines of the fenced block of ``path`` whose first line starts with ``first``."""
+    text = path.read_text()
+    start = text.index("```\n" + first) + 4
+    return text[start:text.index("```", start)].rstrip("\n").splitlines()
+
+
+def _without_time(line: str) -> str:
+    return re.sub(r", [0-9.]+ s$", ", T s", line)
+
+
+@pytest.mark.slow
+def test_docs_quote_the_default_run():
+    """README and docs/optimize.md section 6 print `mountopt optimize`'s output: every
+    line they show (README: a selection, '...' for the rest) is the command's, the
+    solve time aside (timings are not asserted; benchmarks/optimize.py measures them)."""
+    result = run()
+    assert result.exit_code == 0, result.output
+    output = [_without_time(x) for x in result.stdout.rstrip("\n").splitlines()]
+    docs = [_without_time(x) for x in _quoted_block(ROOT / "docs" / "optimize.md",
+                                                     "target min-mount-force")]
+    assert docs == output
+    readme = [_without_time(x) for x in _quoted_block(ROOT / "README.md",
+                                                      "target min-mount-force")]
+    shown = [x for x in readme if x != "..."]
+    assert len(shown) >= 5 and all(x in output for x in shown)
+    iterations = re.search(r"(\d+) iterations", output[0]).group(1)
+    assert f"{iterations} IPOPT iterations" in (ROOT / "docs" / "optimize.md").read_text()
+    assert f"IPOPT takes {iterations} iterations" in (ROOT / "README.md").read_text()

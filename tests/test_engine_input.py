@@ -7,7 +7,9 @@ checks hold for values given in an engine file and for ``--set`` overrides.
 
 from __future__ import annotations
 
+import json
 import math
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -17,7 +19,14 @@ import tomli_w
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import EngineError, load_engine, parse_assignment
+from mountopt.engine import (
+    _SECTION_CLASSES,
+    EngineError,
+    GasTrace,
+    load_engine,
+    parse_assignment,
+)
+from mountopt.schema import range_of, unit_of
 
 
 def run_cli(*args: str):
@@ -55,9 +64,9 @@ BAD_SETS = {
     "unknown key": ("mounts.kk=1", ["mounts.kk", "unknown key", "k, c, spacing"]),
     "unknown section": ("mountz.k=1", ["mountz", "unknown section", "mounts", "geometry"]),
     "negative mass": ("masses.block_mass=-1",
-                      ["masses.block_mass", "-1", "greater than 0"]),
-    "negative stiffness": ("mounts.k=-5", ["mounts.k", "-5", "greater than 0"]),
-    "negative damping": ("mounts.c=-1", ["mounts.c", "-1", "greater than or equal to 0"]),
+                      ["masses.block_mass", "-1", "> 0 and <= 1e+10 kg"]),
+    "negative stiffness": ("mounts.k=-5", ["mounts.k", "-5", "> 0 and <= 1e+12 N/m"]),
+    "negative damping": ("mounts.c=-1", ["mounts.c", "-1", ">= 0 and <= 1e+08"]),
     "conrod shorter than crank": (
         "geometry.conrod_length=0.01",
         ["geometry.conrod_length", "0.01", "greater than geometry.crank_radius"]),
@@ -74,11 +83,11 @@ BAD_SETS = {
         ["geometry.firing_interval", "1.0", "geometry.crank_pin_angle", "modulo 2 pi"]),
     "above upper bound": (
         "model.side_force_iterations=30",
-        ["model.side_force_iterations", "30", "less than or equal to 20"]),
+        ["model.side_force_iterations", "30", "<= 20"]),
     "non-integer count": ("model.side_force_iterations=2.5",
                           ["model.side_force_iterations", "2.5", "integer"]),
     "angle out of range": ("counterweights.angle=20.0",
-                           ["counterweights.angle", "20.0", "less than or equal to"]),
+                           ["counterweights.angle", "20.0", "<= 12.5664", "rad"]),
     "bad formulation": ("model.formulation=xyz",
                         ["model.formulation", "xyz", "'paper' or 'consistent'"]),
     "missing equals sign": ("mounts.k", ["mounts.k", "section.key=value"]),
@@ -132,9 +141,9 @@ BAD_FILES = {
     "unknown section": (lambda d: {**d, "mountz": {"k": 1.0}},
                         ["mountz", "unknown section", "mounts"]),
     "negative mass": (lambda d: _set(d, "masses.block_mass", -1.0),
-                      ["masses.block_mass", "-1.0", "greater than 0"]),
+                      ["masses.block_mass", "-1.0", "> 0"]),
     "negative stiffness": (lambda d: _set(d, "mounts.k", -5.0),
-                           ["mounts.k", "-5.0", "greater than 0"]),
+                           ["mounts.k", "-5.0", "> 0"]),
     "conrod shorter than crank": (
         lambda d: _set(d, "geometry.conrod_length", 0.01),
         ["geometry.conrod_length", "0.01", "greater than geometry.crank_radius"]),
@@ -210,7 +219,8 @@ def test_invalid_toml_syntax(tmp_path):
 
 def test_error_messages_are_engine_errors_for_library_users(tmp_path):
     """The library raises EngineError (a ValueError) with the same one-line message."""
-    with pytest.raises(EngineError, match=r"^mounts\.k = -5: .*greater than 0$"):
+    with pytest.raises(EngineError,
+                       match=r"^mounts\.k = -5: outside the plausible range > 0 and <= 1e\+12 N/m"):
         load_engine(None, {"mounts.k": -5})
     with pytest.raises(EngineError, match="unknown key"):
         load_engine(None, {"mounts.kk": 1.0})
@@ -231,3 +241,73 @@ def test_model_params_validates_like_set():
         m.params({"mounts.stiffness": 1.0})
     # Opting out (values validated elsewhere) skips the check.
     assert m.params({"mounts.k": -1.0}, validate=False)[m.param_index("mounts.k")] == -1.0
+
+
+# -- docs/engine_format.md agrees with the schema ----------------------------------------
+DOC = Path(__file__).resolve().parents[1] / "docs" / "engine_format.md"
+
+
+def doc_tables() -> dict[str, list[dict[str, str]]]:
+    """``{section: [row as {column: cell}]}`` of the key tables of engine_format.md."""
+    tables: dict[str, list[dict[str, str]]] = {}
+    section, header = None, None
+    for line in DOC.read_text().splitlines():
+        m = re.match(r"^##+ .*`\[\[?([a-z.]+)\]\]?`", line)
+        if m:
+            section, header = m.group(1), None
+        elif line.startswith("| Key |"):
+            header = [c.strip() for c in line.strip().strip("|").split("|")]
+        elif header and section and line.startswith("| `"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            tables.setdefault(section, []).append(dict(zip(header, cells, strict=True)))
+    return tables
+
+
+def test_docs_tables_list_every_key_with_the_schemas_unit_range_and_default():
+    tables = doc_tables()
+    sections = {s: cls.model_fields for s, cls in _SECTION_CLASSES.items()}
+    sections["gas.traces"] = GasTrace.model_fields
+    assert set(tables) == set(sections)
+    for section, fields in sections.items():
+        documented = {}
+        for row in tables[section]:
+            for key in re.findall(r"`([a-z_]+)`", row["Key"]):
+                documented[key] = row
+        assert set(documented) == set(fields), section
+        for key, row in documented.items():
+            f, where = fields[key], f"{section}.{key}"
+            if "Unit" in row:
+                assert row["Unit"] == unit_of(f), where
+            if range_of(f):
+                assert f"`{range_of(f)}`" in row["Allowed"], (where, row["Allowed"])
+            default = row["Default"]
+            if f.is_required():
+                assert default == "required", where
+            elif f.default is None:
+                assert default.startswith(("unset", "-")), (where, default)
+            elif isinstance(f.default, bool):
+                assert default == f"`{str(f.default).lower()}`", where
+            elif isinstance(f.default, str):
+                assert default == f"`{json.dumps(f.default)}`", where
+            else:
+                shown = default.strip("`")
+                value = math.pi if shown == "pi" else float(shown)
+                assert value == f.default, (where, default)
+
+
+def test_the_engine_description_does_not_import_the_model():
+    """Layering: engine.py (and the schema) describe data; the model builds on them
+    (GasTable.from_engine(engine.gas_grid())), never the other way round."""
+    import ast
+
+    src = Path(__file__).resolve().parents[1] / "src" / "mountopt"
+    for name in ("engine.py", "schema.py"):
+        tree = ast.parse((src / name).read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom):
+                module = "." * node.level + (node.module or "")
+                assert not module.lstrip(".").startswith("model"), (name, module)
+                assert "casadi" not in module, (name, module)
+            elif isinstance(node, ast.Import):
+                for alias in node.names:
+                    assert not alias.name.startswith(("mountopt.model", "casadi")), name
