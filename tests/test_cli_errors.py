@@ -151,13 +151,13 @@ def test_metric_names_without_a_solve_are_those_of_compute_metrics(lateral):
     """The CLI refuses unknown metric names before solving, from a list that must be
     exactly the keys compute_metrics returns (a real solve here)."""
     import mountopt
-    from mountopt.cli.common import metric_names
-    from mountopt.metrics import compute_metrics
+    from mountopt.cli.common import optimiser_metrics
+    from mountopt.engine import load_engine
+    from mountopt.metrics import STATUS_FIELDS, compute_metrics
 
     sol = mountopt.solve_periodic(speed_rpm=3000, overrides={"model.lateral": lateral},
                                   n_intervals=30)
-    keys = set(compute_metrics(sol.require_converged())) - {"converged", "message",
-                                                            "method"}
-    names = metric_names(lateral)
+    keys = set(compute_metrics(sol.require_converged())) - set(STATUS_FIELDS)
+    names = optimiser_metrics(load_engine(None, {"model.lateral": lateral}))
     assert len(names) == len(set(names))
     assert set(names) == keys

@@ -286,43 +286,25 @@ def echo_json(data: dict) -> None:
 
 
 # -- metric names (docs/metrics.md), without a solve ----------------------------------
-def metric_names(lateral: bool = False) -> list[str]:
-    """Every key of :func:`mountopt.metrics.compute_metrics` (besides ``converged``,
-    ``message``, ``method``) for a 3-DOF or lateral (4-DOF) model."""
-    from ..metrics import ORDERS, force_signals, spectrum_signals
+def engine_metrics(engine: Engine) -> dict:
+    """The registry's metrics of ``engine``'s model (:mod:`mountopt.metrics`), known
+    without a solve: what targets, constraints and objectives may name."""
+    from ..metrics import metrics_for
+    from ..model import engine_signals
 
-    names = ["load_torque_Nm", "mean_speed_rad_s", "mean_speed_rpm", "mean_power_W",
-             "friction_loss_W", "speed_fluctuation", "crank_speed_min_rad_s",
-             "crank_speed_max_rad_s", "roll_mean_rad", "roll_amplitude_rad", "bounce_mean_m",
-             "bounce_amplitude_m", "top_lateral_amplitude_m", "top_vertical_amplitude_m",
-             "top_displacement_amplitude_m"]
-    for sig in force_signals(lateral):
-        names += [f"{sig}_{s}_N" for s in ("mean", "amplitude", "peak_to_peak", "rms",
-                                           "peak")]
-    names.append("max_mount_force_amplitude_N")
-    if lateral:
-        names += ["lateral_mean_m", "lateral_amplitude_m", "transmitted_force_vector_rms_N",
-                  "transmitted_force_vector_amplitude_N"]
-    names += ["crank_torque_min_Nm", "crank_torque_max_Nm", "crank_torque_range_Nm"]
-    for sig in spectrum_signals(lateral):
-        names += [f"{sig}_order_{o:g}" for o in ORDERS]
-    return names
-
-
-#: Metrics of compute_metrics the optimiser's NLP does not express (docs/optimize.md).
-NOT_IN_OPTIMISER = ("mean_speed_rpm", "crank_speed_min_rad_s", "crank_speed_max_rad_s",
-                    "crank_torque_min_Nm")
+    signals, vectors = engine_signals(engine)
+    return metrics_for(signals, vectors)
 
 
 def optimiser_metrics(engine: Engine) -> list[str]:
     """Metric names an optimisation target or constraint may use for this engine."""
-    return [n for n in metric_names(engine.model.lateral) if n not in NOT_IN_OPTIMISER]
+    return list(engine_metrics(engine))
 
 
-def upper_bound_only(name: str) -> bool:
+def upper_bound_only(name: str, engine: Engine) -> bool:
     """Metrics the NLP writes as epigraphs (max/min): minimised or bounded above only."""
-    return ("_amplitude" in name or "_peak" in name or name in (
-        "speed_fluctuation", "crank_torque_range_Nm", "crank_torque_max_Nm"))
+    metric = engine_metrics(engine).get(name)
+    return metric is not None and metric.bound == "upper"
 
 
 def check_metric(name: str, allowed: list[str], option: str, text: str | None = None
@@ -370,7 +352,7 @@ def optimization_options(f: Callable) -> Callable:
         click.option("--free", default=None, metavar="NAME[,NAME...]",
                      help="Design variables: aliases k,c,k_a,c_a,k_b,c_b,cw_mass,cw_angle,"
                           "flywheel,spacing,k_lat,c_lat,height or engine keys "
-                          f"[default: {_show(d('free'))}]."),
+                          "[default: flywheel for min-speed-fluctuation, k,c otherwise]."),
         click.option("--bound", "bounds", multiple=True, metavar="KEY=LO:HI",
                      help="Bounds of a free variable (repeatable), inside the key's "
                           "plausible range (docs/engine_format.md)."),
@@ -434,7 +416,8 @@ def _limit(text: str | None, option: str, name: str, hi: float, baseline: bool =
     return value
 
 
-def parse_constraint(text: str, allowed: list[str]) -> tuple[str, str, float]:
+def parse_constraint(text: str, allowed: list[str], engine: Engine
+                     ) -> tuple[str, str, float]:
     """``NAME<=VALUE`` or ``NAME>=VALUE`` with a known metric and a finite value."""
     m = re.fullmatch(r"\s*([\w.]+)\s*(<=|>=)\s*(\S+)\s*", text)
     if not m:
@@ -448,7 +431,7 @@ def parse_constraint(text: str, allowed: list[str]) -> tuple[str, str, float]:
         raise MountoptInputError(f"--constraint {text}: {raw!r} is not a number") from None
     if not math.isfinite(value):
         raise MountoptInputError(f"--constraint {text}: the value must be a finite number")
-    if sense == ">=" and upper_bound_only(name):
+    if sense == ">=" and upper_bound_only(name, engine):
         raise MountoptInputError(f"--constraint {text}: {name} is a max/min metric; it can "
                                  "only be bounded above (<=)")
     return name, sense, value
@@ -533,7 +516,7 @@ def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
 
     allowed = optimiser_metrics(engine)
     o = options
-    free = _spec_default("free") if o["free"] is None else o["free"].split(",")
+    free = None if o["free"] is None else o["free"].split(",")
     bounds = dict(parse_bound(b, engine) for b in o["bounds"])
     zeta = _spec_default("damping_ratio")
     if o["damping_ratio"] is not None:
@@ -548,7 +531,7 @@ def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
         "max_static_bounce": _limit(o["max_static_bounce"], "--max-static-bounce",
                                     "max_static_bounce", 1.0),
         "damping_ratio": zeta,
-        "constraints": [parse_constraint(c, allowed) for c in o["constraints"]],
+        "constraints": [parse_constraint(c, allowed, engine) for c in o["constraints"]],
         "jit": bool(o["jit"]),
     }
     for name in ("force_metric", "aggregate", "isolation"):
@@ -559,7 +542,7 @@ def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
     spec = OptimizationSpec(**values, **extra)
     with input_errors():  # pure checks of the library, no solve
         objective_terms(spec)
-        resolve_free(spec.free, engine, spec.bounds)
+        resolve_free(spec.free_names, engine, spec.bounds)
     return spec
 
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import click
 
 from ..errors import MountoptInputError
-from ..pareto import OBJECTIVE_ALIASES, objective_metric, pareto_front
+from ..metrics import OBJECTIVE_ALIASES, objective_metric
+from ..pareto import pareto_front
 from ..pressure import warn_outside_traces
 from . import main
 from .common import (

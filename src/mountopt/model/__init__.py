@@ -9,7 +9,8 @@ from .system import (
     STATE_NAMES,
     EngineModel,
     build_model,
+    engine_signals,
 )
 
 __all__ = ["FORMULATIONS", "LATERAL_OUTPUTS", "LATERAL_STATE_NAMES", "OUTPUTS",
-           "STATE_COLUMNS", "STATE_NAMES", "EngineModel", "build_model"]
+           "STATE_COLUMNS", "STATE_NAMES", "EngineModel", "build_model", "engine_signals"]

@@ -150,6 +150,14 @@ class EngineModel:
                 + ", ".join(self.param_keys)) from None
 
 
+def engine_signals(engine: Engine) -> tuple[list[Signal], list[Vector]]:
+    """The signals (states after the crank angle, then outputs) and vectors the model
+    of ``engine`` publishes, without building it (what metric names and table columns
+    are known from)."""
+    states, outputs, vectors = planar_signals(engine.model.lateral)
+    return [*states, *outputs], vectors
+
+
 def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     """Build the CasADi model of ``engine`` (formulation from ``model.formulation``).
 
