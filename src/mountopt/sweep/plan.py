@@ -13,6 +13,11 @@ Point order (the ``point`` column): speed is the outermost dimension, then the
 key (along the speed when nothing is varied), split into pieces of at most
 :data:`MAX_CHUNK` points. A Latin hypercube sample is ordered, at each speed, along a
 greedy nearest-neighbour path through the sample, then cut into pieces the same way.
+
+Size: a plan of more than :data:`MAX_POINTS` points is refused (a typo such as
+``--speed-rpm 800:5000:1000000`` would otherwise run for days) unless
+``allow_large=True`` (``--allow-large``), which allows up to
+:data:`HARD_MAX_POINTS`. The count is checked before any value is made.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..engine import NUMERIC_SECTIONS, Engine, EngineError, engine_to_toml, load_engine
+from ..errors import MountoptInputError
 from ..grids import parse_values
 from ..metrics import compute_metrics
 from ..periodic.collocation import (
@@ -40,6 +46,11 @@ from ..periodic.collocation import (
 
 #: Longest chunk (points solved in sequence by one worker).
 MAX_CHUNK = 25
+#: Largest plan without ``allow_large`` (``--allow-large``): about 25 min on 2 cores
+#: with the JIT (benchmarks/sweep.py: ~65 points/s with --jobs 2), hours without.
+MAX_POINTS = 100_000
+#: Largest plan at all: its sidecar (every point's values) is ~0.5 GB here.
+HARD_MAX_POINTS = 10_000_000
 #: Columns before the metric columns, after the input columns.
 STATUS_COLUMNS = ("converged", "message", "iterations", "solve_time_s")
 #: Plan format version, stored in the sidecar ``<out>.plan.json``.
@@ -177,25 +188,26 @@ def parse_sample(text: str | None, seed: int | None) -> tuple[str, int, int] | N
     """``--sample`` text (``full`` or ``lhs:N``) as ``None`` or ``("lhs", N, seed)``."""
     if text is None or text.strip() in ("", "full", "grid"):
         if seed is not None:
-            raise ValueError("--seed: only with --sample lhs:N")
+            raise MountoptInputError("--seed: only with --sample lhs:N")
         return None
     kind, _, count = text.strip().partition(":")
     if kind != "lhs":
-        raise ValueError(f"--sample = {text!r}: must be 'full' or 'lhs:N', e.g. lhs:200")
+        raise MountoptInputError(f"--sample = {text!r}: must be 'full' or 'lhs:N', e.g. lhs:200")
     try:
         n = int(count)
     except ValueError:
-        raise ValueError(f"--sample = {text!r}: N must be a whole number >= 1, "
+        raise MountoptInputError(f"--sample = {text!r}: N must be a whole number >= 1, "
                          "e.g. lhs:200") from None
     if n < 1:
-        raise ValueError(f"--sample = {text!r}: N must be >= 1")
+        raise MountoptInputError(f"--sample = {text!r}: N must be >= 1")
     return ("lhs", n, 0 if seed is None else int(seed))
 
 
 def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | str],
               speeds_rpm: Sequence[float] | np.ndarray | None = None,
               sample: tuple[str, int, int] | None = None,
-              log: Sequence[str] = (), spectra: bool = False) -> SweepPlan:
+              log: Sequence[str] = (), spectra: bool = False,
+              allow_large: bool = False, progress: bool = False) -> SweepPlan:
     """Validate a sweep and fix its points and chunks.
 
     Parameters
@@ -215,39 +227,54 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
         Keys whose grid text is logarithmic (and sampled log-uniformly with ``lhs``).
     spectra
         Add the engine-order spectra to the metric columns.
+    allow_large
+        Allow up to :data:`HARD_MAX_POINTS` points instead of :data:`MAX_POINTS`.
+    progress
+        Show a progress bar while a large plan's values are checked (about 0.4 ms
+        per distinct value or combination).
 
     Raises
     ------
-    EngineError, ValueError
-        One line naming the key or option: unknown or non-numeric key, bad grid, or a
-        value (combination) the engine rejects, e.g. a negative stiffness.
+    MountoptInputError
+        One line naming the key or option: unknown or non-numeric key, bad grid, too
+        many points, or a value (combination) the engine rejects, e.g. a negative
+        stiffness (:class:`~mountopt.engine.EngineError`).
     """
+    limit = point_limit(allow_large)
+    over = _over(allow_large)
     log = list(log)
     for key in log:
         check_key(key, "--log")
         if key not in vary:
-            raise ValueError(f"--log {key}: not one of the --vary keys")
+            raise MountoptInputError(f"--log {key}: not one of the --vary keys")
     keys, grids = [], []
     for key, spec in vary.items():
         check_key(key)
         if isinstance(spec, str):
-            vals = parse_values(spec, f"--vary {key}", log=key in log)
+            vals = parse_values(spec, f"--vary {key}", log=key in log, max_count=limit,
+                                over=over)
         else:
             vals = np.asarray(spec, dtype=float).ravel()
             if vals.size == 0:
-                raise ValueError(f"--vary {key}: no values")
+                raise MountoptInputError(f"--vary {key}: no values")
             if not np.all(np.isfinite(vals)):
-                raise ValueError(f"--vary {key}: every value must be a finite number")
+                raise MountoptInputError(f"--vary {key}: every value must be a finite number")
         keys.append(key)
         grids.append(vals)
     if speeds_rpm is None:
         speeds = np.array([float(engine.operation.speed_rpm)])
     elif isinstance(speeds_rpm, str):
-        speeds = parse_values(speeds_rpm, "--speed-rpm", positive=True)
+        speeds = parse_values(speeds_rpm, "--speed-rpm", positive=True, max_count=limit,
+                              over=over)
     else:
         speeds = np.asarray(speeds_rpm, dtype=float).ravel()
     if speeds.size == 0 or not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
-        raise ValueError("--speed-rpm: every speed must be a finite number > 0 r/min")
+        raise MountoptInputError("--speed-rpm: every speed must be a finite number > 0 r/min")
+    n_inner = math.prod(len(g) for g in grids) if sample is None else (
+        sample[1] if isinstance(sample, (tuple, list)) and len(sample) == 3
+        and isinstance(sample[1], (int, np.integer)) else 1)
+    check_size(n_inner * len(speeds), allow_large, [len(g) for g in grids], len(speeds),
+               sample is not None)
     base = _self_contained(engine, keys, grids)
     if sample is None:
         inner, inner_chunks = _full_factorial(grids)
@@ -256,14 +283,14 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
         if not (isinstance(sample, (tuple, list)) and len(sample) == 3
                 and sample[0] == "lhs" and isinstance(sample[1], (int, np.integer))
                 and sample[1] >= 1 and isinstance(sample[2], (int, np.integer))):
-            raise ValueError(f"sample = {sample!r}: must be None or ('lhs', N, seed) "
+            raise MountoptInputError(f"sample = {sample!r}: must be None or ('lhs', N, seed) "
                              "with whole numbers N >= 1 and seed")
         kind, n, seed = sample
         if not keys:
-            raise ValueError("--sample lhs: needs at least one --vary key")
+            raise MountoptInputError("--sample lhs: needs at least one --vary key")
         inner, inner_chunks = _latin_hypercube(grids, [k in log for k in keys], n, seed)
         sample_text = f"lhs:{n}:{seed}"
-    _validate_points(base, keys, inner)
+    _validate_points(base, keys, inner, progress)
     m = len(inner)
     values = np.tile(inner, (len(speeds), 1))
     point_speeds = np.repeat(speeds, m)
@@ -274,6 +301,31 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
     return SweepPlan(engine=base, engine_toml=engine_to_toml(base), keys=keys,
                      values=values, speeds_rpm=point_speeds, chunks=chunks,
                      sample=sample_text, spectra=bool(spectra), log_keys=log)
+
+
+def point_limit(allow_large: bool = False) -> int:
+    """Most points a plan may have (:data:`MAX_POINTS`, or with ``allow_large``
+    :data:`HARD_MAX_POINTS`)."""
+    return HARD_MAX_POINTS if allow_large else MAX_POINTS
+
+
+def _over(allow_large: bool) -> str:
+    return ("; split the sweep" if allow_large else
+            " (the limit of a sweep; --allow-large goes past it, to "
+            f"{HARD_MAX_POINTS:,} points)")
+
+
+def check_size(n_points: int, allow_large: bool = False, grid: Sequence[int] = (),
+               n_speeds: int = 1, sampled: bool = False) -> None:
+    """Refuse a plan of more than :func:`point_limit` points, naming its factors."""
+    limit = point_limit(allow_large)
+    if n_points <= limit:
+        return
+    dims = (["lhs sample"] if sampled else [str(n) for n in grid]) + (
+        [f"{n_speeds} speeds"] if n_speeds > 1 else [])
+    raise MountoptInputError(
+        f"sweep of {n_points:,} points ({' x '.join(dims) or '1'}) is more than "
+        f"{limit:,}{_over(allow_large)}")
 
 
 def _self_contained(engine: Engine, keys: list[str], grids: list[np.ndarray]) -> Engine:
@@ -292,22 +344,35 @@ def _self_contained(engine: Engine, keys: list[str], grids: list[np.ndarray]) ->
         return load_engine(path)
 
 
-def _validate_points(base: Engine, keys: list[str], inner: np.ndarray) -> None:
+#: Checks of plan values before a progress bar is worth showing.
+_CHECKS_SHOWN = 2000
+
+
+def _validate_points(base: Engine, keys: list[str], inner: np.ndarray,
+                     progress: bool = False) -> None:
     """Apply every point's values to the engine, so bad values fail before any solve."""
-    for j, key in enumerate(keys):  # each key alone first: the clearest message
-        for v in np.unique(inner[:, j]):
-            try:
-                base.with_values({key: float(v)})
-            except EngineError as err:
-                raise EngineError(f"--vary {key}: {err}") from None
-    if len(keys) > 1:
-        for row in np.unique(inner, axis=0):
+    from ..progress import progress_bar
+
+    singles = [np.unique(inner[:, j]) for j in range(len(keys))]
+    combos = np.unique(inner, axis=0) if len(keys) > 1 else np.zeros((0, len(keys)))
+    n_checks = sum(len(u) for u in singles) + len(combos)
+    with progress_bar(n_checks, "sweep: checking values", unit="value",
+                      enabled=progress and n_checks >= _CHECKS_SHOWN) as bar:
+        for key, values in zip(keys, singles, strict=True):  # each key alone first:
+            for v in values:                                 # the clearest message
+                try:
+                    base.with_values({key: float(v)})
+                except EngineError as err:
+                    raise EngineError(f"--vary {key}: {err}") from None
+                bar.update()
+        for row in combos:
             point = {k: float(v) for k, v in zip(keys, row, strict=True)}
             try:
                 base.with_values(point)
             except EngineError as err:
                 where = ", ".join(f"{k}={v:.6g}" for k, v in point.items())
                 raise EngineError(f"--vary: the point {where}: {err}") from None
+            bar.update()
 
 
 def _split(line: list[int]) -> list[list[int]]:
@@ -341,7 +406,7 @@ def _latin_hypercube(grids: list[np.ndarray], logs: list[bool], n: int, seed: in
     for j, (g, lg) in enumerate(zip(grids, logs, strict=True)):
         lo, hi = float(np.min(g)), float(np.max(g))
         if lg and lo <= 0:
-            raise ValueError(f"--log: a log-uniform sample needs values > 0, got {lo:g}")
+            raise MountoptInputError(f"--log: a log-uniform sample needs values > 0, got {lo:g}")
         if lg:
             values[:, j] = np.exp(np.log(lo) + unit[:, j] * (np.log(hi) - np.log(lo)))
         else:

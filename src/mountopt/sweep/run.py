@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -12,6 +11,8 @@ import numpy as np
 import pandas as pd
 
 from ..engine import Engine, load_engine
+from ..errors import MountoptInputError
+from ..progress import progress_bar
 from .plan import make_plan
 from .recorder import open_recorder
 from .runner import make_tasks, resolve_jit, run_dask, run_processes, run_serial
@@ -23,7 +24,8 @@ def sweep(engine: Engine | str | Path | None,
           sample: tuple[str, int, int] | None = None,
           jobs: int = 1, scheduler: Any = None, out: str | Path | None = None,
           progress: bool = False, *, log: Sequence[str] = (), spectra: bool = False,
-          jit: bool | str = "auto") -> pd.DataFrame:
+          jit: bool | str = "auto", retry_failed: bool = False,
+          allow_large: bool = False) -> pd.DataFrame:
     """Periodic steady states over a grid or sample of engine values, as a table.
 
     Parameters
@@ -46,16 +48,24 @@ def sweep(engine: Engine | str | Path | None,
         Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``.
     out
         ``.csv`` or ``.parquet`` file written row by row; an existing file of the
-        same plan is resumed (see :mod:`mountopt.sweep.recorder`).
+        same plan is resumed (see :mod:`mountopt.sweep.recorder`). The file is locked
+        for the run: a second sweep on it is refused.
     progress
-        Show a tqdm progress bar (rate, time left) on stderr.
+        Show a progress bar (rate, time left) on stderr, from before the first solve;
+        with the JIT, "compiling (first run, cached afterwards)" until the first row.
     log
         Keys whose grid text is logarithmic / sampled log-uniformly.
     spectra
         Also record the engine-order spectra of the forces and motions.
     jit
-        Compile the model in each worker: ``True``, ``False`` or ``"auto"`` (when the
-        sweep has at least :data:`mountopt.sweep.runner.JIT_MIN_POINTS` points).
+        Compile the model in each worker: ``True``/``"on"``, ``False``/``"off"`` or
+        ``"auto"`` (when the sweep has at least
+        :data:`mountopt.sweep.runner.JIT_MIN_POINTS` points).
+    retry_failed
+        On a resume, solve the unconverged points of the existing table again
+        (otherwise a recorded point, converged or not, is kept).
+    allow_large
+        Allow more than :data:`mountopt.sweep.plan.MAX_POINTS` points.
 
     Returns
     -------
@@ -64,34 +74,48 @@ def sweep(engine: Engine | str | Path | None,
         ``speed_rpm``), ``converged``, ``message``, ``iterations``, ``solve_time_s``
         and every metric of :func:`mountopt.metrics.compute_metrics` (missing for an
         unconverged point). ``df.attrs["sweep"]`` has the run's counts and timing.
+
+    Raises
+    ------
+    MountoptInputError
+        Bad input (one line): a key, grid, option, a plan above the size limit, an
+        ``out`` holding another plan or locked by another run.
+    KeyboardInterrupt
+        Ctrl-C: the rows finished so far are in ``out``; the same call resumes.
     """
     if not isinstance(engine, Engine):
         engine = load_engine(engine)
     if isinstance(jobs, bool) or not isinstance(jobs, (int, np.integer)) or jobs < 1:
-        raise ValueError(f"--jobs = {jobs!r}: must be a whole number >= 1")
+        raise MountoptInputError(f"--jobs = {jobs!r}: must be a whole number >= 1")
     if scheduler is not None and jobs != 1:
-        raise ValueError("--jobs and --scheduler: give one, not both (the cluster's "
-                         "workers are the jobs)")
-    plan = make_plan(engine, vary, speeds_rpm, sample=sample, log=log, spectra=spectra)
+        raise MountoptInputError("--jobs and --scheduler: give one, not both (the "
+                                 "cluster's workers are the jobs)")
+    plan = make_plan(engine, vary, speeds_rpm, sample=sample, log=log, spectra=spectra,
+                     allow_large=allow_large, progress=progress)
     use_jit = resolve_jit(jit, plan.n_points)
-    recorder = open_recorder(plan, out)
+    recorder = open_recorder(plan, out, retry_failed=retry_failed)  # writes the plan
     stats = {"points": plan.n_points, "skipped": recorder.skipped, "solved": 0,
-             "failed": 0, "jit": use_jit,
+             "failed": 0, "retried": recorder.retried, "jit": use_jit,
              "runner": "dask" if scheduler is not None else (
                  f"processes ({jobs})" if jobs > 1 else "serial")}
-    done = recorder.done_points
-    todo = [i for i, c in enumerate(plan.chunks) if not set(c) <= done]
-    tasks = make_tasks(plan, todo, use_jit)
-    from tqdm import tqdm
-
-    bar = tqdm(total=plan.n_points, initial=recorder.skipped, desc="sweep", unit="pt",
-               file=sys.stderr, disable=not progress, dynamic_ncols=True, smoothing=0.1)
+    try:
+        done = recorder.done_points
+        todo = [i for i, c in enumerate(plan.chunks) if not set(c) <= done]
+        tasks = make_tasks(plan, todo, use_jit)
+        bar = progress_bar(plan.n_points, "sweep", enabled=progress,
+                           initial=recorder.skipped, compiling=use_jit and bool(tasks))
+    except BaseException:
+        recorder.close()
+        raise
 
     def record(rows: list[dict], chunk_done: bool) -> None:
         new = recorder.add(rows, chunk_done)
         for r in new:
             stats["solved" if r["converged"] else "failed"] += 1
-        bar.update(len(new))
+        if new:
+            bar.update(len(new))
+            if stats["failed"]:
+                bar.note(f"{stats['failed']} not converged")
 
     t0 = time.perf_counter()
     try:
@@ -101,9 +125,11 @@ def sweep(engine: Engine | str | Path | None,
             run_processes(tasks, int(jobs), record)
         else:
             run_serial(tasks, record)
-    finally:
+    except BaseException:
         bar.close()
         recorder.close()
+        raise
+    bar.close()
     stats["elapsed_s"] = time.perf_counter() - t0
     new = stats["solved"] + stats["failed"]
     stats["points_per_s"] = new / stats["elapsed_s"] if stats["elapsed_s"] > 0 else 0.0

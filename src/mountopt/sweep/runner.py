@@ -5,8 +5,22 @@ point of the same chunk (the first point, and any point whose warm start fails, 
 the solver's own cold guess). Every worker builds the model and the collocation
 solver once per engine (a module-level cache keyed by the engine's TOML text and the
 JIT flag) and reuses them for every chunk it is given; only the parameter vector
-changes between points. All three runners call the same :func:`solve_chunk`, so
-they give the same rows.
+changes between points. All three runners call the same :func:`solve_points`, so
+they give the same rows, bit for bit:
+
+* every chunk is solved with one BLAS thread (:func:`threadpoolctl.threadpool_limits`).
+  The Newton solution does not depend on BLAS, but the interpolation of the node
+  values to the reporting samples is a dense matrix product, whose last bits depend
+  on how many threads OpenBLAS splits it over. A Dask worker runs with
+  ``OPENBLAS_NUM_THREADS=1`` (its nanny sets it), this process with one thread per
+  core, so without the pin a Dask table differed from the serial one by an ulp in a
+  few metrics.
+* Ctrl-C stops a run within one Newton iteration and records nothing for the point
+  being solved. CasADi turns an interrupt inside a solve into a ``RuntimeError``
+  ("KeyboardInterrupt"); :func:`_attempt` turns it back, so the interrupted point is
+  not taken for a solver failure.
+* Local worker processes ignore Ctrl-C (the parent stops them) and exit on their own
+  within a second of their parent's death, even a SIGKILL (:func:`_worker_init`).
 """
 
 from __future__ import annotations
@@ -18,13 +32,16 @@ import multiprocessing
 import multiprocessing.util
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
 from ..engine import Engine
+from ..errors import MountoptInputError
 from ..metrics import compute_metrics
 from ..model import EngineModel, build_model
 from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
@@ -43,6 +60,12 @@ MAX_CACHED_ENGINES = 4
 
 #: Called with finished rows and whether they complete their chunk.
 RecordFn = Callable[[list[dict], bool], None]
+
+#: Seconds between a worker's checks that its parent is alive.
+PARENT_POLL_S = 0.25
+
+#: ``--jit`` values, the same for every command.
+JIT_CHOICES = ("auto", "on", "off")
 
 
 @dataclass(frozen=True)
@@ -74,12 +97,16 @@ def make_tasks(plan: SweepPlan, chunks: Sequence[int], jit: bool) -> list[ChunkT
 
 
 def resolve_jit(jit: bool | str, n_points: int) -> bool:
-    """The JIT decision: ``True``/``False`` as given, ``"auto"`` by :data:`JIT_MIN_POINTS`."""
+    """The JIT decision: ``True``/``False`` (or ``"on"``/``"off"``) as given, ``"auto"``
+    when the run has at least :data:`JIT_MIN_POINTS` periodic solves."""
     if jit == "auto":
         return n_points >= JIT_MIN_POINTS
     if isinstance(jit, bool):
         return jit
-    raise ValueError(f"jit = {jit!r}: must be True, False or 'auto'")
+    if jit in ("on", "off"):
+        return jit == "on"
+    raise MountoptInputError(f"--jit = {jit!r}: must be one of {', '.join(JIT_CHOICES)} "
+                             "(or True/False)")
 
 
 # -- worker side ---------------------------------------------------------------------------
@@ -135,7 +162,17 @@ def cached_solver(engine: Engine, engine_toml: str, jit: bool
 
 
 def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
-    """Solve a chunk in order, yielding one table row per point as it finishes."""
+    """Solve a chunk in order, yielding one table row per point as it finishes.
+
+    With one BLAS thread (see the module docstring), whichever process runs it.
+    """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield from _solve_points(task)
+
+
+def _solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
     model, solver = cached_solver(task.engine, task.engine_toml, task.jit)
     columns = metric_columns(task.spectra, model.lateral)
     prev: PeriodicSolution | None = None
@@ -165,11 +202,14 @@ def _attempt(solver: CollocationSolver, op: OperatingPoint, p, warm
     """One solve: (solution or None, Newton iterations, seconds, one-line message).
 
     A solver exception becomes ``None`` with its text as the message, so one bad
-    point is a row saying why, not the end of the sweep.
+    point is a row saying why, not the end of the sweep; but an interrupt (Ctrl-C)
+    that CasADi reports as a ``RuntimeError`` is raised as the KeyboardInterrupt it is.
     """
     try:
         sol = solver.solve(op, params=p, warm=warm)
     except (RuntimeError, ValueError, ArithmeticError) as err:
+        if _INTERRUPTED.is_set() or "KeyboardInterrupt" in str(err):
+            raise KeyboardInterrupt from None
         return None, 0, 0.0, "solver error: " + " ".join(str(err).split())[:200]
     return sol, max(int(sol.iterations), 0), float(sol.solve_time), sol.message
 
@@ -179,27 +219,115 @@ def solve_chunk(task: ChunkTask) -> list[dict[str, Any]]:
     return list(solve_points(task))
 
 
+# -- interrupts and parent death -------------------------------------------------------
+#: Set by :func:`interrupt_guard`'s SIGINT handler: a Ctrl-C arrived during the run.
+_INTERRUPTED = threading.Event()
+
+
+@contextlib.contextmanager
+def interrupt_guard() -> Iterator[None]:
+    """Note every SIGINT during the run (then raise KeyboardInterrupt as usual), so an
+    interrupt that CasADi or the compiler turned into another error is still seen as
+    one. Only in the main thread (elsewhere signals cannot be handled)."""
+    _INTERRUPTED.clear()
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.getsignal(signal.SIGINT)
+    if previous is None or previous == signal.SIG_IGN:  # not ours to handle
+        yield
+        return
+
+    def on_sigint(signum, frame):
+        _INTERRUPTED.set()
+        if callable(previous) and previous is not on_sigint:
+            previous(signum, frame)
+        else:
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield
+    except Exception:
+        if _INTERRUPTED.is_set():  # e.g. the JIT compiler killed by the same Ctrl-C
+            raise KeyboardInterrupt from None
+        raise
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _worker_init(parent_pid: int) -> None:
+    """Set up a local worker process: ignore Ctrl-C (the parent stops the pool), clean
+    up on SIGTERM, and exit when the parent is gone.
+
+    A pool worker blocks on its task queue, whose write end it holds itself, so it
+    would never see the parent die; a daemon thread checks every
+    :data:`PARENT_POLL_S` s that the parent still exists and that this process has not
+    been re-parented (the forkserver between them exits with the parent).
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_now)
+    ppid = os.getppid()
+
+    def watch() -> None:
+        while True:
+            threading.Event().wait(PARENT_POLL_S)
+            if os.getppid() != ppid or not _alive(parent_pid):
+                _exit_now()
+
+    threading.Thread(target=watch, name="mountopt-parent-watch", daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, another user's (the pid was reused)
+        return False
+    return True
+
+
+def _exit_now(*_: Any) -> None:
+    """Leave at once (no queue flushing), removing this worker's JIT folders first."""
+    with contextlib.suppress(Exception):
+        while _JIT_DIRS:
+            shutil.rmtree(_JIT_DIRS.pop(), ignore_errors=True)
+    os._exit(1)
+
+
 # -- runners -----------------------------------------------------------------------------
 def run_serial(tasks: Sequence[ChunkTask], record: RecordFn) -> None:
     """Solve the chunks here, recording each row as it finishes."""
-    for task in tasks:
-        last = len(task.points) - 1
-        for i, row in enumerate(solve_points(task)):
-            record([row], i == last)
+    with interrupt_guard():
+        for task in tasks:
+            last = len(task.points) - 1
+            for i, row in enumerate(solve_points(task)):
+                record([row], i == last)
 
 
 def run_processes(tasks: Sequence[ChunkTask], jobs: int, record: RecordFn) -> None:
-    """Solve the chunks in ``jobs`` local worker processes, recording each chunk."""
+    """Solve the chunks in ``jobs`` local worker processes, recording each chunk.
+
+    On any exception here (Ctrl-C included) the workers are terminated at once, not
+    left to finish their chunks.
+    """
     ctx = multiprocessing.get_context("forkserver")
     ctx.set_forkserver_preload(["mountopt.sweep.runner"])
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init,
+                               initargs=(os.getpid(),))
     try:
-        pending = {pool.submit(solve_chunk, t) for t in tasks}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                record(fut.result(), True)
+        with interrupt_guard():
+            pending = {pool.submit(solve_chunk, t) for t in tasks}
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    record(fut.result(), True)
     except BaseException:
+        # ProcessPoolExecutor has no public way to stop running work (3.14 adds
+        # terminate_workers()); its process table is the one handle.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            with contextlib.suppress(Exception):
+                proc.terminate()
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
@@ -210,15 +338,16 @@ def run_dask(tasks: Sequence[ChunkTask], scheduler: Any, record: RecordFn) -> No
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
-        raise ValueError("--scheduler: needs dask[distributed] "
-                         "(pip install 'mountopt[dask]')") from None
+        raise MountoptInputError("--scheduler: needs dask[distributed] "
+                                 "(pip install 'mountopt[dask]')") from None
     own = not isinstance(scheduler, Client)
     if own:
         try:
             client = Client(scheduler, timeout="20s", set_as_default=False)
         except (OSError, TimeoutError, ValueError) as err:
             msg = " ".join(str(err).split())[:200]
-            raise ValueError(f"--scheduler {scheduler}: cannot connect ({msg})") from None
+            raise MountoptInputError(f"--scheduler {scheduler}: cannot connect ({msg})"
+                                     ) from None
     else:
         client = scheduler
     futures = []
