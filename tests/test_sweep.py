@@ -1,14 +1,20 @@
-"""Parameter sweeps: resume after a kill or a crash, identical tables from every
-runner, one-line errors for bad grids, unconverged rows, and agreement with a direct
-periodic solve.
+"""Parameter sweeps: resume after a kill, a crash or Ctrl-C, identical tables from
+every runner, workers that die with their parent, one writer per table, one-line
+errors for bad grids (and too large ones), unconverged rows and their retry, and
+agreement with a direct periodic solve.
 
 All solving tests share one small sweep (3 x 3 of mounts.k and mounts.c at one
 speed: three chunks of three points), solved once per session in ``reference``.
+
+Interrupts are delivered by a hook in the sweep's own process after it has recorded
+N rows (:data:`HOOK`), never by a timer, so each test knows exactly which rows the
+table holds when the run stops.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -23,9 +29,12 @@ from click.testing import CliRunner
 from mountopt.api import solve_periodic
 from mountopt.cli import main
 from mountopt.engine import load_engine
+from mountopt.errors import MountoptInputError
 from mountopt.metrics import compute_metrics
 from mountopt.sweep import make_plan, metric_columns, read_table, sidecar_path, sweep
+from mountopt.sweep import plan as sweep_plan
 from mountopt.sweep import runner as sweep_runner
+from mountopt.sweep.lock import lock_path
 
 K_GRID = "1e5:1e6:3"
 C_GRID = "500:5000:3"
@@ -55,10 +64,61 @@ def reference(tmp_path_factory) -> pd.DataFrame:
     return df
 
 
-def run_cli(args: list[str], cwd: Path, **kw) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-c", "from mountopt.cli import main; main()",
-                             *args], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, **kw)
+#: ``mountopt`` with a test hook: after the run has recorded ``$HOOK_AFTER`` rows the
+#: process kills itself (``$HOOK_SIGNAL=KILL``), or a helper thread waits until the
+#: main thread is inside CasADi's Newton solve of the next point (its Python stack:
+#: ``CollocationSolver.solve`` calling the rootfinder) and sends SIGINT, as Ctrl-C
+#: would, writing the moment (time.monotonic) to ``$HOOK_STAMP``.
+HOOK = r"""
+import linecache, os, signal, sys, threading, time
+from mountopt.sweep import recorder
+
+after, kind = int(os.environ["HOOK_AFTER"]), os.environ["HOOK_SIGNAL"]
+main_thread = threading.main_thread().ident
+original, count = recorder.FileRecorder.add, [0]
+
+def in_newton():
+    frame = sys._current_frames().get(main_thread)
+    while frame is not None:
+        code = frame.f_code
+        if code.co_name == "solve" and code.co_filename.endswith("collocation.py"):
+            return "rf(" in linecache.getline(code.co_filename, frame.f_lineno)
+        frame = frame.f_back
+    return False
+
+def interrupt_next_solve():
+    while not in_newton():
+        time.sleep(0.0005)
+    with open(os.environ["HOOK_STAMP"], "w") as fh:
+        fh.write(repr(time.monotonic()))
+    os.kill(os.getpid(), signal.SIGINT)
+
+def add(self, rows, chunk_done=True):
+    new = original(self, rows, chunk_done)
+    before, count[0] = count[0], count[0] + len(new)
+    if before < after <= count[0]:
+        if kind == "KILL":
+            os.kill(os.getpid(), signal.SIGKILL)
+        threading.Thread(target=interrupt_next_solve, daemon=True).start()
+    return new
+
+recorder.FileRecorder.add = add
+from mountopt.cli import main
+main()
+"""
+
+
+def run_cli(args: list[str], cwd: Path, hook: tuple[str, int] | None = None,
+            **kw) -> subprocess.Popen:
+    """``mountopt ARGS`` in a new process; ``hook=("INT"|"KILL", N)``: see HOOK."""
+    code, env = "from mountopt.cli import main; main()", None
+    if hook is not None:
+        code = HOOK
+        env = {**os.environ, "HOOK_SIGNAL": hook[0], "HOOK_AFTER": str(hook[1]),
+               "HOOK_STAMP": str(cwd / "interrupt.stamp")}
+    return subprocess.Popen([sys.executable, "-c", code, *args], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            **kw)
 
 
 def data_lines(path: Path) -> int:
@@ -72,14 +132,11 @@ def data_lines(path: Path) -> int:
 def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path, reference):
     """SIGKILL mid-chunk, plus a torn last line, then the same command to completion."""
     out = tmp_path / "sweep.csv"
-    proc = run_cli([*CLI_ARGS, "--out", str(out)], tmp_path)
-    deadline = time.monotonic() + 90
-    while data_lines(out) < 2 and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.02)
-    proc.send_signal(signal.SIGKILL)
-    proc.communicate()
+    proc = run_cli([*CLI_ARGS, "--out", str(out)], tmp_path, hook=("KILL", 4))
+    proc.communicate(timeout=120)
+    assert proc.returncode == -signal.SIGKILL
     written = data_lines(out)
-    assert 2 <= written < 9, "the sweep must be killed part-way"
+    assert written == 4, "killed by the hook after its 4th row (mid-chunk)"
     with open(out, "ab") as f:  # a row cut short by the kill
         f.write(b"8,1000000.0,5000.0,3000.0,True,conv")
     proc = run_cli([*CLI_ARGS, "--out", str(out)], tmp_path)
@@ -89,6 +146,37 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path, reference):
     final = read_table(out)
     assert_same_table(final, reference)
     assert final["point"].is_unique
+
+
+def test_ctrl_c_stops_a_serial_sweep_and_the_resume_equals_the_uninterrupted(
+        tmp_path, reference):
+    """Ctrl-C (SIGINT, delivered by a test hook after N points) stops a serial sweep
+    within 2 s, and the resumed table equals an uninterrupted one bit for bit.
+
+    The hook sends SIGINT while the 5th point is inside CasADi's Newton solve: CasADi
+    turns it into a RuntimeError, which the sweep used to record as an unconverged
+    point ("KeyboardInterrupt") before running on. Now the run stops with status 130,
+    keeps exactly the 4 finished rows and records nothing for the 5th.
+    """
+    out = tmp_path / "sweep.csv"
+    proc = run_cli([*CLI_ARGS, "--out", str(out)], tmp_path, hook=("INT", 4))
+    _, stderr = proc.communicate(timeout=120)
+    stopped = time.monotonic()
+    assert proc.returncode == 130, stderr
+    sent = float((tmp_path / "interrupt.stamp").read_text())
+    # Process exit included (a KeyboardInterrupt unwinds, the CSV is closed, the
+    # interpreter exits; ~0.1-0.3 s here); a run that went on would take 1-2 s more
+    # and record the remaining points, which the row count below catches anyway.
+    assert stopped - sent < 2.0, f"stopped {stopped - sent:.2f} s after the SIGINT"
+    assert "interrupted; 4 points are in" in stderr and "Traceback" not in stderr
+    table = read_table(out)
+    assert list(table["point"]) == [0, 1, 2, 3] and table["converged"].all()
+    assert not lock_path(out).exists(), "the lock is released on Ctrl-C"
+    proc = run_cli([*CLI_ARGS, "--out", str(out)], tmp_path)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 0, stderr
+    assert "5 solved, 0 not converged, 4 skipped" in stdout
+    assert_same_table(read_table(out), reference)
 
 
 @pytest.mark.parametrize("suffix", [".csv", ".parquet"])
@@ -147,6 +235,79 @@ def test_jobs_and_dask_give_the_serial_table(reference, tmp_path):
     assert_same_table(read_table(out), reference)
 
 
+def _children() -> dict[int, list[int]]:
+    """Living processes by parent pid, from /proc (zombies left out: they are dead)."""
+    tree: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        state, ppid = stat[stat.rindex(")") + 2:].split()[:2]
+        if state not in ("Z", "X"):
+            tree.setdefault(int(ppid), []).append(int(entry.name))
+    return tree
+
+
+def _descendants(pid: int) -> set[int]:
+    tree, found, todo = _children(), set(), [pid]
+    while todo:
+        for child in tree.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc")
+def test_killed_jobs_sweep_leaves_no_worker_and_a_locked_out_is_refused(tmp_path):
+    """After SIGKILL of a `--jobs 2` sweep no worker is alive 10 s later; a second
+    sweep on a locked `--out` refuses.
+
+    50 points in two chunks of 25 (~5 s each): the workers are busy when killed. A
+    pool worker holds the write end of its own task queue, so before the parent
+    watch it blocked on that queue for ever once its chunk was done.
+    """
+    out = tmp_path / "jobs.csv"
+    args = ["sweep", "--vary", "mounts.k=1e5:1e6:50", "--speed-rpm", "3000", "--jobs", "2",
+            "--jit", "off", "--no-progress", "--out", str(out)]
+    log = open(tmp_path / "jobs.log", "w")  # not a pipe: orphans would hold it open
+    proc = subprocess.Popen([sys.executable, "-c", "from mountopt.cli import main; main()",
+                             *args], cwd=tmp_path, stdout=log, stderr=log)
+    deadline = time.monotonic() + 120
+    workers: set[int] = set()
+    while proc.poll() is None and time.monotonic() < deadline:
+        # the pool's workers are the forkserver's children: grandchildren of the sweep
+        tree = _children()
+        workers = {w for c in tree.get(proc.pid, []) for w in tree.get(c, [])}
+        if len(workers) >= 2:
+            break
+        time.sleep(0.05)
+    assert len(workers) >= 2 and proc.poll() is None, "the sweep must run with 2 workers"
+    second = CliRunner().invoke(main, args)
+    assert second.exit_code == 2, second.output
+    lines = second.output.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mountopt: error: "), second.output
+    assert f"in use by another run (pid {proc.pid} on " in lines[0]
+    family = _descendants(proc.pid)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    log.close()
+    deadline = time.monotonic() + 10
+    while (alive := family & set().union(*_children().values())) and (
+            time.monotonic() < deadline):
+        time.sleep(0.1)
+    for pid in alive:  # do not leave them running for the rest of the session
+        os.kill(pid, signal.SIGKILL)
+    assert not alive, f"processes of the killed sweep still alive after 10 s: {alive}"
+    # The kernel dropped the dead run's lock: the table can be resumed.
+    from mountopt.sweep.lock import TableLock
+
+    with TableLock(out) as lock:
+        assert lock.held
+
+
 # -- (c) bad input -----------------------------------------------------------------------
 @pytest.mark.parametrize("args, expected", [
     (["--vary", "mounts.k=1e6:1e5:10"], "START must be less than STOP"),
@@ -169,6 +330,12 @@ def test_jobs_and_dask_give_the_serial_table(reference, tmp_path):
     (["--vary", "mounts.k=1:2:3", "--jobs", "0"], "--jobs = 0"),
     (["--vary", "mounts.k=1:2:3", "--jobs", "2", "--scheduler", "tcp://x:1"], "not both"),
     (["--vary", "mounts.k=1:2:3", "--set", "mounts.c=-1"], "mounts.c = -1"),
+    (["--speed-rpm", "800:5000:1000000"], "COUNT 1000000 is more than 100000 values"),
+    (["--vary", "mounts.k=1:2:1000", "--vary", "mounts.c=1:2:1000"],
+     "sweep of 1,000,000 points (1000 x 1000) is more than 100,000 (the limit of a "
+     "sweep; --allow-large goes past it"),
+    (["--vary", "mounts.k=1:2:1000", "--vary", "mounts.c=1:2:1000", "--speed-rpm",
+      "1000:2000:20", "--allow-large"], "more than 10,000,000; split the sweep"),
 ])
 def test_bad_sweeps_are_one_line_errors_with_status_2(tmp_path, args, expected):
     out = tmp_path / "bad.csv"
@@ -190,6 +357,20 @@ def test_bad_out_extension_and_plot_columns(tmp_path, reference):
     assert res.exit_code == 2 and "input columns: mounts.k, mounts.c" in res.output
 
 
+def test_size_limit_and_allow_large(monkeypatch):
+    """The limit counts every point (grid x speeds, or sample x speeds) before any
+    value is made; allow_large lifts it."""
+    engine = load_engine()
+    monkeypatch.setattr(sweep_plan, "MAX_POINTS", 11)
+    vary = {"mounts.k": [1e5, 2e5, 3e5], "mounts.c": [500.0, 1000.0]}
+    assert make_plan(engine, vary).n_points == 6
+    with pytest.raises(MountoptInputError, match=r"12 points \(3 x 2 x 2 speeds\)"):
+        make_plan(engine, vary, speeds_rpm=[1000, 2000])
+    with pytest.raises(MountoptInputError, match=r"12 points \(lhs sample\)"):
+        make_plan(engine, vary, sample=("lhs", 12, 0))
+    assert make_plan(engine, vary, speeds_rpm=[1000, 2000], allow_large=True).n_points == 12
+
+
 # -- (d) unconverged points ------------------------------------------------------------
 def test_unconverged_point_is_a_row_with_empty_metrics(tmp_path):
     out = tmp_path / "fast.csv"
@@ -203,6 +384,49 @@ def test_unconverged_point_is_a_row_with_empty_metrics(tmp_path):
     assert all(cells[m] == "" for m in metric_columns()), "metrics must be empty cells"
     df = read_table(out)
     assert not df["converged"].iloc[0] and df[metric_columns()].isna().all(axis=None)
+
+
+def test_retry_failed_solves_recorded_failures_again(tmp_path, reference):
+    """A table with a failed row (as the old Ctrl-C bug wrote them): a plain resume
+    keeps it; --retry-failed solves its chunk again and gives the reference table."""
+    out = tmp_path / "sweep.csv"
+    sweep(None, VARY, speeds_rpm=[3000], out=out, log=["mounts.k"])  # the full table
+    text = out.read_text().splitlines()
+    header = text[0].split(",")
+    cells = text[5].split(",")  # point 4, in the middle of chunk [3, 4, 5]
+    for i, col in enumerate(header):
+        if col in metric_columns():
+            cells[i] = ""
+    cells[header.index("converged")] = "False"
+    cells[header.index("message")] = "solver error: KeyboardInterrupt"
+    text[5] = ",".join(cells)
+    out.write_text("\n".join(text) + "\n")
+    res = CliRunner().invoke(main, [*CLI_ARGS, "--out", str(out)])
+    assert res.exit_code == 0 and "9 skipped" in res.output, res.output
+    assert not read_table(out)["converged"].iloc[4]
+    res = CliRunner().invoke(main, [*CLI_ARGS, "--out", str(out), "--retry-failed"])
+    assert res.exit_code == 0, res.output
+    assert "1 solved, 0 not converged, 8 skipped" in res.output
+    assert "1 failed before, solved again" in res.output
+    assert_same_table(read_table(out), reference)
+
+
+def test_plan_and_header_are_written_before_the_first_solve(tmp_path, monkeypatch):
+    out = tmp_path / "sweep.csv"
+    seen = []
+
+    def first_solve(task):
+        seen.append((json.loads(sidecar_path(out).read_text())["plan_hash"],
+                     out.read_text().splitlines(), lock_path(out).exists()))
+        raise KeyboardInterrupt  # stop here: only the state before the solve matters
+
+    monkeypatch.setattr(sweep_runner, "solve_points", first_solve)
+    with pytest.raises(KeyboardInterrupt):
+        sweep(None, {"mounts.k": "1e5:1e6:3"}, out=out)
+    (plan_hash, lines, locked), = seen
+    assert plan_hash == make_plan(load_engine(), {"mounts.k": "1e5:1e6:3"}).plan_hash()
+    assert lines == [",".join(make_plan(load_engine(), {"mounts.k": [1.0]}).columns)]
+    assert locked and not lock_path(out).exists(), "held while solving, released after"
 
 
 # -- (e) agreement with a direct solve ------------------------------------------------------

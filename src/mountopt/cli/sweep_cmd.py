@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import sys
+
 import click
 
+from ..errors import MountoptInputError
 from ..grids import parse_values
 from ..pressure import warn_outside_traces
 from ..sweep import parse_sample, sweep
+from ..sweep.plan import limit_hint, point_limit
+from ..sweep.recorder import read_table
+from ..sweep.runner import JIT_CHOICES
 from . import main
 from .common import engine_options, resolve_engine
 
@@ -15,8 +21,8 @@ def parse_vary(text: str) -> tuple[str, str]:
     """``--vary KEY=GRID`` as ``(key, grid text)``."""
     key, sep, spec = text.partition("=")
     if not sep or not key.strip() or not spec.strip():
-        raise ValueError(f"--vary {text!r}: must be section.key=GRID, e.g. "
-                         "mounts.k=1e5:1e6:19 or mounts.c=500,1000,2000")
+        raise MountoptInputError(f"--vary {text!r}: must be section.key=GRID, e.g. "
+                                 "mounts.k=1e5:1e6:19 or mounts.c=500,1000,2000")
     return key.strip(), spec.strip()
 
 
@@ -39,33 +45,55 @@ def parse_vary(text: str) -> tuple[str, str]:
               help="Dask scheduler, e.g. tcp://10.0.0.5:8786 (instead of --jobs).")
 @click.option("--spectra", is_flag=True,
               help="Also record engine-order spectra (orders 0.5..10) of forces and motions.")
-@click.option("--jit", type=click.Choice(["auto", "on", "off"]), default="auto",
-              show_default=True,
-              help="Compile the model in each worker (auto: for sweeps of 150+ points).")
+@click.option("--jit", type=click.Choice(JIT_CHOICES), default="auto", show_default=True,
+              is_flag=False, flag_value="on",
+              help="Compile the model in each worker (auto: for sweeps of 150+ points; "
+                   "--jit alone: on).")
 @click.option("--out", required=True, type=click.Path(dir_okay=False), metavar="FILE",
               help="Table to write, .csv or .parquet; an existing one of the same sweep "
                    "is resumed.")
+@click.option("--retry-failed", is_flag=True,
+              help="On a resume, solve the points recorded as not converged again.")
+@click.option("--allow-large", is_flag=True,
+              help="Allow more than 100,000 points (docs/sweeps.md, 'Size limit').")
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="Progress bar on stderr.")
 @engine_options
 def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectra, jit,
-              out, progress, engine_source, assignments):
-    """Sweep engine values (and speeds); one row per point in a CSV or Parquet table."""
+              out, retry_failed, allow_large, progress, engine_source, assignments):
+    """Sweep engine values (and speeds); one row per point in a CSV or Parquet table.
+
+    Ctrl-C stops at once; the same command resumes (docs/sweeps.md).
+    """
     engine = resolve_engine(engine_source, assignments)
     vary: dict[str, str] = {}
     for text in varies:
         key, spec = parse_vary(text)
         if key in vary:
-            raise ValueError(f"--vary {key}: given twice")
+            raise MountoptInputError(f"--vary {key}: given twice")
         vary[key] = spec
-    speeds = None if speed_rpm is None else parse_values(speed_rpm, "--speed-rpm",
-                                                         positive=True)
+    speeds = None if speed_rpm is None else parse_values(
+        speed_rpm, "--speed-rpm", positive=True, max_count=point_limit(allow_large),
+        over=limit_hint(allow_large))
     warn_outside_traces(engine, [engine.operation.speed_rpm] if speeds is None else speeds)
-    df = sweep(engine, vary, speeds_rpm=speeds, sample=parse_sample(sample, seed),
-               jobs=jobs, scheduler=scheduler, out=out, progress=progress,
-               log=log_keys, spectra=spectra, jit={"auto": "auto", "on": True,
-                                                   "off": False}[jit])
+    try:
+        df = sweep(engine, vary, speeds_rpm=speeds, sample=parse_sample(sample, seed),
+                   jobs=jobs, scheduler=scheduler, out=out, progress=progress,
+                   log=log_keys, spectra=spectra, jit=jit, retry_failed=retry_failed,
+                   allow_large=allow_large)
+    except KeyboardInterrupt:
+        click.echo(f"mountopt: interrupted; {_rows_in(out)} run the same command to "
+                   "resume", err=True)
+        sys.exit(130)
     click.echo(format_summary(df.attrs["sweep"], out))
+
+
+def _rows_in(out: str) -> str:
+    """``N points are in FILE;`` (what an interrupted sweep kept), or nothing."""
+    try:
+        return f"{len(read_table(out))} points are in {out};"
+    except Exception:  # noqa: BLE001 - only a message; the table is checked on resume
+        return ""
 
 
 def format_summary(stats: dict, out: str) -> str:
@@ -73,6 +101,8 @@ def format_summary(stats: dict, out: str) -> str:
     parts = [f"{stats['solved']} solved", f"{stats['failed']} not converged"]
     if stats["skipped"]:
         parts.append(f"{stats['skipped']} skipped (already in {out})")
+    if stats.get("retried"):
+        parts.append(f"{stats['retried']} failed before, solved again")
     return (f"sweep: {stats['points']} points: " + ", ".join(parts)
             + f"; {stats['elapsed_s']:.1f} s, {stats['points_per_s']:.2f} points/s "
             f"({stats['runner']}{', jit' if stats['jit'] else ''}); wrote {out}")

@@ -241,7 +241,7 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
         stiffness (:class:`~mountopt.engine.EngineError`).
     """
     limit = point_limit(allow_large)
-    over = _over(allow_large)
+    over = limit_hint(allow_large)
     log = list(log)
     for key in log:
         check_key(key, "--log")
@@ -309,7 +309,8 @@ def point_limit(allow_large: bool = False) -> int:
     return HARD_MAX_POINTS if allow_large else MAX_POINTS
 
 
-def _over(allow_large: bool) -> str:
+def limit_hint(allow_large: bool) -> str:
+    """What to do about a plan over :func:`point_limit` (appended to the message)."""
     return ("; split the sweep" if allow_large else
             " (the limit of a sweep; --allow-large goes past it, to "
             f"{HARD_MAX_POINTS:,} points)")
@@ -325,7 +326,7 @@ def check_size(n_points: int, allow_large: bool = False, grid: Sequence[int] = (
         [f"{n_speeds} speeds"] if n_speeds > 1 else [])
     raise MountoptInputError(
         f"sweep of {n_points:,} points ({' x '.join(dims) or '1'}) is more than "
-        f"{limit:,}{_over(allow_large)}")
+        f"{limit:,}{limit_hint(allow_large)}")
 
 
 def _self_contained(engine: Engine, keys: list[str], grids: list[np.ndarray]) -> Engine:

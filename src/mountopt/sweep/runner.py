@@ -20,7 +20,7 @@ they give the same rows, bit for bit:
   ("KeyboardInterrupt"); :func:`_attempt` turns it back, so the interrupted point is
   not taken for a solver failure.
 * Local worker processes ignore Ctrl-C (the parent stops them) and exit on their own
-  within a second of their parent's death, even a SIGKILL (:func:`_worker_init`).
+  as soon as their parent dies, even by SIGKILL (:func:`_worker_init`).
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ import atexit
 import contextlib
 import gc
 import multiprocessing
+import multiprocessing.connection
 import multiprocessing.util
 import os
 import shutil
@@ -61,7 +62,7 @@ MAX_CACHED_ENGINES = 4
 #: Called with finished rows and whether they complete their chunk.
 RecordFn = Callable[[list[dict], bool], None]
 
-#: Seconds between a worker's checks that its parent is alive.
+#: Seconds between a worker's checks that its parent is alive (without a sentinel).
 PARENT_POLL_S = 0.25
 
 #: ``--jit`` values, the same for every command.
@@ -257,22 +258,27 @@ def interrupt_guard() -> Iterator[None]:
 
 def _worker_init(parent_pid: int) -> None:
     """Set up a local worker process: ignore Ctrl-C (the parent stops the pool), clean
-    up on SIGTERM, and exit when the parent is gone.
+    up on SIGTERM, and exit as soon as the parent is gone.
 
-    A pool worker blocks on its task queue, whose write end it holds itself, so it
-    would never see the parent die; a daemon thread checks every
-    :data:`PARENT_POLL_S` s that the parent still exists and that this process has not
-    been re-parented (the forkserver between them exits with the parent).
+    A pool worker blocks on its task queue, whose write end it holds itself, and the
+    forkserver between it and the parent lives as long as any worker does, so neither
+    would ever notice the parent's death. A daemon thread waits on the sentinel that
+    multiprocessing gives each child (a pipe whose other end only the parent holds:
+    it reads end-of-file the moment the parent dies, even while the parent is an
+    unreaped zombie), else polls every :data:`PARENT_POLL_S` s.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _exit_now)
-    ppid = os.getppid()
+    parent = multiprocessing.parent_process()
+    sentinel = getattr(parent, "sentinel", None)
 
     def watch() -> None:
-        while True:
-            threading.Event().wait(PARENT_POLL_S)
-            if os.getppid() != ppid or not _alive(parent_pid):
-                _exit_now()
+        if sentinel is not None:
+            multiprocessing.connection.wait([sentinel])
+        else:
+            while _alive(parent_pid):
+                threading.Event().wait(PARENT_POLL_S)
+        _exit_now()
 
     threading.Thread(target=watch, name="mountopt-parent-watch", daemon=True).start()
 
@@ -280,9 +286,7 @@ def _worker_init(parent_pid: int) -> None:
 def _alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # exists, another user's (the pid was reused)
+    except (ProcessLookupError, PermissionError):  # gone, or the pid was reused
         return False
     return True
 
