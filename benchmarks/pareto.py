@@ -37,6 +37,7 @@ import mountopt.optimize.problem as problem_mod
 import mountopt.pareto as pareto
 from mountopt.engine import load_engine
 from mountopt.optimize import OptimizationSpec
+from mountopt.sweep.recorder import FileRecorder
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "pareto.csv"
 TARGET_S = 15.0
@@ -77,13 +78,15 @@ def instrumented(events: list[dict], expand: bool):
                            **{k: st.get(k) for k in STATS}})
             return out
 
-    add = pareto._Recorder.add
+    add = FileRecorder.add
 
-    def timed_add(self, row):
-        add(self, row)
-        events.append({"kind": "row", "point": row["point"], "role": row["role"],
-                       "t": time.perf_counter() - t0, "iterations": row["iterations"],
-                       "converged": row["converged"]})
+    def timed_add(self, rows, chunk_done=True):
+        new = add(self, rows, chunk_done)
+        for row in new:
+            events.append({"kind": "row", "point": row["point"], "role": row["role"],
+                           "t": time.perf_counter() - t0, "iterations": row["iterations"],
+                           "converged": row["converged"]})
+        return new
 
     nlpsol = ca.nlpsol
 
@@ -91,14 +94,14 @@ def instrumented(events: list[dict], expand: bool):
         return nlpsol(name, solver, nlp, {**opts, "expand": True})
 
     pareto.DesignProblem = Timed
-    pareto._Recorder.add = timed_add
+    FileRecorder.add = timed_add
     if expand:
         problem_mod.ca.nlpsol = expanded
     try:
         yield
     finally:
         pareto.DesignProblem = base
-        pareto._Recorder.add = add
+        FileRecorder.add = add
         problem_mod.ca.nlpsol = nlpsol
 
 

@@ -41,6 +41,8 @@ from mountopt.model.params import Params
 from mountopt.optimize import OptimizationSpec, optimize
 from mountopt.optimize.problem import lowest_excitation_order
 from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.sweep.lock import TableLock, lock_path
+from mountopt.sweep.recorder import FileRecorder, read_table, sidecar_path
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -215,22 +217,24 @@ class Interrupt(Exception):
 def test_interrupted_run_resumes_to_the_same_rows(front, engine, tmp_path):
     df, _ = front
     out = tmp_path / "front.csv"
-    original, calls = pareto._Recorder.add, []
+    original, calls = FileRecorder.add, []
 
-    def add_then_die(self, row):
+    def add_then_die(self, rows, chunk_done=True):
         if len(calls) == 3:
             raise Interrupt
-        original(self, row)
-        calls.append(row["point"])
+        new = original(self, rows, chunk_done)
+        calls.extend(r["point"] for r in new)
+        return new
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(pareto._Recorder, "add", add_then_die)
+        mp.setattr(FileRecorder, "add", add_then_die)
         with pytest.raises(Interrupt):
             pareto.pareto_front(engine, ["mount-force", "block-amplitude"], spec(),
                                 points=POINTS, out=out, n_intervals=N)
     # the ends, then the walk from the motion optimum's end: the last point first
     assert calls == [0, 1, POINTS - 1]
     assert len(pd.read_csv(out)) == 3
+    assert not lock_path(out).exists(), "the lock is released when the run fails"
     with open(out, "a") as fh:  # and a kill in the middle of the next row
         fh.write(f"{POINTS - 2},front,0.0013")
     again = pareto.pareto_front(engine, ["mount-force", "block-amplitude"], spec(),
@@ -251,8 +255,11 @@ def test_finished_cli_table_resumes_from_python_without_solving(front, engine, t
     df, path = front
     out = tmp_path / "copy.csv"
     shutil.copy(path, out)
-    shutil.copy(path.with_name(path.name + ".pareto.json"),
-                out.with_name(out.name + ".pareto.json"))
+    shutil.copy(sidecar_path(path), sidecar_path(out))
+    parquet = tmp_path / "copy.parquet"  # the same table as Parquet resumes too
+    table = pareto.table_spec(engine, [F, B], spec(), POINTS, N)
+    read_table(path, table).to_parquet(parquet, index=False)
+    shutil.copy(sidecar_path(path), sidecar_path(parquet))
 
     def no_solve(*a, **k):
         raise AssertionError("a finished front must not be solved again")
@@ -262,6 +269,10 @@ def test_finished_cli_table_resumes_from_python_without_solving(front, engine, t
         again = pareto.pareto_front(engine, ["mount-force", "block-amplitude"], spec(),
                                     points=POINTS, out=out, n_intervals=N)
         assert list(again["point"]) == list(df["point"])
+        from_parquet = pareto.pareto_front(engine, ["mount-force", "block-amplitude"],
+                                           spec(), points=POINTS, out=parquet,
+                                           n_intervals=N)
+        pd.testing.assert_frame_equal(from_parquet, again, check_exact=True)
         for ch in (dict(points=POINTS + 1), dict(n_intervals=N + 10)):
             with pytest.raises(ValueError, match="holds a different Pareto run"):
                 pareto.pareto_front(engine, ["mount-force", "block-amplitude"], spec(),
@@ -285,13 +296,22 @@ def test_cli_bad_input_is_one_line_exit_2(tmp_path, extra, needle):
     out = tmp_path / "front.csv"
     res = cli("pareto", "--intervals", "12", *extra, "--out", str(out))
     assert needle in assert_one_line_error(res, 2)
-    assert not out.exists() and not (tmp_path / "front.csv.pareto.json").exists()
+    assert not list(tmp_path.iterdir()), "nothing written, no lock left behind"
 
 
-def test_cli_non_csv_out_is_one_line_exit_2(tmp_path):
-    for name in ("front.parquet", "front.txt", "front"):
+def test_cli_bad_out_is_one_line_exit_2(tmp_path):
+    for name in ("front.txt", "front"):
         res = cli("pareto", "--intervals", "12", "--out", str(tmp_path / name))
-        assert ".csv" in assert_one_line_error(res, 2)
+        assert "must end with .csv or .parquet" in assert_one_line_error(res, 2)
+    assert not list(tmp_path.iterdir())
+
+
+def test_cli_locked_out_is_refused(tmp_path):
+    out = tmp_path / "front.csv"
+    with TableLock(out):
+        res = cli("pareto", "--intervals", "12", "--out", str(out))
+        assert f"in use by another run (pid {os.getpid()} on " in assert_one_line_error(
+            res, 2)
     assert not list(tmp_path.iterdir())
 
 
@@ -310,11 +330,10 @@ def test_cli_plot_and_failed_dominated_rows_are_flagged_not_dropped(front, tmp_p
                    and not c.startswith("baseline_")]
     bad.loc[2, "converged"] = False
     bad.loc[2, "status"] = "Maximum_Iterations_Exceeded"
-    bad.loc[2, metric_cols + ["mounts.k", "mounts.c"]] = np.nan
+    bad.loc[2, list(dict.fromkeys(metric_cols + ["mounts.k", "mounts.c"]))] = np.nan
     bad.loc[3, OBJ] = bad.loc[1, OBJ].to_numpy() * np.array([1.05, 1.0001])
-    bad.drop(columns=["dominated", "pareto_rank"]).to_csv(out, index=False)
-    shutil.copy(path.with_name(path.name + ".pareto.json"),
-                out.with_name(out.name + ".pareto.json"))
+    bad.to_csv(out, index=False)  # stale flags: recomputed when the run finishes
+    shutil.copy(sidecar_path(path), sidecar_path(out))
     res = cli("pareto", *CLI_ARGS, "--out", str(out))
     assert res.exit_code == 0, res.output + res.stderr
     assert f"{POINTS} points: {POINTS - 2} on the front, 1 dominated, 1 failed" in res.output

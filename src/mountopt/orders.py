@@ -26,6 +26,7 @@ import pandas as pd
 from .metrics import LATERAL_SPECTRUM_SIGNALS, ORDERS, amplitude, order_spectrum, spectrum_signals
 from .periodic import OperatingPoint, PeriodicSolution
 from .periodic.continuation import continuation
+from .progress import progress_bar
 
 #: Quantities of an order map (signal name -> unit); the sample columns are
 #: :data:`mountopt.metrics.SPECTRUM_SIGNALS`.
@@ -71,8 +72,8 @@ def order_row(sol: PeriodicSolution, quantity: str) -> dict:
 
 
 def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANTITY,
-              params: np.ndarray | None = None, solutions: list | None = None
-              ) -> pd.DataFrame:
+              params: np.ndarray | None = None, solutions: list | None = None,
+              progress: bool = False) -> pd.DataFrame:
     """Order map of ``quantity`` over ``speeds_rpm`` (r/min), one row per speed.
 
     Parameters
@@ -88,6 +89,8 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
         Parameter vector (default: the model's own).
     solutions
         If a list is given, the periodic solutions are appended to it.
+    progress
+        Show a progress bar (speeds solved) on stderr.
 
     Returns
     -------
@@ -105,7 +108,9 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
     ops = [OperatingPoint.from_rpm(s) for s in speeds]
     value_cols = ["load_torque_Nm", *columns(quantity).values(), *order_columns(quantity)]
     rows = []
+    bar = progress_bar(len(speeds), "orders", enabled=progress, unit="speed")
     for rpm, sol in zip(speeds, continuation(solver, ops, params=params), strict=True):
+        bar.update()
         if solutions is not None:
             solutions.append(sol)
         row = {"speed_rpm": rpm, "converged": bool(sol.converged)}
@@ -116,6 +121,7 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
             row.update(dict.fromkeys(value_cols, np.nan))
         row["message"] = sol.message
         rows.append(row)
+    bar.close()
     table = pd.DataFrame(rows, columns=["speed_rpm", "converged", *value_cols, "message"])
     table.attrs.update(quantity=quantity, unit=QUANTITIES[quantity], orders=ORDERS.copy())
     return table

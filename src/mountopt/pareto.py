@@ -12,18 +12,18 @@ from the f2 optimum in a second copy of the NLP with IPOPT's cold-start options
 declare a problem infeasible from a primal-only start), then from the baseline.
 Three objectives: a grid of (eps2, eps3) walked in snake order from the f1 optimum's
 (loosest) corner. The user's own ``spec.constraints`` hold at the ends and on the
-front. Every row is written to the CSV as it is solved; re-running the same command
-skips the rows already there.
+front. Every row is recorded as it is solved by the sweep recorder
+(:mod:`mountopt.sweep.recorder`: CSV or Parquet, the plan and its hash in
+``<out>.plan.json``, a torn last line dropped, the table locked for the run);
+re-running the same command skips the rows already there (``retry_failed``: except
+the failed ones).
 """
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import json
 import math
-import os
 from dataclasses import asdict
 from pathlib import Path
 
@@ -31,12 +31,15 @@ import numpy as np
 import pandas as pd
 
 from .engine import Engine, engine_to_toml
+from .optimize.design import resolve_free
 from .optimize.problem import FORCE_METRICS, DesignProblem, OptimizationSpec
 from .periodic.collocation import DEFAULT_INTERVALS
+from .progress import Progress, progress_bar
+from .sweep.plan import metric_columns
+from .sweep.recorder import MemoryRecorder, TableSpec, open_recorder, parse_bool
 
-#: Read floats back bit for bit (pandas < 3 needs the round-trip parser).
-_EXACT_FLOATS = {} if int(pd.__version__.split(".")[0]) >= 3 else {
-    "float_precision": "round_trip"}
+#: Plan format version, stored in the sidecar ``<out>.plan.json``.
+PLAN_FORMAT = "mountopt-pareto/1"
 
 OBJECTIVE_ALIASES = {
     "block-amplitude": "top_displacement_amplitude_m",
@@ -53,14 +56,18 @@ def objective_metric(name: str, force_metric: str = "amplitude") -> str:
 
 def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
                  points: int = 25, out: str | Path | None = None,
-                 n_intervals: int | None = None, progress: bool = False) -> pd.DataFrame:
+                 n_intervals: int | None = None, progress: bool = False, *,
+                 retry_failed: bool = False) -> pd.DataFrame:
     """The Pareto front of two or three metrics; one row per point.
 
     ``spec`` supplies the free variables, bounds, speeds and the practitioner
     constraints (its target is ignored). Columns: ``point``, ``role`` (``optimum of
-    <metric>`` at the ends, ``front`` between), ``epsilon_*``, each objective, each
-    design variable, every metric, ``converged``, ``status``, ``iterations``,
-    ``dominated``, ``pareto_rank`` (0 on the front, 1 dominated, -1 failed).
+    <metric>`` at the ends, ``front`` between), ``epsilon_*``, ``converged``,
+    ``status``, ``iterations``, each objective, each design variable, the baseline's
+    objectives, every metric, ``dominated``, ``pareto_rank`` (0 on the front, 1
+    dominated, -1 failed). ``out`` (``.csv`` or ``.parquet``) is written row by row
+    and resumed by the same call; ``retry_failed`` solves its failed rows again;
+    ``progress`` shows a bar on stderr.
     """
     if len(objectives) not in (2, 3) or len(set(objectives)) != len(objectives):
         raise ValueError(f"--objectives {','.join(objectives)}: give two or three "
@@ -71,13 +78,26 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     names = [objective_metric(o, spec.force_metric) for o in objectives]
     if len(set(names)) != len(names):
         raise ValueError(f"--objectives {','.join(objectives)}: name the same metric twice")
-    recorder = _Recorder(out, engine, names, spec, points, n_intervals)
+    recorder = _open_recorder(out, engine, names, spec, points, n_intervals, retry_failed)
+    try:
+        with progress_bar(points, "pareto", enabled=progress, initial=len(recorder.rows),
+                          compiling=spec.jit and len(recorder.rows) < points) as bar:
+            return _walk(engine, names, spec, points, n_intervals, recorder, bar)
+    finally:
+        recorder.close()  # the lock, also on an error
+
+
+def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
+          n_intervals: int | None, recorder: MemoryRecorder, bar: Progress
+          ) -> pd.DataFrame:
+    """The ends, then the front's walk (see the module docstring), recorded row by row."""
+    complete = (lambda df: flag_dominated(df, names))  # noqa: E731
     first, *rest = names
     user = list(spec.constraints)  # the user's constraints hold everywhere
     user_values = np.array([v for _, _, v in user], float)
     n_end = len(names)
     ends = [recorder.rows.get(i) for i in range(n_end)]
-    resumed = all(r is not None and _true(r["converged"]) for r in ends)
+    resumed = all(r is not None and parse_bool(r["converged"]) for r in ends)
     anchors = {}
     if resumed:  # ends recorded: the eps grid from their rows, no anchor NLP solves
         ranges = [(float(ends[0][f"objective_{n}"]), float(ends[1 + j][f"objective_{n}"]))
@@ -97,16 +117,16 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
             anchors[name] = (problem, run, problem.result(run))
         ranges = _ranges(anchors, rest)
     eps_grid = _epsilon_grid(ranges, points - n_end)
-    bar = _bar(progress, len(eps_grid) + n_end)
+    bar.set_total(len(eps_grid) + n_end)
     for point, name in enumerate(names):
         if not recorder.done(point):
             _, _, res = anchors[name]
-            recorder.add(_row(point, f"optimum of {name}", {}, res, names))
-        bar()
+            recorder.add([_row(point, f"optimum of {name}", {}, res, names)])
+            bar.update()
     todo = [i for i in range(len(eps_grid)) if not recorder.done(n_end + i)]
     if not todo:
-        bar(close=True)
-        return recorder.finish(names)
+        bar.close()
+        return recorder.finish(complete)
     # The front's NLP carries the eps parameters (after the user's constraint values);
     # a second copy with IPOPT's cold-start options for points without a neighbour.
     front_spec = _spec(spec, target=f"min:{first}",
@@ -130,7 +150,6 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
         point, eps = len(names) + i, eps_grid[i]
         if recorder.done(point):
             warm = None  # the neighbour's solution is not stored
-            bar()
             continue
         values = np.concatenate([user_values, eps])
         attempts = []  # (NLP, start): the first that converges is kept
@@ -147,21 +166,17 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
                 break
         res = problem.result(run)
         res.iterations = iterations  # all attempts
-        recorder.add(_row(point, "front", dict(zip(rest, eps, strict=True)), res, names))
+        recorder.add([_row(point, "front", dict(zip(rest, eps, strict=True)), res, names)])
         warm = run if run["success"] else None
-        bar()
-    bar(close=True)
-    return recorder.finish(names)
+        bar.update()
+    bar.close()
+    return recorder.finish(complete)
 
 
 def _spec(spec: OptimizationSpec, **changes) -> OptimizationSpec:
     data = asdict(spec)
     data.update(changes, starts=1)
     return OptimizationSpec(**data)
-
-
-def _true(value) -> bool:
-    return value if isinstance(value, bool) else str(value).lower() == "true"
 
 
 def _ranges(anchors: dict, rest: list[str]) -> list[tuple[float, float]]:
@@ -261,107 +276,40 @@ def flag_dominated(df: pd.DataFrame, names: list[str], rtol: float = 1e-6) -> pd
     return df
 
 
-class _Recorder:
-    """Append rows to the CSV as they come; resume from an existing file.
-
-    Nothing is written before the first row (a run refused for a bad objective leaves
-    no files); a last line cut short by a kill is dropped (that point is solved again);
-    full rewrites go to a temporary file renamed over the table.
-    """
-
-    def __init__(self, out, engine: Engine, names, spec: OptimizationSpec, points: int,
-                 n_intervals: int | None = None):
-        self.rows: dict[int, dict] = {}
-        self.names = names
-        self.path = Path(out) if out is not None else None
-        if self.path is None:
-            return
-        if self.path.suffix.lower() != ".csv":
-            raise ValueError(f"--out {str(out)!r}: must end with .csv")
-        key = json.dumps({"engine": engine_to_toml(engine), "objectives": names,
-                          "spec": asdict(spec), "points": points,
-                          "n_intervals": n_intervals or DEFAULT_INTERVALS},
-                         sort_keys=True,
-                         default=str)
-        self.hash = hashlib.sha256(key.encode()).hexdigest()[:16]
-        self.sidecar = self.path.with_name(self.path.name + ".pareto.json")
-        self.started = False
-        if self.path.exists() and not self.sidecar.exists():
-            raise ValueError(f"--out {str(out)!r}: exists without its "
-                             f"{self.sidecar.name}; remove it or choose another file")
-        if self.path.exists():
-            stored = json.loads(self.sidecar.read_text())
-            if stored.get("hash") != self.hash:
-                raise ValueError(f"--out {str(out)!r}: holds a different Pareto run; "
-                                 "remove it or choose another file")
-            text = self.path.read_text()
-            if text and not text.endswith("\n"):  # a row cut short by a kill
-                text = text[:text.rfind("\n") + 1]
-                self._replace(text)
-            if text.strip():
-                done = pd.read_csv(io.StringIO(text), **_EXACT_FLOATS)
-                for rec in done.to_dict("records"):
-                    if not (isinstance(rec.get("point"), float) and math.isnan(rec["point"])):
-                        self.rows[int(rec["point"])] = rec
-
-    def done(self, point: int) -> bool:
-        return point in self.rows
-
-    def _start(self) -> None:
-        if not self.started:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.sidecar.write_text(json.dumps({"hash": self.hash,
-                                                "objectives": self.names}))
-            self.started = True
-
-    def add(self, row: dict) -> None:
-        self.rows[row["point"]] = row
-        if self.path is None:
-            return
-        self._start()
-        new_file = not self.path.exists() or self.path.stat().st_size == 0
-        cols = list(row)
-        if not new_file:
-            with open(self.path) as fh:
-                header = next(csv.reader(fh), None)
-            if header and header != cols:  # keep one header; rewrite in full
-                self._rewrite()
-                return
-        with open(self.path, "a", newline="") as fh:
-            w = csv.writer(fh, lineterminator="\n")
-            if new_file:
-                w.writerow(cols)
-            w.writerow(["" if row[c] is None else row[c] for c in cols])
-            fh.flush()
-            os.fsync(fh.fileno())
-
-    def _replace(self, text: str) -> None:
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, self.path)
-
-    def _rewrite(self, df: pd.DataFrame | None = None) -> None:
-        if df is None:
-            df = pd.DataFrame([self.rows[k] for k in sorted(self.rows)])
-        self._replace(df.to_csv(index=False))
-
-    def finish(self, names: list[str]) -> pd.DataFrame:
-        df = pd.DataFrame([self.rows[k] for k in sorted(self.rows)])
-        df["converged"] = df["converged"].map(_true)
-        df = flag_dominated(df, names)
-        if self.path is not None:
-            self._start()
-            self._rewrite(df)
-        return df
+def table_spec(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
+               n_intervals: int | None = None) -> TableSpec:
+    """The front's table for the sweep recorder: its columns (fixed before any solve)
+    and the hash of everything that fixes its rows."""
+    variables, _ = resolve_free(spec.free, engine, spec.bounds)
+    columns = ["point", "role", *[f"epsilon_{n}" for n in names[1:]], "converged",
+               "status", "iterations", *[f"objective_{n}" for n in names],
+               *[v.key for v in variables], *[f"baseline_objective_{n}" for n in names]]
+    columns += [m for m in metric_columns(False, engine.model.lateral) if m not in columns]
+    columns += ["dominated", "pareto_rank"]
+    parts = {"engine": engine_to_toml(engine), "objectives": names, "spec": asdict(spec),
+             "points": points, "n_intervals": n_intervals or DEFAULT_INTERVALS}
+    part_hashes = {k: _hash(v) for k, v in parts.items()}
+    n_rows = len(names) + len(_epsilon_grid([(1.0, 0.0)] * (len(names) - 1),
+                                            points - len(names)))
+    return TableSpec(
+        columns=columns, plan_hash=_hash(parts), part_hashes=part_hashes,
+        description={"format": PLAN_FORMAT, "objectives": names, "points": points,
+                     "n_intervals": parts["n_intervals"], "columns": columns},
+        n_points=n_rows, kind="Pareto run",
+        int_columns=("point", "iterations", "pareto_rank"),
+        bool_columns=("converged", "dominated"), str_columns=("role", "status"),
+        derived=("dominated", "pareto_rank"), lazy=True)
 
 
-def _bar(enabled: bool, total: int):
-    if not enabled:
-        return lambda close=False: None
-    from tqdm import tqdm
+def _hash(obj) -> str:
+    text = json.dumps(obj, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
-    bar = tqdm(total=total, unit="pt", desc="pareto", leave=False)
 
-    def step(close=False):
-        bar.close() if close else bar.update(1)
-    return step
+def _open_recorder(out, engine: Engine, names: list[str], spec: OptimizationSpec,
+                   points: int, n_intervals: int | None, retry_failed: bool
+                   ) -> MemoryRecorder:
+    """The recorder of a front: nothing is written before the first row, so a run
+    refused for a bad objective leaves no files."""
+    return open_recorder(table_spec(engine, names, spec, points, n_intervals), out,
+                         retry_failed=retry_failed)

@@ -1,8 +1,11 @@
 """Progress bars of the long commands (sweep, pareto, orders, optimize --starts, simulate).
 
 One constructor, :func:`progress_bar`, used by every long-running library call: a tqdm
-bar on stderr when ``enabled`` (the commands' ``--progress/--no-progress``), else an
-object with the same methods that does nothing, so callers never test the flag.
+bar on stderr when ``enabled`` (the commands' ``--progress/--no-progress``) and stderr
+is a terminal (a log file or a pipe gets no carriage-return noise), else an object
+with the same methods that does nothing, so callers never test the flag. A run that
+fails closes its bar with ``close(clear=True)``, so the one-line error starts a line
+of its own.
 
 While a run compiles its model with the C compiler (``--jit``) nothing finishes for
 seconds to a minute; a bar would sit at ``0/190`` with a meaningless time estimate.
@@ -38,7 +41,8 @@ class Progress:
         self._compiling = bool(compiling) and enabled
         self._ticker: threading.Thread | None = None
         self._stop = threading.Event()
-        if not enabled:
+        if not enabled or not _terminal():
+            self._compiling = False
             return
         from tqdm import tqdm
 
@@ -90,17 +94,27 @@ class Progress:
         if self._bar is not None:
             self._bar.set_postfix_str(text, refresh=False)
 
-    def close(self) -> None:
+    def close(self, clear: bool = False) -> None:
+        """Finish the bar; ``clear``: erase it (a run that failed)."""
         self._stop.set()
         if self._bar is not None:
+            if clear:
+                self._bar.leave = False
             self._bar.close()
             self._bar = None
 
     def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        self.close(clear=exc_type is not None)
+
+
+def _terminal() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced or closed stderr
+        return False
 
 
 def progress_bar(total: float | None, desc: str, *, enabled: bool = True,
@@ -115,7 +129,8 @@ def progress_bar(total: float | None, desc: str, *, enabled: bool = True,
     desc
         Name shown before the bar (the command: ``sweep``, ``pareto``, ...).
     enabled
-        False for ``--no-progress``: nothing is drawn.
+        False for ``--no-progress``: nothing is drawn (nor when stderr is not a
+        terminal).
     unit
         Name of one unit (``pt``, ``speed``, ``start``).
     initial
@@ -134,7 +149,7 @@ def progress_bar(total: float | None, desc: str, *, enabled: bool = True,
 def compiling_notice(desc: str, enabled: bool = True):
     """Show ``desc: compiling (first run, cached afterwards)`` with the seconds
     ticking while the body runs (a model build with ``--jit``), then remove it."""
-    if not enabled:
+    if not enabled or not _terminal():
         yield
         return
     from tqdm import tqdm

@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from .model import STATE_COLUMNS, EngineModel
+from .progress import progress_bar
 
 
 @dataclass
@@ -194,15 +195,12 @@ def _outputs_blocks(sim: Simulator, X: np.ndarray, p: np.ndarray, M_q: np.ndarra
 
 
 def _progress(segments, total: float, enabled: bool):
-    if not enabled:
-        return lambda _dt: None
-    from tqdm import tqdm
-
-    bar = tqdm(total=round(total, 3), unit="s sim", desc="simulate", leave=False)
+    """Bar of simulated engine time (s, shown rounded to 0.01 s); ``step(None)`` closes."""
+    bar = progress_bar(total, "simulate", enabled=enabled, engine_time=True)
 
     def step(dt):
         if dt is None:
             bar.close()
         else:
-            bar.update(round(dt, 6))
+            bar.update(dt)
     return step

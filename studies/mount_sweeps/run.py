@@ -237,7 +237,7 @@ def fluctuation_check(engine, n_intervals: int | None) -> dict:
 def main(out_dir=None, quick: bool = False) -> dict:
     outdir = Path(out_dir) if out_dir is not None else DEFAULT_OUT
     outdir.mkdir(parents=True, exist_ok=True)
-    for name in ("pareto_1200rpm.csv", "pareto_1200rpm.csv.pareto.json"):
+    for name in ("pareto_1200rpm.csv", "pareto_1200rpm.csv.plan.json"):
         (outdir / name).unlink(missing_ok=True)  # a fresh run, not a resume
     engine = load_engine()
     n_nlp = QUICK_INTERVALS if quick else None  # NLP mesh (None: the default 60)

@@ -13,6 +13,8 @@ from ..optimize import OptimizationSpec, optimize
 from ..optimize.design import parse_bound
 from ..optimize.problem import FORCE_METRICS, TARGETS
 from ..pressure import warn_outside_traces
+from ..progress import progress_bar
+from ..sweep.runner import JIT_CHOICES
 from . import NotConverged, main
 from .common import echo_json, engine_options, resolve_engine
 
@@ -106,9 +108,13 @@ def _parse_weights(text: str | None) -> dict[str, float] | None:
               help="Multi-start: number of starting designs (Latin hypercube).")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--intervals", type=int, default=None, help="Collocation mesh intervals.")
-@click.option("--jit", is_flag=True,
+@click.option("--jit", type=click.Choice(JIT_CHOICES), default="off", show_default=True,
+              is_flag=False, flag_value="on",
               help="Compile the per-point derivative code with the C compiler (cached on "
-                   "disk: a few seconds once, then faster solves).")
+                   "disk: a few seconds once, then faster solves; auto: with several "
+                   "starts or speeds; --jit alone: on).")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar over the --starts on stderr.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 @click.option("--out", type=click.Path(dir_okay=False), default=None,
               help="Write the optimised engine as a TOML engine file.")
@@ -117,8 +123,8 @@ def _parse_weights(text: str | None) -> dict[str, float] | None:
 @engine_options
 def optimize_cmd(target, force_metric, weights, free, bounds, speed_rpm, aggregate,
                  max_fluctuation, max_static_roll, max_static_bounce, isolation,
-                 damping_ratio, constraints, starts, seed, intervals, jit, as_json, out,
-                 plot, engine_source, assignments):
+                 damping_ratio, constraints, starts, seed, intervals, jit, progress,
+                 as_json, out, plot, engine_source, assignments):
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
     engine = resolve_engine(engine_source, assignments)
     speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
@@ -138,8 +144,11 @@ def optimize_cmd(target, force_metric, weights, free, bounds, speed_rpm, aggrega
         max_static_bounce=_limit(max_static_bounce, "--max-static-bounce", 1e-3),
         isolation=isolation, damping_ratio=zeta,
         constraints=[_parse_constraint(c) for c in constraints], starts=starts, seed=seed,
-        jit=jit)
-    result = optimize(engine, spec, n_intervals=intervals)
+        jit=jit == "on" or (jit == "auto" and starts * len(speeds) > 1))
+    # optimize() is to call bar.update() after each start (its progress argument).
+    with progress_bar(starts, "optimize", unit="start",
+                      enabled=progress and starts > 1) as bar:
+        result = optimize(engine, spec, n_intervals=intervals, progress=bar)
     data = result_to_dict(result)
     if as_json:
         echo_json(data)

@@ -19,6 +19,8 @@ from ..grids import parse_values
 from ..model import build_model
 from ..orders import DEFAULT_QUANTITY, QUANTITIES, block_modes, columns, order_map
 from ..pressure import warn_outside_traces
+from ..progress import compiling_notice
+from ..sweep.runner import JIT_CHOICES, resolve_jit
 from . import NotConverged, main
 from .common import engine_options, resolve_engine
 
@@ -37,10 +39,14 @@ DEFAULT_SPEEDS = "800:5000:43"
 @click.option("--intervals", type=int, default=None,
               help="Collocation mesh intervals (default from docs/periodic.md).")
 @click.option("--degree", type=int, default=None, help="Collocation polynomial degree.")
-@click.option("--jit", is_flag=True,
-              help="Compile the model to C first (5-15 s once; ~10x faster solves).")
+@click.option("--jit", type=click.Choice(JIT_CHOICES), default="off", show_default=True,
+              is_flag=False, flag_value="on",
+              help="Compile the model to C first (5-15 s once, cached afterwards; ~10x "
+                   "faster solves; auto: for 150+ speeds; --jit alone: on).")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar on stderr.")
 @engine_options
-def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, engine_source,
+def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, engine_source,
            assignments):
     """Order map: engine-order amplitudes of an output against crank speed."""
     engine = resolve_engine(engine_source, assignments)
@@ -51,9 +57,11 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, engine_source
             raise ValueError(f"{option} {path!r}: the directory does not exist")
     options = {k: v for k, v in (("n_intervals", intervals), ("degree", degree))
                if v is not None}
-    model = build_model(engine, jit=jit)
-    solver = make_solver(model, "collocation", **options)
-    table = order_map(solver, speeds, quantity)
+    use_jit = resolve_jit(jit, len(speeds))
+    with compiling_notice("orders", enabled=progress and use_jit):
+        model = build_model(engine, jit=use_jit)
+        solver = make_solver(model, "collocation", **options)
+    table = order_map(solver, speeds, quantity, progress=progress)
     modes = block_modes(model)
     if out:
         try:

@@ -10,6 +10,7 @@ from ..optimize.design import parse_bound
 from ..optimize.problem import FORCE_METRICS
 from ..pareto import pareto_front
 from ..pressure import warn_outside_traces
+from ..sweep.runner import JIT_CHOICES
 from . import main
 from .common import engine_options, resolve_engine
 from .optimize_cmd import _limit, _parse_constraint
@@ -36,16 +37,23 @@ from .optimize_cmd import _limit, _parse_constraint
                    "speed_fluctuation<=0.05.")
 @click.option("--points", type=int, default=25, show_default=True)
 @click.option("--intervals", type=int, default=None, help="Collocation mesh intervals.")
-@click.option("--jit", is_flag=True,
+@click.option("--jit", type=click.Choice(JIT_CHOICES), default="off", show_default=True,
+              is_flag=False, flag_value="on",
               help="Compile the per-point derivative code with the C compiler (cached on "
-                   "disk: a few seconds once, then faster solves).")
+                   "disk: a few seconds once, then faster solves; auto: on, a front "
+                   "repays it; --jit alone: on).")
 @click.option("--out", type=click.Path(dir_okay=False), required=True,
-              help="CSV, written row by row; re-running resumes.")
+              help="CSV or Parquet, written row by row; re-running resumes.")
+@click.option("--retry-failed", is_flag=True,
+              help="On a resume, solve the points recorded as failed again.")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar on stderr.")
 @click.option("--plot", type=click.Path(dir_okay=False), default=None)
 @engine_options
 def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max_fluctuation,
                max_static_roll, max_static_bounce, isolation, damping_ratio, constraints,
-               points, intervals, jit, out, plot, engine_source, assignments):
+               points, intervals, jit, out, retry_failed, progress, plot, engine_source,
+               assignments):
     """Trade-off front between transmitted force, block motion and speed fluctuation."""
     engine = resolve_engine(engine_source, assignments)
     speeds = (parse_values(speed_rpm, "--speed-rpm", positive=True).tolist()
@@ -62,10 +70,10 @@ def pareto_cmd(objectives, force_metric, free, bounds, speed_rpm, aggregate, max
         max_static_roll=_limit(max_static_roll, "--max-static-roll", 0.01),
         max_static_bounce=_limit(max_static_bounce, "--max-static-bounce", 1e-3),
         isolation=isolation, damping_ratio=zeta,
-        constraints=[_parse_constraint(c) for c in constraints], jit=jit)
+        constraints=[_parse_constraint(c) for c in constraints], jit=jit != "off")
     names = [o.strip() for o in objectives.split(",")]
     df = pareto_front(engine, names, spec, points=points, out=out, n_intervals=intervals,
-                      progress=True)
+                      progress=progress, retry_failed=retry_failed)
     ok = df[df["converged"]]
     click.echo(f"{len(df)} points: {int((df['pareto_rank'] == 0).sum())} on the front, "
                f"{int((df['pareto_rank'] == 1).sum())} dominated, "

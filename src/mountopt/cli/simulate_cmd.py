@@ -29,9 +29,11 @@ SUMMARY_WINDOW_S = 0.1
               help="CSV file for the time histories (one row per output time).")
 @click.option("--plot", "plot", default=None, metavar="FILE.png",
               help="Also save a figure of the run.")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar (engine time simulated) on stderr.")
 def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: float,
              load_torque: float | None, load_at: float | None, dt_out: float | None,
-             out: str, plot: str | None) -> None:
+             out: str, plot: str | None, progress: bool = True) -> None:
     """Simulate start-up from rest, unloaded run-up, then a constant load."""
     eng = resolve_engine(engine_source, assignments)
     load_torque = eng.operation.paper_load_torque if load_torque is None else load_torque
@@ -41,7 +43,7 @@ def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: flo
         if path is not None:
             check_writable(option, path)
     result = simulate_startup(build_model(eng), t_end=t_end, load_torque=load_torque,
-                              load_at=load_at, dt_out=dt_out, progress=True)
+                              load_at=load_at, dt_out=dt_out, progress=progress)
     try:
         result.table.to_csv(out, index=False)
     except OSError as err:

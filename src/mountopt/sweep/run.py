@@ -126,7 +126,7 @@ def sweep(engine: Engine | str | Path | None,
         else:
             run_serial(tasks, record)
     except BaseException:
-        bar.close()
+        bar.close(clear=True)
         recorder.close()
         raise
     bar.close()
