@@ -334,7 +334,7 @@ CASES = [
     ("pareto: points 0", "pareto --points 0 --out {tmp}/f.csv", "--points = 0"),
     ("pareto: points fewer than objectives", "pareto --objectives mount-force,"
      "block-amplitude,speed-fluctuation --points 2 --out {tmp}/f.csv", "must be >= 3"),
-    ("pareto: table format", "pareto --out {tmp}/f.parquet", "must end with .csv"),
+    ("pareto: table format", "pareto --out {tmp}/f.txt", ".csv"),
     ("pareto: no --out", "pareto", "--out: missing"),
     ("pareto: constraint metric", "pareto --constraint nosuch<=1 --out {tmp}/f.csv",
      "unknown metric"),

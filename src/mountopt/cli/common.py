@@ -52,13 +52,16 @@ def input_errors() -> Iterator[None]:
 
 
 def grid(text: str, option: str, *, key: str | None = None, log: bool = False,
-         positive: bool = False) -> np.ndarray:
+         positive: bool = False, allow_large: bool = False) -> np.ndarray:
     """A grid or list option (``A:B:N`` or ``A,B,...``), each value inside the plausible
-    range of engine key ``key`` (if given)."""
+    range of engine key ``key`` (if given), at most the sweep size limit of values
+    (docs/sweeps.md; ``allow_large`` raises it)."""
     from ..grids import parse_values
+    from ..sweep.plan import limit_hint, point_limit
 
     with input_errors():
-        values = parse_values(text, option, log=log, positive=positive)
+        values = parse_values(text, option, log=log, positive=positive,
+                              max_count=point_limit(allow_large), over=limit_hint(allow_large))
     if key is not None:
         for v in values:
             check_in_range(key, float(v), f"{option} = {text}")
@@ -272,13 +275,14 @@ def layout_warnings(engine: Engine) -> list[str]:
             "axis (their axial offset); the planar model does not include it"]
 
 
-def speeds_option(text: str | None, engine: Engine, option: str = "--speed-rpm"
-                  ) -> list[float]:
+def speeds_option(text: str | None, engine: Engine, option: str = "--speed-rpm",
+                  allow_large: bool = False) -> list[float]:
     """``--speed-rpm`` values (r/min) inside the plausible range of
     ``operation.speed_rpm``; the engine's own speed if not given."""
     if text is None:
         return [float(engine.operation.speed_rpm)]
-    return grid(text, option, key="operation.speed_rpm", positive=True).tolist()
+    return grid(text, option, key="operation.speed_rpm", positive=True,
+                allow_large=allow_large).tolist()
 
 
 def echo_json(data: dict) -> None:
@@ -383,9 +387,11 @@ def optimization_options(f: Callable) -> Callable:
         click.option("--intervals", type=Integer(4, 2000), default=None,
                      help="Collocation mesh intervals, 4..2000 (default from "
                           "docs/periodic.md)."),
-        click.option("--jit", is_flag=True,
+        click.option("--jit", type=Choice(["auto", "on", "off"]), default="off",
+                     show_default=True, is_flag=False, flag_value="on",
                      help="Compile the per-point derivative code with the C compiler "
-                          "(cached on disk: a few seconds once, then faster solves)."),
+                          "(cached on disk: a few seconds once, then faster solves; auto: "
+                          "with several starts or speeds; --jit alone: on)."),
     ]
     for opt in reversed(opts):
         f = opt(f)
@@ -532,13 +538,15 @@ def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
                                     "max_static_bounce", 1.0),
         "damping_ratio": zeta,
         "constraints": [parse_constraint(c, allowed, engine) for c in o["constraints"]],
-        "jit": bool(o["jit"]),
+        "jit": o["jit"],
     }
     for name in ("force_metric", "aggregate", "isolation"):
         if o[name] is not None:
             values[name] = o[name]
     if "target" in extra:
         check_target(extra["target"], allowed)
+    n_runs = extra.get("starts", _spec_default("starts")) * len(values["speeds_rpm"])
+    values["jit"] = values["jit"] == "on" or (values["jit"] == "auto" and n_runs > 1)
     spec = OptimizationSpec(**values, **extra)
     with input_errors():  # pure checks of the library, no solve
         objective_terms(spec)

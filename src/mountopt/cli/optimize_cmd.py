@@ -9,6 +9,7 @@ from ..errors import MountoptInputError
 from ..optimize import OptimizationSpec, optimize
 from ..optimize.problem import TARGETS
 from ..pressure import warn_outside_traces
+from ..progress import progress_bar
 from . import NotConverged, main
 from .common import (
     Integer,
@@ -57,7 +58,9 @@ REPORT_METRICS = [
               help="Write the optimised engine as a TOML engine file.")
 @click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
               help="Figure: mount forces before/after and their order spectra.")
-def optimize_cmd(target, weights, starts, seed, as_json, out, plot, **shared):
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar over the --starts on stderr.")
+def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, **shared):
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
     extra = {k: v for k, v in (("target", target), ("starts", starts), ("seed", seed))
@@ -68,7 +71,9 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, **shared):
         extra["weights"] = parse_weights(weights)
     spec = build_spec(engine, shared, **extra)
     warn_outside_traces(engine, spec.speeds_rpm)
-    result = optimize(engine, spec, n_intervals=shared["intervals"])
+    with progress_bar(spec.starts, "optimize", unit="start",
+                      enabled=progress and spec.starts > 1) as bar:
+        result = optimize(engine, spec, n_intervals=shared["intervals"], progress=bar)
     data = result_to_dict(result)
     if as_json:
         echo_json(data)

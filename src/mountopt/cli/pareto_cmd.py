@@ -26,30 +26,41 @@ DEFAULT_POINTS = 25
 
 
 @main.command("pareto")
-@click.option("--objectives", default="mount-force,block-amplitude", show_default=True,
+@click.option("--objectives", default="mount-force,static-roll", show_default=True,
               help="Two or three of " + ", ".join(OBJECTIVE_NAMES) + " or any metric "
                    "name; the first is minimised, the others bounded.")
 @optimization_options
 @click.option("--points", type=Integer(1, 10000), default=DEFAULT_POINTS, show_default=True,
               help="Points on the front, the single-objective ends included (>= the "
                    "number of objectives).")
-@click.option("--out", type=OutputFile([".csv"]), required=True, metavar="FILE.csv",
-              help="CSV, written row by row; re-running resumes.")
+@click.option("--out", type=OutputFile([".csv", ".parquet"]), required=True,
+              metavar="FILE.csv|FILE.parquet",
+              help="CSV or Parquet, written row by row; re-running resumes.")
+@click.option("--retry-failed", is_flag=True,
+              help="On a resume, solve the points recorded as failed again.")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar on stderr.")
 @click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
               help="Figure of the front (the first two objectives) with the ends and the "
                    "baseline design.")
-def pareto_cmd(objectives, points, out, plot, **shared):
-    """Trade-off front between transmitted force, block motion and speed fluctuation."""
+def pareto_cmd(objectives, points, out, retry_failed, progress, plot, **shared):
+    """Trade-off front between transmitted force, static roll, block motion and speed
+    fluctuation."""
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
     spec = build_spec(engine, shared)
+    if shared["jit"] == "auto":  # a front repays the compile
+        spec.jit = True
     names = check_objectives(objectives, points, spec.force_metric, optimiser_metrics(engine))
     warn_outside_traces(engine, spec.speeds_rpm)
     df = pareto_front(engine, names, spec, points=points, out=out,
-                      n_intervals=shared["intervals"], progress=True)
+                      n_intervals=shared["intervals"], progress=progress,
+                      retry_failed=retry_failed)
     ok = df[df["converged"]]
     click.echo(f"{len(df)} points: {int((df['pareto_rank'] == 0).sum())} on the front, "
                f"{int((df['pareto_rank'] == 1).sum())} dominated, "
                f"{int((df['pareto_rank'] == -1).sum())} failed; written to {out}")
+    if df.attrs.get("collapsed"):
+        click.echo(f"mountopt: note: {df.attrs['collapsed']}")
     cols = [c for c in df.columns if c.startswith("objective_")]
     if len(ok):
         click.echo(ok[["point", "role", *cols, *[v for v in df.columns if "." in v

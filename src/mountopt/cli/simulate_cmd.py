@@ -32,9 +32,11 @@ MAX_T_END_S = 3600.0
               help="CSV file for the time histories (one row per output time).")
 @click.option("--plot", "plot", default=None, metavar="FILE.png", type=plot_path(),
               help="Also save a figure of the run.")
+@click.option("--progress/--no-progress", default=True, show_default=True,
+              help="Progress bar (engine time simulated) on stderr.")
 def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: float,
              load_torque: float | None, load_at: float | None, dt_out: float | None,
-             out: str, plot: str | None) -> None:
+             out: str, plot: str | None, progress: bool = True) -> None:
     """Simulate start-up from rest, unloaded run-up, then a constant load.
 
     If the engine stalls (the crank speed falls to zero, e.g. under too large a load)
@@ -45,7 +47,7 @@ def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: flo
     dt_out = eng.operation.paper_time_step if dt_out is None else dt_out
     check_options(t_end, load_torque, load_at, dt_out)
     result = simulate_startup(build_model(eng), t_end=t_end, load_torque=load_torque,
-                              load_at=load_at, dt_out=dt_out, progress=True)
+                              load_at=load_at, dt_out=dt_out, progress=progress)
     result.table.to_csv(out, index=False)
     if result.stalled_at_s is None:
         click.echo(format_summary(transient_summary(result)))
