@@ -3,7 +3,12 @@
 Generalised coordinates ``q = (theta, phi, y)``: crank angle relative to the block,
 block roll (counter-clockwise, same sense as the crank), bounce of the crank centre
 (up). Kinetic energy of block, crank, pistons (point masses ``m_p`` at the gudgeon
-pins), conrod rotation (``I_B``) and counterweights (point masses) is written exactly;
+pins), conrod rotation (``I_B``) and counterweights (point masses) is written exactly.
+Table 2 is read as the paper states it, in both formulations: ``masses.block_mass``
+(m_e) is the whole engine body except the pistons and ``masses.crank_flywheel_inertia``
+(I_CR) the crankshaft with its counterweights and the flywheel, so the counterweights
+are part of both and the block and crank here carry the rest, ``m_e - n m_u`` and
+``I_CR - n m_u R_u^2`` (docs/model.md, section 5.1);
 mounts enter through their potential and Rayleigh dissipation; gas, friction, load and
 start-up act through their virtual work. Nothing is linearised except the mounts'
 small-angle displacement ``y +/- (D/2) phi``, so with friction, damping, gas and load
@@ -22,7 +27,9 @@ from .friction import piston_friction
 from .mounts import (
     lateral_mount_forces,
     lateral_mount_potential,
+    mount_displacements,
     mount_forces,
+    mount_moment,
     mount_potential,
 )
 from .params import Params
@@ -56,14 +63,19 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
         v = vel(r)
         return ca.jtimes(v, q, qd) + ca.jacobian(r, q) @ qdd
 
-    T = (0.5 * P["masses.block_mass"] * ca.sumsqr(qd[2:])
+    R_u = P["counterweights.radius"]
+    n = len(cyls)
+    # m_e and I_CR include the counterweights (Table 2), which are bodies of their own
+    # here: block and crank carry the rest.
+    T = (0.5 * (P["masses.block_mass"] - n * m_u) * ca.sumsqr(qd[2:])
          + 0.5 * P["masses.block_roll_inertia"] * qd[1] ** 2
-         + 0.5 * P["masses.crank_flywheel_inertia"] * (qd[0] + qd[1]) ** 2)
+         + 0.5 * (P["masses.crank_flywheel_inertia"] - n * m_u * R_u**2)
+         * (qd[0] + qd[1]) ** 2)
     pistons, weights = [], []
     for c in cyls:
         r_p = crank_centre + _rot(phi, ca.vertcat(0, c.s))
         r_u = crank_centre + _rot(phi, counterweight_position(
-            c.theta, P["counterweights.radius"], P["counterweights.angle"]))
+            c.theta, R_u, P["counterweights.angle"]))
         pistons.append(r_p)
         weights.append(r_u)
         rod_rate = qd[1] - c.beta_dot
@@ -76,9 +88,9 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
     f_a, f_b = mount_forces(y, phi, qd[2], qd[1], D, k_a, P["mounts.c"], k_b,
                             P["mounts.c_b"])
     # Damping part of the mount forces as a generalised force (springs are in V).
-    damp_a = f_a + k_a * (y + D / 2 * phi)
-    damp_b = f_b + k_b * (y - D / 2 * phi)
-    Q = ca.vertcat(0, D / 2 * (damp_a - damp_b), damp_a + damp_b)
+    y_a, y_b = mount_displacements(y, phi, D)
+    damp_a, damp_b = f_a + k_a * y_a, f_b + k_b * y_b
+    Q = ca.vertcat(0, mount_moment(damp_a, damp_b, D), damp_a + damp_b)
     extra = {}
     if lateral:
         h = P["mounts.height"]
@@ -89,9 +101,10 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
         damp_x = fx_a + fx_b + (kx_a + kx_b) * (q[3] - h * phi)
         Q = ca.vertcat(Q, damp_x)
         Q[1] += -h * damp_x
-        # Mass that moves rigidly with the block sideways: body, pistons, counterweights.
+        # Mass that moves rigidly with the block sideways: body (counterweights
+        # included) and pistons.
         extra = {"mount_a_lateral_force": fx_a, "mount_b_lateral_force": fx_b,
-                 "lateral_mass": P["masses.block_mass"] + len(cyls) * (m_p + m_u)}
+                 "lateral_mass": P["masses.block_mass"] + n * m_p}
 
     frictions = []
     for c, n_guess in zip(cyls, side_guess, strict=True):

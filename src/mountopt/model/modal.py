@@ -4,18 +4,21 @@ Linearised about rest with the crank held relative to the block, the block's rol
 ``phi`` and bounce ``y`` obey ``M q'' + C q' + K q = 0`` with (derivation in
 docs/model.md)::
 
-    K = [[(k_A + k_B)(D/2)^2, (k_A - k_B) D/2],      C likewise with c_A, c_B
-         [(k_A - k_B) D/2,     k_A + k_B      ]]
+    K = [[(k_A + k_B)(D/2)^2, (k_B - k_A) D/2],      C likewise with c_A, c_B
+         [(k_B - k_A) D/2,     k_A + k_B      ]]
 
     paper:      M = diag(I_C, m_e + 2 m_p)
-    consistent: M = diag(I_C + I_CR + 2 m_p (R + l)^2 + 2 I_B + 2 m_u R_u^2,
-                         m_e + 2 m_p + 2 m_u)
+    consistent: M = diag(I_C + I_CR + 2 m_p (R + l)^2 + 2 I_B, m_e + 2 m_p)
+
+(mount A at u = -D/2, B at u = +D/2; m_e and I_CR include the counterweights, so the
+consistent masses hold them already).
 
 Pure functions of the parameters: numbers in, numbers out; CasADi in, CasADi out.
 """
 
 from __future__ import annotations
 
+from .mounts import MOUNT_SIDE
 from .params import Params
 
 
@@ -23,17 +26,19 @@ def block_matrices(P: Params, formulation: str):
     """(M, C, K) entries as ((m_rr, m_yy), (c_rr, c_ry, c_yy), (k_rr, k_ry, k_yy))."""
     D = P["mounts.spacing"]
     ka, kb, ca_, cb = P["mounts.k"], P["mounts.k_b"], P["mounts.c"], P["mounts.c_b"]
-    K = ((ka + kb) * (D / 2) ** 2, (ka - kb) * D / 2, ka + kb)
-    C = ((ca_ + cb) * (D / 2) ** 2, (ca_ - cb) * D / 2, ca_ + cb)
+    # V = k_A (y + u_A phi)^2 / 2 + k_B (y + u_B phi)^2 / 2: the roll-bounce coupling is
+    # k_A u_A + k_B u_B.
+    a, b = MOUNT_SIDE["A"] * D / 2, MOUNT_SIDE["B"] * D / 2
+    K = ((ka + kb) * (D / 2) ** 2, ka * a + kb * b, ka + kb)
+    C = ((ca_ + cb) * (D / 2) ** 2, ca_ * a + cb * b, ca_ + cb)
     m_p = P["masses.reciprocating"]
     if formulation == "paper":
         M = (P["masses.block_roll_inertia"], P["masses.block_mass"] + 2 * m_p)
     else:
         R, l = P["geometry.crank_radius"], P["geometry.conrod_length"]
-        m_u, R_u = P["counterweights.mass"], P["counterweights.radius"]
         M = (P["masses.block_roll_inertia"] + P["masses.crank_flywheel_inertia"]
-             + 2 * m_p * (R + l) ** 2 + 2 * P["masses.conrod_inertia"] + 2 * m_u * R_u**2,
-             P["masses.block_mass"] + 2 * m_p + 2 * m_u)
+             + 2 * m_p * (R + l) ** 2 + 2 * P["masses.conrod_inertia"],
+             P["masses.block_mass"] + 2 * m_p)
     return M, C, K
 
 
@@ -76,9 +81,9 @@ def mode_matrices(P: Params, formulation: str, lateral: bool = False):
 
     The lateral rows (docs/model.md section 12): springs and dampers at height
     ``h = mounts.height`` couple roll and lateral motion (K_phi,phi += k_l h^2,
-    K_phi,x = -k_l h, k_l = k_Ax + k_Bx); lateral mass ``m_e + 2 m_p`` (paper) or
-    ``m_e + 2 (m_p + m_u)`` with the inertial cross term ``-2 m_p (R + l) - 2 m_u R_u
-    cos(alpha_u)`` (consistent; crank held at TDC).
+    K_phi,x = -k_l h, k_l = k_Ax + k_Bx); lateral mass ``m_e + 2 m_p`` in both (m_e
+    includes the counterweights), with the inertial cross term ``-2 m_p (R + l) - 2 m_u
+    R_u cos(alpha_u)`` in the consistent one (crank held at TDC).
     """
     M2, C2, K2 = block_matrices(P, formulation)
     K = [[K2[0], K2[1]], [K2[1], K2[2]]]
@@ -94,11 +99,11 @@ def mode_matrices(P: Params, formulation: str, lateral: bool = False):
     K = [[K[0][0] + kl * h**2, K[0][1], -kl * h], [K[1][0], K[1][1], 0], [-kl * h, 0, kl]]
     C = [[C[0][0] + cl * h**2, C[0][1], -cl * h], [C[1][0], C[1][1], 0], [-cl * h, 0, cl]]
     m_e, m_p = P["masses.block_mass"], P["masses.reciprocating"]
+    m_x = m_e + 2 * m_p
     if formulation == "paper":
-        m_x, cross = m_e + 2 * m_p, 0
+        cross = 0
     else:
         m_u, R_u = P["counterweights.mass"], P["counterweights.radius"]
-        m_x = m_e + 2 * (m_p + m_u)
         cross = (-2 * m_p * (P["geometry.crank_radius"] + P["geometry.conrod_length"])
                  - 2 * m_u * R_u * ca.cos(P["counterweights.angle"]))
     M = [[M2[0], 0, cross], [0, M2[1], 0], [cross, 0, m_x]]

@@ -7,13 +7,20 @@ relative to the block. What the paper does, and this function keeps:
 * piston side force and conrod force from the piston's force balance in the fixed
   axes (eqs 5-6, 9-10): horizontal inertia and viscous terms neglected, vertical
   inertia ``m_p d2y/dt2`` kept;
-* crank equation (19) with ``I_CR`` times the *relative* crank acceleration and the
+* crank equation (19) with ``I_CR`` times the crank's *absolute* acceleration
+  ``theta'' + phi''`` (the extraction's ``u=  u`` is ``theta'' = -phi'' + ...``) and the
   conrod angular inertia as the tangential pin force ``F_beta = I_B beta''/l`` (15-16);
 * big-end friction moments (17)-(18) with the gudgeon-pin height as moment arm;
 * block roll (20) with ``I_C`` only, driven by side-force moments, bearing-friction
   reactions and the starter reaction;
 * bounce (23) with ``m_e``: conrod forces, gas and crankcase forces on the head,
-  piston friction reactions, counterweight centrifugal forces ``m_u R_u theta'^2``.
+  piston friction reactions, counterweight centrifugal forces ``m_u R_u theta'^2``
+  (the paper's omega read as the crank's speed relative to the block).
+
+The two garbled terms can be read either way; ``crank_inertia`` and
+``counterweight_speed`` select the other reading, for the comparison against the
+paper's numbers in docs/validation.md ("Reading eqs 19 and 23",
+studies/karabulut2012/readings.py). The defaults are the model's readings.
 
 With ``model.lateral`` (not in the paper) ``q`` has a fourth entry, the block's
 lateral translation ``x``, written in the same spirit (docs/model.md, section 12):
@@ -30,17 +37,33 @@ import casadi as ca
 from .counterweights import counterweight_lateral_force, counterweight_vertical_force
 from .cylinders import Cylinder
 from .friction import piston_friction
-from .mounts import lateral_mount_forces, mount_forces
+from .mounts import lateral_mount_forces, mount_forces, mount_moment
 from .params import Params
+
+#: Readings of eq (19)'s inertia term: I_CR times theta'' + phi'' or theta''.
+CRANK_INERTIA = ("absolute", "relative")
+#: Readings of eq (23)'s counterweight speed omega: theta' or theta' + phi'.
+COUNTERWEIGHT_SPEED = ("relative", "absolute")
 
 
 def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cylinder],
-              P: Params, load: ca.SX, startup: ca.SX) -> tuple[ca.SX, list, dict]:
+              P: Params, load: ca.SX, startup: ca.SX, *, crank_inertia: str = "absolute",
+              counterweight_speed: str = "relative") -> tuple[ca.SX, list, dict]:
     """Residual of eqs (19), (20), (23) (and the lateral equation when ``q`` has four
     entries), affine in qdd for a fixed side-force guess.
 
-    Returns ``(residual, side_forces(qdd), internals)`` like the consistent formulation.
+    ``crank_inertia`` (:data:`CRANK_INERTIA`) and ``counterweight_speed``
+    (:data:`COUNTERWEIGHT_SPEED`) choose the reading of the two terms the extraction
+    garbled; the defaults are the model's (docs/validation.md). Returns
+    ``(residual, side_forces(qdd), internals)`` like the consistent formulation.
     """
+    if crank_inertia not in CRANK_INERTIA:
+        raise ValueError(f"crank_inertia = {crank_inertia!r}: must be one of {CRANK_INERTIA}")
+    if counterweight_speed not in COUNTERWEIGHT_SPEED:
+        raise ValueError(f"counterweight_speed = {counterweight_speed!r}: must be one of "
+                         f"{COUNTERWEIGHT_SPEED}")
+    crank_acc = qdd[0] + qdd[1] if crank_inertia == "absolute" else qdd[0]
+    cw_speed = qd[0] + qd[1] if counterweight_speed == "absolute" else qd[0]
     phi, y = q[1], q[2]
     R, l = P["geometry.crank_radius"], P["geometry.conrod_length"]
     m_p, I_B = P["masses.reciprocating"], P["masses.conrod_inertia"]
@@ -74,13 +97,13 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
                        - f * ca.cos(phi)
                        + counterweight_vertical_force(
                            c.theta + phi, P["counterweights.mass"],
-                           P["counterweights.radius"], P["counterweights.angle"], qd[0]))
+                           P["counterweights.radius"], P["counterweights.angle"], cw_speed))
         sides.append(side)
         frictions.append(f)
         big_end.append(M_n)
     f_a, f_b = mount_forces(y, phi, qd[2], qd[1], P["mounts.spacing"], P["mounts.k"],
                             P["mounts.c"], P["mounts.k_b"], P["mounts.c_b"])
-    roll_rhs += P["mounts.spacing"] / 2 * (f_a - f_b)
+    roll_rhs += mount_moment(f_a, f_b, P["mounts.spacing"])
     bounce_rhs += f_a + f_b
     lateral = {}
     if q.numel() == 4:
@@ -90,12 +113,12 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
         roll_rhs += -P["mounts.height"] * (fx_a + fx_b)
         free = sum(counterweight_lateral_force(
             c.theta + phi, P["counterweights.mass"], P["counterweights.radius"],
-            P["counterweights.angle"], qd[0]) for c in cyls)
+            P["counterweights.angle"], cw_speed) for c in cyls)
         m_lat = P["masses.block_mass"] + len(cyls) * m_p
         lateral = {"mount_a_lateral_force": fx_a, "mount_b_lateral_force": fx_b,
                    "lateral_mass": m_lat}
     residual = ca.vertcat(
-        P["masses.crank_flywheel_inertia"] * qdd[0] - crank_rhs,
+        P["masses.crank_flywheel_inertia"] * crank_acc - crank_rhs,
         P["masses.block_roll_inertia"] * qdd[1] - roll_rhs,
         P["masses.block_mass"] * qdd[2] - bounce_rhs,
     )
