@@ -3,14 +3,17 @@
     python docs/model_numbers.py            # print the marked tables (markdown)
     python docs/model_numbers.py --update   # rewrite them in place in docs/model.md
 
-Three tables, each between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->`` in
+Five tables, each between ``<!-- NAME:begin -->`` and ``<!-- NAME:end -->`` in
 docs/model.md (tests/test_model_doc.py recomputes them and compares):
 
 * ``frequencies``: block natural frequencies with the crank held, closed form and from
   the linearised equations of the code (gas, friction and damping off, theta = 0);
 * ``differences``: every term by which the consistent (exact) equations differ from the
   paper's, evaluated along the paper formulation's periodic solution at 3000 r/min;
-* ``numbers``: the overall effect, periodic solutions of both formulations.
+* ``numbers``: the overall effect, periodic solutions of both formulations;
+* ``attribution``: the paper formulation with selected exact terms added;
+* ``masssplit``: the consistent formulation with Table 2's m_e and I_CR read as including
+  the counterweights (the model) against the counterweights added on top.
 
 The difference terms come from the Newton-Euler equations of the crank, the block and
 the whole engine written in docs/model.md ("Where they differ"); the script checks that
@@ -34,7 +37,7 @@ from mountopt.engine import load_engine
 from mountopt.metrics import amplitude, compute_metrics
 from mountopt.model import consistent, paper
 from mountopt.model.cylinders import cylinders
-from mountopt.model.mounts import mount_forces
+from mountopt.model.mounts import mount_forces, mount_moment
 from mountopt.model.params import Params, parameter_keys, parameter_values
 from mountopt.model.system import build_model
 from mountopt.periodic import CollocationSolver, OperatingPoint
@@ -135,20 +138,19 @@ def closed_form_frequencies() -> dict:
     k, D = e.mounts.k, e.mounts.spacing
     R, l = e.geometry.crank_radius, e.geometry.conrod_length
     m = e.masses
-    m_u, R_u = e.counterweights.mass, e.counterweights.radius
     K_C, K_y = 2 * k * (D / 2) ** 2, 2 * k
+    # m_e and I_CR include the counterweights (Table 2), so they add nothing here.
     I_cons = (m.block_roll_inertia + m.crank_flywheel_inertia
-              + 2 * m.reciprocating * (R + l) ** 2 + 2 * m.conrod_inertia + 2 * m_u * R_u**2)
+              + 2 * m.reciprocating * (R + l) ** 2 + 2 * m.conrod_inertia)
     hz = lambda w2: float(np.sqrt(w2) / (2 * np.pi))  # noqa: E731
     return {
         ("paper", "roll"): ("sqrt(K_C / I_C)", hz(K_C / m.block_roll_inertia)),
         ("paper", "bounce"): ("sqrt(2k / (m_e + 2 m_p))",
                               hz(K_y / (m.block_mass + 2 * m.reciprocating))),
         ("consistent", "roll"): (
-            "sqrt(K_C / (I_C + I_CR + 2 m_p (R+l)^2 + 2 I_B + 2 m_u R_u^2))",
-            hz(K_C / I_cons)),
-        ("consistent", "bounce"): ("sqrt(2k / (m_e + 2 m_p + 2 m_u))",
-                                   hz(K_y / (m.block_mass + 2 * m.reciprocating + 2 * m_u))),
+            "sqrt(K_C / (I_C + I_CR + 2 m_p (R+l)^2 + 2 I_B))", hz(K_C / I_cons)),
+        ("consistent", "bounce"): ("sqrt(2k / (m_e + 2 m_p))",
+                                   hz(K_y / (m.block_mass + 2 * m.reciprocating))),
     }
 
 
@@ -170,8 +172,6 @@ def frequencies() -> list[dict]:
 #: docs/model.md: crank  (I_CR..)theta'' - torques,  block roll  I_C phi'' - moments,
 #: vertical  (masses x accelerations) - (F_A + F_B).
 TERMS = [
-    ("C1", "crank", "crank inertia on the absolute acceleration", "I_CR phi''", "0"),
-    ("C2", "crank", "counterweight rotary inertia", "2 m_u R_u^2 (theta''+phi'')", "0"),
     ("C3", "crank", "counterweights carried by the bouncing block",
      "-sum m_u R_u sin(psi_i) y''", "0"),
     ("C4", "crank", "conrod inertia, arm",
@@ -199,7 +199,6 @@ TERMS = [
      "-df_i tan(beta_i) s_i", "0"),
     ("B1", "bounce", "side force's vertical reaction on the block",
      "0", "-sum N_i sin(phi) (only on the piston)"),
-    ("B2", "bounce", "counterweight mass", "2 m_u y''", "0"),
     ("B3", "bounce", "counterweight tangential force",
      "-m_u R_u (theta''+phi'') sin(psi_i)", "0"),
     ("B4", "bounce", "counterweight centrifugal force on the absolute speed",
@@ -263,8 +262,10 @@ def term_function() -> tuple[ca.Function, list[str]]:
     T = {k: 0 for k, *_ in TERMS}
     lead = {"crank": 0, "roll": 0, "bounce": 0}
     crank_torque = M_S - M_Q - C_m * th_d  # exact crank Newton-Euler, right-hand side
-    roll_moment = D / 2 * (f_a - f_b) + C_m * th_d - M_S  # exact block, right-hand side
-    vertical = m_e * qdd[2] - (f_a + f_b)  # exact whole-engine vertical residual
+    roll_moment = mount_moment(f_a, f_b, D) + C_m * th_d - M_S  # exact block, right side
+    # Exact whole-engine vertical residual; m_e includes the counterweights, which
+    # are point masses of their own below.
+    vertical = (m_e - len(cyls) * m_u) * qdd[2] - (f_a + f_b)
     roll_moment_code = roll_moment
     for c, f, n_p, n_code in zip(cyls, int_p["piston_frictions"], sides_p, sides_c,
                                  strict=True):
@@ -301,7 +302,6 @@ def term_function() -> tuple[ca.Function, list[str]]:
         df = -C_o * (ca.sqrt(n_ex**2 + (eps * 1000) ** 2) - ca.sqrt(n_p**2 + (eps * 1000) ** 2)
                      ) * ca.tanh(c.s_dot / eps)
         arm = ca.cos(b - phi) * s / ca.cos(b)
-        T["C2"] += m_u * R_u**2 * (qdd[0] + qdd[1])
         T["C3"] += -m_u * R_u * ca.sin(psi) * qdd[2]
         T["C4"] += I_B * c.beta_ddot * (b_th - R / l * ca.cos(th + b))
         T["C5"] += -I_B * b_th * qdd[1]
@@ -316,11 +316,11 @@ def term_function() -> tuple[ca.Function, list[str]]:
         T["R4"] += C_P * c.s_dot * ca.sin(phi) * arm
         T["R5"] += -df * ca.tan(b) * s
         T["B1"] += n_p * ca.sin(phi)
-        T["B2"] += m_u * qdd[2]
         T["B3"] += -m_u * R_u * (qdd[0] + qdd[1]) * ca.sin(psi)
         T["B4"] += -m_u * R_u * ((th_d + phi_d) ** 2 - th_d**2) * ca.cos(psi)
-    T["C1"] = I_CR * qdd[1]
-    crank = (I_CR + 2 * m_u * R_u**2) * (qdd[0] + qdd[1]) - crank_torque
+    # The crank with its counterweights (I_CR includes them, Table 2) about its
+    # accelerating centre (0, y).
+    crank = I_CR * (qdd[0] + qdd[1]) - crank_torque
     crank += -sum(m_u * R_u * ca.sin(c.theta + alpha + phi) for c in cyls) * qdd[2]
     roll = I_C * qdd[1] - roll_moment
     exact = {"crank": crank, "roll": roll, "bounce": vertical}
@@ -387,7 +387,7 @@ def differences() -> tuple[list[dict], dict]:
             np.abs(cons[f"exact_{eq}"])) / scale
         checks[f"terms sum to exact - paper, {eq}"] = np.max(np.abs(
             sum(vals[k] for k in listed) - vals[f"diff_{eq}"])) / scale
-    for k in ("C1", "C2", "C4", "R2", "B1", "B2", "B3", "B4"):
+    for k in ATTRIBUTION_TERMS:
         eq = next(e for kk, e, *_ in TERMS if kk == k)
         checks[f"attribution term {k} equals the table's"] = np.max(
             np.abs(vals[f"variant_{k}"] - vals[k])) / lead_amp[eq]
@@ -402,11 +402,11 @@ def momentum_decomposition() -> dict:
     """The paper's mean F_A + F_B against the means of its momentum-breaking terms.
 
     From the exact whole-engine vertical equation: mean(F_A + F_B) = mean(d/dt total
-    momentum) - mean(B1 + B2 + B3 + B4) along the paper's solution, and the first mean
+    momentum) - mean(B1 + B3 + B4) along the paper's solution, and the first mean
     vanishes for a periodic motion.
     """
     vals, sol = evaluate_terms("paper")
-    out = {k: sol.time_mean(vals[k]) for k in ("B1", "B2", "B3", "B4")}
+    out = {k: sol.time_mean(vals[k]) for k in ("B1", "B3", "B4")}
     out["transmitted_force_mean_N"] = sol.time_mean(
         sol.outputs["transmitted_force_N"].to_numpy())
     return out
@@ -417,10 +417,12 @@ def momentum_decomposition() -> dict:
 VARIANTS = [
     ("paper", ()),
     ("paper + R2", ("R2",)),
-    ("paper + C1, C2, C4", ("C1", "C2", "C4")),
-    ("paper + B1-B4", ("B1", "B2", "B3", "B4")),
-    ("paper + all of these", ("R2", "C1", "C2", "C4", "B1", "B2", "B3", "B4")),
+    ("paper + C4", ("C4",)),
+    ("paper + B1, B3, B4", ("B1", "B3", "B4")),
+    ("paper + all of these", ("R2", "C4", "B1", "B3", "B4")),
 ]
+#: The terms the attribution variants add (extra_terms builds them).
+ATTRIBUTION_TERMS = ("C4", "R2", "B1", "B3", "B4")
 ATTRIBUTION_KEYS = [
     ("load_torque_Nm", "load torque (N m)", 1.0),
     ("speed_fluctuation", "speed fluctuation (%)", 100.0),
@@ -431,20 +433,17 @@ ATTRIBUTION_KEYS = [
 
 
 def extra_terms(q, qd, qdd, cyls, P, sides) -> dict:
-    """The terms C1, C2, C4, R2, B1-B4 of TERMS as residual 3-vectors (crank, roll, y)."""
-    I_B, I_CR = P["masses.conrod_inertia"], P["masses.crank_flywheel_inertia"]
+    """The ATTRIBUTION_TERMS of TERMS as residual 3-vectors (crank, roll, y)."""
+    I_B = P["masses.conrod_inertia"]
     m_u, R_u, alpha = (P["counterweights.mass"], P["counterweights.radius"],
                        P["counterweights.angle"])
     R, l = P["geometry.crank_radius"], P["geometry.conrod_length"]
-    out = {k: ca.SX.zeros(3) for k in ("C1", "C2", "C4", "R2", "B1", "B2", "B3", "B4")}
-    out["C1"][0] = I_CR * qdd[1]
+    out = {k: ca.SX.zeros(3) for k in ATTRIBUTION_TERMS}
     for c, n in zip(cyls, sides, strict=True):
         psi = c.theta + alpha + q[1]
-        out["C2"][0] += m_u * R_u**2 * (qdd[0] + qdd[1])
         out["C4"][0] += I_B * c.beta_ddot * (c.dbeta - R / l * ca.cos(c.theta + c.beta))
         out["R2"][1] += I_B * (qdd[1] - c.beta_ddot) * (1 + c.dbeta)
         out["B1"][2] += n * ca.sin(q[1])
-        out["B2"][2] += m_u * qdd[2]
         out["B3"][2] += -m_u * R_u * (qdd[0] + qdd[1]) * ca.sin(psi)
         out["B4"][2] += -m_u * R_u * ((qd[0] + qd[1]) ** 2 - qd[0] ** 2) * ca.cos(psi)
     return out
@@ -474,6 +473,38 @@ def attribution() -> list[tuple[str, dict]]:
     rows = [(label, paper_plus(terms) if terms else overall()["paper"])
             for label, terms in VARIANTS]
     return rows + [("consistent", overall()["consistent"])]
+
+
+# -- mass split: Table 2's m_e and I_CR with or without the counterweights ------------------
+#: Rows of the mass-split table: (metric key, label, unit scale).
+MASS_SPLIT_KEYS = [
+    ("load_torque_Nm", "load torque (N m)", 1.0),
+    ("speed_fluctuation", "speed fluctuation (%)", 100.0),
+    ("roll_amplitude_rad", "roll amplitude (mrad)", 1e3),
+    ("bounce_amplitude_m", "bounce amplitude (um)", 1e6),
+    ("mount_a_force_amplitude_N", "F_A amplitude (N)", 1.0),
+    ("transmitted_force_amplitude_N", "F_A + F_B amplitude (N)", 1.0),
+]
+
+
+def counterweights_on_top() -> dict:
+    """Overrides that add the counterweights on top of Table 2's m_e and I_CR.
+
+    The model reads m_e and I_CR as including them (docs/model.md, section 5.1); the
+    other reading is the same model with m_e + n m_u and I_CR + n m_u R_u^2.
+    """
+    e = engine("consistent")
+    m_u, R_u, n = e.counterweights.mass, e.counterweights.radius, 2
+    return {"masses.block_mass": e.masses.block_mass + n * m_u,
+            "masses.crank_flywheel_inertia": e.masses.crank_flywheel_inertia
+            + n * m_u * R_u**2}
+
+
+def mass_split() -> tuple[dict, dict]:
+    """(model's reading, counterweights on top): consistent metrics at RPM."""
+    model = build_model(engine("consistent", counterweights_on_top()))
+    sol = CollocationSolver(model).solve(OperatingPoint.from_rpm(RPM)).require_converged()
+    return overall()["consistent"], compute_metrics(sol, spectra=False)
 
 
 # -- markdown ----------------------------------------------------------------------------
@@ -548,12 +579,22 @@ def table_attribution(rows: list[tuple[str, dict]]) -> str:
     return "\n".join(lines)
 
 
+def table_mass_split(included: dict, on_top: dict) -> str:
+    lines = ["| quantity | counterweights in m_e, I_CR (the model) | counterweights on top "
+             "| model vs on top |", "|---|---|---|---|"]
+    for key, label, scale in MASS_SPLIT_KEYS:
+        a, b = included[key] * scale, on_top[key] * scale
+        lines.append(f"| {label} | {g4(a)} | {g4(b)} | {g3(100 * (a - b) / abs(b))} % |")
+    return "\n".join(lines)
+
+
 def blocks() -> dict[str, str]:
     rows, info = differences()
     return {"frequencies": table_frequencies(frequencies()),
             "differences": table_differences(rows, info),
             "numbers": table_numbers(overall()),
-            "attribution": table_attribution(attribution())}
+            "attribution": table_attribution(attribution()),
+            "masssplit": table_mass_split(*mass_split())}
 
 
 def replace_block(text: str, name: str, body: str) -> str:

@@ -243,8 +243,8 @@ def test_natural_frequencies_with_lateral_motion(form):
         K = [[2 k (D/2)^2 + 2 k_l h^2, 0, -2 k_l h], [0, 2 k, 0], [-2 k_l h, 0, 2 k_l]]
 
     paper: M = diag(I_C, m_e + 2 m_p, m_e + 2 m_p); consistent: the roll inertia and
-    bounce mass of the 3-DOF closed form, lateral mass m_e + 2 m_p + 2 m_u, and the
-    cross term M_phi,x = -2 m_p (R + l) + 2 m_u R_u (pistons above, counterweights
+    bounce mass of the 3-DOF closed form, lateral mass m_e + 2 m_p (m_e and I_CR include
+    the counterweights, Table 2 as the paper states it), and the cross term M_phi,x = -2 m_p (R + l) + 2 m_u R_u (pistons above, counterweights
     below the centre move sideways when the block rolls). Eigenvalues of a 6x6 with
     O(1e4) entries: 1e-9 relative."""
     h, k_l = -0.1, 4.0e5
@@ -260,9 +260,8 @@ def test_natural_frequencies_with_lateral_motion(form):
                      ms.block_mass + 2 * M_P])
     else:
         I_roll = (ms.block_roll_inertia + ms.crank_flywheel_inertia
-                  + 2 * M_P * (R + L) ** 2 + 2 * ms.conrod_inertia
-                  + 2 * cw.mass * cw.radius**2)
-        m_y = ms.block_mass + 2 * M_P + 2 * cw.mass
+                  + 2 * M_P * (R + L) ** 2 + 2 * ms.conrod_inertia)
+        m_y = ms.block_mass + 2 * M_P
         c = -2 * M_P * (R + L) + 2 * cw.mass * cw.radius
         M = np.array([[I_roll, 0, c], [0, m_y, 0], [c, 0, m_y]])
     w2 = np.sort(np.linalg.eigvals(np.linalg.solve(M, K)).real)

@@ -129,7 +129,8 @@ def test_power_balance_consistent():
         us = rng.uniform(0, 50, 2)
         d, y = f(xs, us)
         o = dict(zip(m.output_names, np.array(y).ravel(), strict=True))
-        v_a, v_b = xs[5] + D / 2 * xs[4], xs[5] - D / 2 * xs[4]
+        # Mount A at u = -D/2 (the paper's eq 26), B at u = +D/2.
+        v_a, v_b = xs[5] - D / 2 * xs[4], xs[5] + D / 2 * xs[4]
         power = (o["gas_torque_Nm"] * xs[3] + us[1] * xs[3] - us[0] * (xs[3] + xs[4])
                  - c_a * v_a**2 - c_b * v_b**2 - o["friction_power_W"])
         # Exact identity of the Lagrangian model: only round-off of terms up to ~1e5 W
@@ -151,12 +152,12 @@ def _closed_forms(form: str, engine) -> dict:
     ms, cw = engine.masses, engine.counterweights
     K_C, K_y = 2 * k * (D / 2) ** 2, 2 * k
     if form == "consistent":
-        # Held crank at TDC: pistons at s = R + l on the axis, counterweights at R_u
-        # below the centre, conrods and crank turning with the block (rod rate = phi').
+        # Held crank at TDC: pistons at s = R + l on the axis, conrods and crank turning
+        # with the block (rod rate = phi'). The counterweights are part of m_e and I_CR
+        # (Table 2 as the paper states it), so they add nothing.
         I_roll = (ms.block_roll_inertia + ms.crank_flywheel_inertia
-                  + 2 * ms.reciprocating * (R + L) ** 2 + 2 * ms.conrod_inertia
-                  + 2 * cw.mass * cw.radius**2)
-        m_y = ms.block_mass + 2 * ms.reciprocating + 2 * cw.mass
+                  + 2 * ms.reciprocating * (R + L) ** 2 + 2 * ms.conrod_inertia)
+        m_y = ms.block_mass + 2 * ms.reciprocating
     else:
         # Paper: roll (20) with I_C only; the piston inertia m_p a_p rides in the conrod
         # force of the bounce equation (23), the counterweight force is centrifugal
@@ -179,8 +180,9 @@ def test_natural_frequencies_held_crank(form):
     assert np.max(np.abs(ev.real)) < 1e-9 * w_y
     w = np.sort(np.abs(ev.imag))
     np.testing.assert_allclose(w, np.sort([w_roll, w_roll, w_y, w_y]), rtol=1e-6)
-    hz = {"consistent": (8.51063, 12.75896), "paper": (8.71728, 12.87533)}[form]
-    # Built-in engine (Hz): consistent roll 8.5106, bounce 12.7590;
+    hz = {"consistent": (8.51336, 12.87533), "paper": (8.71728, 12.87533)}[form]
+    # Built-in engine (Hz): consistent roll 8.5134 (I = 2.5163 kg m^2), bounce 12.8753
+    # (76.4 kg, the same as the paper's now that m_e includes the counterweights);
     # paper roll 8.7173, bounce 12.8753.
     print(f"{form}: roll {w_roll / 2 / np.pi:.5f} Hz, bounce {w_y / 2 / np.pi:.5f} Hz")
     assert w_roll / 2 / np.pi == pytest.approx(hz[0], abs=1e-5)
@@ -219,14 +221,16 @@ def test_consistent_mass_matrix_and_free_crank_modes():
     T, V = internals["kinetic_energy"], internals["potential_energy"]
     MK = ca.Function("MK", [q, P.vector], [ca.hessian(T, qd)[0], ca.hessian(V, q)[0]])
     M, K = (np.array(v) for v in MK(0, m.p0))
-    ms, cw = eng.masses, eng.counterweights
-    I_B, m_u, R_u = ms.conrod_inertia, cw.mass, cw.radius
-    # At TDC: beta' = lam, ds/dth = 0, counterweight tangential speed R_u (th' + phi').
-    M_tt = ms.crank_flywheel_inertia + 2 * I_B * LAM**2 + 2 * m_u * R_u**2
-    M_tp = ms.crank_flywheel_inertia - 2 * I_B * LAM + 2 * m_u * R_u**2
+    ms = eng.masses
+    I_B = ms.conrod_inertia
+    # At TDC: beta' = lam, ds/dth = 0. I_CR and m_e include the counterweights (Table 2
+    # as the paper states it): the crank minus its counterweights plus the
+    # counterweights turning at th' + phi' is I_CR, and likewise m_e in the bounce.
+    M_tt = ms.crank_flywheel_inertia + 2 * I_B * LAM**2
+    M_tp = ms.crank_flywheel_inertia - 2 * I_B * LAM
     M_pp = (ms.block_roll_inertia + ms.crank_flywheel_inertia + 2 * M_P * (R + L) ** 2
-            + 2 * I_B + 2 * m_u * R_u**2)
-    M_yy = ms.block_mass + 2 * M_P + 2 * m_u
+            + 2 * I_B)
+    M_yy = ms.block_mass + 2 * M_P
     expected = np.array([[M_tt, M_tp, 0], [M_tp, M_pp, 0], [0, 0, M_yy]])
     np.testing.assert_allclose(M, expected, rtol=1e-12, atol=1e-14)
     k, D = eng.mounts.k, eng.mounts.spacing
