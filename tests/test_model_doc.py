@@ -1,6 +1,6 @@
 """The numbers printed in docs/model.md, recomputed.
 
-docs/model.md carries four generated tables between ``<!-- NAME:begin -->`` and
+docs/model.md carries five generated tables between ``<!-- NAME:begin -->`` and
 ``<!-- NAME:end -->`` (written by ``python docs/model_numbers.py --update``). Each test
 recomputes one table and compares it with the printed text; when the model changes on
 purpose, regenerate the page.
@@ -143,12 +143,13 @@ def test_momentum_conservation():
     assert abs(cons["bounce_mean_m"]) < tol / (2 * load_engine().mounts.k)
     # The paper formulation does not conserve momentum ...
     assert abs(pap["transmitted_force_mean_N"]) > 1e5 * tol
-    # ... and its mean is exactly that of its momentum-breaking terms B1-B4 (docs/model.md,
-    # section 6): the rest of the exact vertical equation is a time derivative.
+    # ... and its mean is exactly that of its momentum-breaking terms B1, B3, B4
+    # (docs/model.md, section 6): the rest of the exact vertical equation is a time
+    # derivative.
     dec = NUM.momentum_decomposition()
     assert dec["transmitted_force_mean_N"] == pytest.approx(
         pap["transmitted_force_mean_N"], rel=1e-12)
-    broken = dec["B1"] + dec["B2"] + dec["B3"] + dec["B4"]
+    broken = dec["B1"] + dec["B3"] + dec["B4"]
     assert abs(pap["transmitted_force_mean_N"] + broken) < tol
 
 
@@ -161,10 +162,10 @@ def closed_forms() -> dict:
     I_C, I_CR, I_B = (e.masses.block_roll_inertia, e.masses.crank_flywheel_inertia,
                       e.masses.conrod_inertia)
     m_e, m_p = e.masses.block_mass, e.masses.reciprocating
-    m_u, R_u = e.counterweights.mass, e.counterweights.radius
     K_C = 2 * k * (D / 2) ** 2
-    I_held = I_C + I_CR + 2 * m_p * (R + l) ** 2 + 2 * I_B + 2 * m_u * R_u**2
-    J = I_CR + 2 * m_u * R_u**2
+    # m_e and I_CR include the counterweights (Table 2 as the paper states it).
+    I_held = I_C + I_CR + 2 * m_p * (R + l) ** 2 + 2 * I_B
+    J = I_CR
     I_free = I_held - (J - 2 * I_B * R / l) ** 2 / (J + 2 * I_B * (R / l) ** 2)
 
     def hz(w2):
@@ -174,7 +175,7 @@ def closed_forms() -> dict:
         ("paper", "roll"): (hz(K_C / I_C), hz(K_C / I_C)),
         ("paper", "bounce"): (hz(2 * k / (m_e + 2 * m_p)),) * 2,
         ("consistent", "roll"): (hz(K_C / I_held), hz(K_C / I_free)),
-        ("consistent", "bounce"): (hz(2 * k / (m_e + 2 * m_p + 2 * m_u)),) * 2,
+        ("consistent", "bounce"): (hz(2 * k / (m_e + 2 * m_p)),) * 2,
     }
 
 
@@ -230,7 +231,7 @@ def test_difference_identities():
     """
     _, info = differences()
     checks = {k: v for k, v in info["checks"].items() if "code's side force" not in k}
-    assert len(checks) == 17
+    assert len(checks) == 14  # 3 per equation, 5 attribution terms
     for name, value in checks.items():
         assert value < 1e-12, f"{name}: {value:.2e}"
 
@@ -258,3 +259,32 @@ def test_attribution_table():
                 check(cell, m[key] * scale, f"{label}: {key}")
     # The variants converge to the paper's solution when nothing is added.
     assert rows[0][1]["roll_amplitude_rad"] == metrics("paper")["roll_amplitude_rad"]
+
+
+# -- 6. mass split ---------------------------------------------------------------------------
+def test_mass_split_table():
+    """The consistent formulation with Table 2's m_e and I_CR read as including the
+    counterweights (the model) against the counterweights added on top of them.
+
+    The "on top" column is the same model with m_e + 2 m_u and I_CR + 2 m_u R_u^2
+    (written out here, not taken from the script), solved like the page."""
+    from mountopt.model.system import build_model
+    from mountopt.periodic import CollocationSolver, OperatingPoint
+
+    e = load_engine(None, {"model.formulation": "consistent"})
+    m_u, R_u = e.counterweights.mass, e.counterweights.radius
+    on_top = {"masses.block_mass": e.masses.block_mass + 2 * m_u,
+              "masses.crank_flywheel_inertia": e.masses.crank_flywheel_inertia
+              + 2 * m_u * R_u**2}
+    assert on_top == NUM.counterweights_on_top()
+    model = build_model(load_engine(None, {"model.formulation": "consistent", **on_top}))
+    sol = CollocationSolver(model).solve(OperatingPoint.from_rpm(3000.0)).require_converged()
+    top, inc = compute_metrics(sol, spectra=False), metrics("consistent")
+    rows = table("masssplit")
+    assert [r[0] for r in rows] == [label for _, label, _ in NUM.MASS_SPLIT_KEYS], STALE
+    for (label, inc_cell, top_cell, rel_cell), (key, _, scale) in zip(
+            rows, NUM.MASS_SPLIT_KEYS, strict=True):
+        a, b = inc[key] * scale, top[key] * scale
+        check(inc_cell, a, f"{label} (included)")
+        check(top_cell, b, f"{label} (on top)")
+        check(rel_cell, 100 * (a - b) / abs(b), f"{label} (included vs on top)")
