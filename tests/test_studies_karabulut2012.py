@@ -3,9 +3,13 @@
 Every script in ``studies/karabulut2012`` is imported and its ``main(outdir, quick=True)``
 run into a temporary directory; the PNG and CSV must appear and be readable. The
 scripts share one cached start-up run and cached periodic solutions (their ``common``
-module), so the whole file takes about 20-30 s of CPU. A few headline numbers are
+module), so the whole file takes about 40-60 s of CPU. A few headline numbers are
 checked loosely against the paper (docs/validation.md gives the comparison): the bands
 are wide enough for solver settings, narrow enough to catch a broken model.
+
+docs/validation.md is rendered from results/karabulut2012/ (``validation_doc.py``); two
+tests tie it to the current model: the page equals the rendering of the committed
+results, and the committed results equal what the studies compute now.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import os
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -30,7 +35,19 @@ STUDIES = (
     "fig12_mount_force_sum",
     "fig13_crank_inertia_torque",
     "fig14_bounce_vs_speed",
+    "readings",
 )
+RESULTS = Path(__file__).resolve().parents[1] / "results" / "karabulut2012"
+DOC = Path(__file__).resolve().parents[1] / "docs" / "validation.md"
+#: Summary keys that ``--quick`` changes (fewer sweep points): not comparable with the
+#: committed full run. Everything else must agree with it.
+QUICK_DEPENDENT = {
+    "fig08_torque_power_fluctuation": lambda k: k != "torque_at_313.50_rad_s_Nm",
+    "fig11_mount_a_force": lambda k: k.startswith("cw_fit_"),
+    "fig14_bounce_vs_speed": lambda k: k not in (
+        "bounce_mode_Hz", "gas_on_half_ptp_3000_m", "gas_off_half_ptp_3000_m",
+        "runup_max_m", "runup_min_m", "runup_half_ptp_above_1200_max_m"),
+}
 
 
 def _load(name: str):
@@ -47,7 +64,7 @@ def modules():
     saved = sys.modules.pop("common", None)  # another folder's ``common`` must not leak in
     sys.path.insert(0, str(STUDY_DIR))
     try:
-        yield {name: _load(name) for name in (*STUDIES, "run_all")}
+        yield {name: _load(name) for name in (*STUDIES, "run_all", "validation_doc")}
     finally:
         sys.path.remove(str(STUDY_DIR))
         sys.modules.pop("common", None)
@@ -106,3 +123,75 @@ def test_run_all_collects_summary(modules, results, tmp_path):
     assert (tmp_path / "formulations_3000rpm.csv").is_file()
     for name in STUDIES:
         assert (tmp_path / f"{name}.png").is_file() and (tmp_path / f"{name}.csv").is_file()
+
+
+@pytest.mark.slow
+def test_validation_doc_is_rendered_from_the_results(modules):
+    """docs/validation.md is its template filled from results/karabulut2012/.
+
+    Regenerate with ``python studies/karabulut2012/run_all.py`` and then
+    ``python studies/karabulut2012/validation_doc.py``."""
+    text = modules["validation_doc"].build(RESULTS)
+    assert DOC.read_text() == text, (
+        "docs/validation.md is stale: run studies/karabulut2012/validation_doc.py")
+
+
+@pytest.mark.slow
+def test_committed_results_are_the_current_models(results):
+    """Every summary number of results/karabulut2012/summary.csv that ``--quick`` does
+    not change, recomputed now. The computations are deterministic (same meshes,
+    Newton to 1e-10, CVODES at fixed tolerances); rel 1e-6 covers warm-start
+    differences of the quick sweeps, abs 1e-10 the round-off-level quantities (orders
+    that vanish, ~1e-11 N). Any change of the model moves them by far more."""
+    _, res = results
+    committed = pd.read_csv(RESULTS / "summary.csv", dtype=str)
+    checked = 0
+    for name in STUDIES:
+        skip = QUICK_DEPENDENT.get(name, lambda k: False)
+        rows = committed[(committed["study"] == name) & (committed["quantity"] != "elapsed_s")]
+        if name not in QUICK_DEPENDENT:  # quick sweeps have other points, other keys
+            assert set(rows["quantity"]) == set(res[name]["summary"]), name
+        for quantity, text in zip(rows["quantity"], rows["value"], strict=True):
+            if skip(quantity) or quantity not in res[name]["summary"]:
+                continue
+            now = res[name]["summary"][quantity]
+            if isinstance(now, bool) or text in ("True", "False"):
+                assert str(now) == text, (name, quantity)
+            else:
+                assert now == pytest.approx(float(text), rel=1e-6, abs=1e-10), (
+                    f"{name}.{quantity}: committed {text}, now {now}: rerun run_all.py")
+            checked += 1
+    assert checked > 150  # 192 when written: the loop did compare
+
+
+@pytest.mark.slow
+def test_readings_comparison(results, modules):
+    """The eq (19) / (23) comparison (docs/validation.md, "Reading eqs (19) and (23)").
+
+    Its first column is the model itself (the same numbers as the figure studies, which
+    use the model's defaults), the other readings really are other equations, and the
+    committed table is the one computed now."""
+    import inspect
+
+    from mountopt.model import paper
+
+    _, res = results
+    rd = modules["readings"]
+    df = res["readings"]["table"].set_index("key")
+    defaults = inspect.signature(paper.equations).parameters
+    assert rd.VARIANTS[0][2] == (defaults["crank_inertia"].default,
+                                 defaults["counterweight_speed"].default)
+    s13, s7 = res["fig13_crank_inertia_torque"]["summary"], res["fig07_speed_startup"][
+        "summary"]
+    assert df.loc["crank_startup_peak", "model"] == s13["startup_peak_Nm"]
+    assert df.loc["fluctuation", "model"] == 100 * s7["periodic_3000_fluctuation"]
+    # The other reading of eq (19) moves the crank torque (I_CR phi'' ~ 10 N m) ...
+    assert abs(df.loc["crank_startup_peak", "eq19_relative"]
+               - df.loc["crank_startup_peak", "model"]) > 5
+    # ... and that of eq (23) the mean bounce (B4's mean, ~ 3 N of 43 N).
+    assert abs(df.loc["bounce_mean", "eq23_absolute"] / df.loc["bounce_mean", "model"]
+               - 1) > 0.03
+    committed = pd.read_csv(RESULTS / "readings.csv").set_index("key")
+    for name, *_ in rd.VARIANTS:
+        np.testing.assert_allclose(df[name].astype(float), committed[name], rtol=1e-6,
+                                   err_msg=name)

@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, partial
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +23,7 @@ import pandas as pd
 
 from mountopt.engine import load_engine
 from mountopt.metrics import compute_metrics
-from mountopt.model import build_model
+from mountopt.model import build_model, paper, system
 from mountopt.periodic import CYCLE, CollocationSolver, OperatingPoint
 from mountopt.periodic.continuation import continuation
 from mountopt.simulate import Simulator, simulate_startup
@@ -44,7 +46,33 @@ GAS_OFF = {"gas.file": None, "gas.a": [0.0, 0.0], "gas.b": [0.0],
            "operation.crankcase_pressure": 0.0}
 
 
+#: A reading of the paper's garbled eqs (19) and (23): (crank_inertia,
+#: counterweight_speed) of :func:`mountopt.model.paper.equations`; None: the model's.
+Reading = tuple[str, str] | None
+MODEL_READING = ("absolute", "relative")
+
+
 # -- models and solvers (cached) ------------------------------------------------------
+@contextmanager
+def paper_reading(reading: Reading) -> Iterator[None]:
+    """Build ``paper``-formulation models with another reading of eqs (19) and (23).
+
+    ``build_model`` looks the formulation up in ``system.FORMULATIONS`` when called;
+    this swaps the paper entry for the duration of the ``with`` block only.
+    """
+    if reading is None or tuple(reading) == MODEL_READING:
+        yield
+        return
+    crank_inertia, counterweight_speed = reading
+    saved = system.FORMULATIONS["paper"]
+    system.FORMULATIONS["paper"] = partial(paper.equations, crank_inertia=crank_inertia,
+                                           counterweight_speed=counterweight_speed)
+    try:
+        yield
+    finally:
+        system.FORMULATIONS["paper"] = saved
+
+
 def _freeze(overrides: dict | None) -> tuple:
     return tuple(sorted((k, tuple(v) if isinstance(v, list) else v)
                         for k, v in (overrides or {}).items()))
@@ -54,34 +82,41 @@ def _thaw(frozen: tuple) -> dict:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in frozen}
 
 
-@cache
-def _model(frozen: tuple):
-    return build_model(load_engine(None, _thaw(frozen)))
-
-
-def model(overrides: dict | None = None):
-    """The built-in engine's model with ``{engine key: value}`` overrides (cached)."""
-    return _model(_freeze(overrides))
+def _norm(reading: Reading) -> Reading:
+    return None if reading is None or tuple(reading) == MODEL_READING else tuple(reading)
 
 
 @cache
-def _solver(frozen: tuple) -> CollocationSolver:
-    return CollocationSolver(_model(frozen))
+def _model(frozen: tuple, reading: Reading = None):
+    with paper_reading(reading):
+        return build_model(load_engine(None, _thaw(frozen)))
 
 
-def solver(overrides: dict | None = None) -> CollocationSolver:
-    """Collocation solver (default mesh) for ``model(overrides)`` (cached)."""
-    return _solver(_freeze(overrides))
+def model(overrides: dict | None = None, reading: Reading = None):
+    """The built-in engine's model with ``{engine key: value}`` overrides (cached);
+    ``reading``: another reading of the paper's eqs (19) and (23) (:func:`paper_reading`)."""
+    return _model(_freeze(overrides), _norm(reading))
 
 
 @cache
-def _periodic(frozen: tuple, rpm: float):
-    return solver(_thaw(frozen)).solve(OperatingPoint.from_rpm(rpm)).require_converged()
+def _solver(frozen: tuple, reading: Reading = None) -> CollocationSolver:
+    return CollocationSolver(_model(frozen, reading))
 
 
-def periodic(rpm: float = TARGET_RPM, overrides: dict | None = None):
+def solver(overrides: dict | None = None, reading: Reading = None) -> CollocationSolver:
+    """Collocation solver (default mesh) for ``model(overrides, reading)`` (cached)."""
+    return _solver(_freeze(overrides), _norm(reading))
+
+
+@cache
+def _periodic(frozen: tuple, rpm: float, reading: Reading = None):
+    return _solver(frozen, reading).solve(OperatingPoint.from_rpm(rpm)).require_converged()
+
+
+def periodic(rpm: float = TARGET_RPM, overrides: dict | None = None,
+             reading: Reading = None):
     """Converged periodic steady state at ``rpm`` (load torque = what holds the speed)."""
-    return _periodic(_freeze(overrides), float(rpm))
+    return _periodic(_freeze(overrides), float(rpm), _norm(reading))
 
 
 def sweep(rpms, overrides: dict | None = None, start_rpm: float = TARGET_RPM) -> list:
@@ -136,12 +171,18 @@ class StartupRun:
 
 
 @cache
-def _simulator() -> Simulator:
-    return Simulator(model())
+def _simulator(reading: Reading = None) -> Simulator:
+    return Simulator(model(reading=reading))
+
+
+def startup_run(load_torque: float | None = None, reading: Reading = None) -> StartupRun:
+    """The start-up run of the paper's Figures 7, 9, 10 and 13 (cached; see
+    :func:`_startup_run`), with the model's or another ``reading`` of eqs (19), (23)."""
+    return _startup_run(None if load_torque is None else float(load_torque), _norm(reading))
 
 
 @cache
-def startup_run(load_torque: float | None = None) -> StartupRun:
+def _startup_run(load_torque: float | None, reading: Reading) -> StartupRun:
     """Start-up moment 50 N m for 0..1 rad, unloaded run-up, then the load.
 
     The load (default: the periodic solver's load torque for 3000 r/min, 35.54 N m;
@@ -150,8 +191,9 @@ def startup_run(load_torque: float | None = None) -> StartupRun:
     ``RUN_ANGLE`` rad of crank rotation at the paper's output step 1/5000 s.
     """
     t0 = time.perf_counter()
-    m, sim = model(), _simulator()
-    load = periodic(TARGET_RPM).load_torque if load_torque is None else float(load_torque)
+    m, sim = model(reading=reading), _simulator(reading)
+    load = (periodic(TARGET_RPM, reading=reading).load_torque if load_torque is None
+            else float(load_torque))
     free = simulate_startup(m, t_end=1.0, load_torque=0.0, load_at=1.0, simulator=sim)
     tb = free.table
     i = int(np.argmax(tb["crank_speed_rad_s"].to_numpy() > LOAD_SPEED))

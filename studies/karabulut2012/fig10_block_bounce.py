@@ -5,8 +5,8 @@ main axis, 0..276); middle: the paper's inset window 520.02..551.43 rad with the
 periodic 3000 r/min solution overlaid; right: the engine-order spectrum of the
 transient over 16 revolutions of steady running (160 pi..192 pi rad) against the
 periodic solution's, to look for the paper's periods pi (order 2), 2 pi (order 1) and
-8 pi (order 0.25). Bounce is positive UP here; the paper's y_c appears to point down
-(its start-up swing and its mean are negative where the model's are positive).
+8 pi (order 0.25). Bounce is positive UP here; the paper's y_c points down (eq 1), so
+its start-up swing and its mean are negative where the model's are positive.
 
     python studies/karabulut2012/fig10_block_bounce.py [OUTDIR] [--quick]
 """
@@ -43,19 +43,24 @@ def transient_orders(tb: pd.DataFrame, column: str, window) -> tuple[np.ndarray,
     return orders, 2 * np.abs(c)
 
 
+def envelope_deviation(tb: pd.DataFrame, column: str, lo: float, hi: float) -> np.ndarray:
+    """Per revolution (entry k: revolution k + 1), the larger distance of ``column``'s
+    min and max from the steady ``lo``, ``hi``, as a fraction of ``hi - lo``."""
+    a = tb["crank_angle_rad"].to_numpy()
+    v = tb[column].to_numpy()
+    n = int(a[-1] // (2 * np.pi))
+    out = []
+    for k in range(n):
+        m = (a >= 2 * np.pi * k) & (a < 2 * np.pi * (k + 1))
+        out.append(max(abs(v[m].min() - lo), abs(v[m].max() - hi)) / (hi - lo))
+    return np.array(out)
+
+
 def settle_revolution(tb: pd.DataFrame, column: str, lo: float, hi: float) -> int:
     """First revolution (counted from 1) after which every revolution's min and max of
     ``column`` stay within SETTLE_FRACTION * (hi - lo) of the steady ``lo``, ``hi``."""
-    a = tb["crank_angle_rad"].to_numpy()
-    v = tb[column].to_numpy()
-    tol = SETTLE_FRACTION * (hi - lo)
-    n = int(a[-1] // (2 * np.pi))
-    ok = []
-    for k in range(n):
-        m = (a >= 2 * np.pi * k) & (a < 2 * np.pi * (k + 1))
-        ok.append(abs(v[m].min() - lo) <= tol and abs(v[m].max() - hi) <= tol)
-    bad = [k for k, good in enumerate(ok) if not good]
-    return (bad[-1] + 2) if bad else 1
+    bad = np.flatnonzero(envelope_deviation(tb, column, lo, hi) > SETTLE_FRACTION)
+    return int(bad[-1] + 2) if len(bad) else 1
 
 
 def main(outdir=None, quick: bool = False) -> dict:
@@ -126,6 +131,8 @@ def main(outdir=None, quick: bool = False) -> dict:
         "periodic_bounce_half_ptp_m": met["bounce_amplitude_m"],
         "periodic_bounce_ptp_m": 2 * met["bounce_amplitude_m"],
         "settled_after_revolution": settle_revolution(tb, "bounce_m", lo, hi),
+        **{f"envelope_deviation_revolution_{k + 1}": float(d) for k, d in
+           enumerate(envelope_deviation(tb, "bounce_m", lo, hi)[:8])},
         "transient_order_0.25_m": float(spec.get(0.25, np.nan)),
         "transient_order_0.5_m": float(spec.get(0.5, np.nan)),
         "transient_order_1_m": float(spec.get(1.0, np.nan)),

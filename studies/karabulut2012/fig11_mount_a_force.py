@@ -3,8 +3,9 @@
 Left: periodic steady states at 3000 r/min (load torque holding the speed) for both
 mount stiffnesses with the paper's 0.7 kg counterweights, drawn over three cycles on
 the paper's crank-angle axis (168 pi..180 pi rad = 527.8..565.5 rad; the paper's axis
-runs 528..565). The force is that of the mount ON the block, positive up; the paper's
-sign convention is not recoverable, so compare magnitudes. The summary splits the wave
+runs 528..565). Mount A is the paper's (u = -D/2, eq 26). The force is drawn in the
+paper's sign: eq (28)'s F_A acts on the block along y_c, which points down (eq 1), i.e.
+-F_A of mountopt's output ``mount_a_force_N`` (positive up). The summary splits the wave
 into its spring part -k y_A and damper part -c dy_A/dt: at the dominant order 2
 (100 Hz) c omega = 1.26e6 N/m exceeds k = 250 000 N/m.
 
@@ -27,6 +28,7 @@ import pandas as pd
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
+from mountopt.model.mounts import mount_displacements  # noqa: E402
 from mountopt.periodic import OperatingPoint  # noqa: E402
 
 STEM = "fig11_mount_a_force"
@@ -35,6 +37,7 @@ PAPER_AMPLITUDE = {250000.0: 271.0, 750000.0: 460.0}  # N, as printed
 AXIS = (168 * np.pi, 180 * np.pi)  # rad, three cycles on the paper's axis
 CW_MASSES = np.round(np.arange(0.7, -0.01, -0.1), 2)  # kg per piston, 0.7 first
 CW_QUICK = np.array([0.7, 0.5])
+LOW_DAMPING = 1000.0  # N s/m, half the paper's c
 
 
 def counterweight_sweep(masses) -> pd.DataFrame:
@@ -82,18 +85,21 @@ def main(outdir=None, quick: bool = False) -> dict:
         met = common.metrics(sol)
         f = common.at_crank_angle(sol, "mount_a_force_N", angle)
         table[f"mount_a_force_k{k:.0f}_N"] = f
-        ax.plot(angle, f, lw=1.0,
+        ax.plot(angle, -f, lw=1.0,
                 label=f"k = {k:,.0f} N/m: (max-min)/2 = {met['mount_a_force_amplitude_N']:.0f}"
                 f" N, max-min = {met['mount_a_force_peak_to_peak_N']:.0f} N "
                 f"(paper: {PAPER_AMPLITUDE[k]:.0f} N)")
         s = sol.samples()
         e = common.model(over).engine
-        y_a = s["bounce_m"] + e.mounts.spacing / 2 * s["roll_rad"]
-        v_a = s["bounce_rate_m_s"] + e.mounts.spacing / 2 * s["roll_rate_rad_s"]
+        y_a, _ = mount_displacements(s["bounce_m"], s["roll_rad"], e.mounts.spacing)
+        v_a, _ = mount_displacements(s["bounce_rate_m_s"], s["roll_rate_rad_s"],
+                                     e.mounts.spacing)
         tag = f"k{k:.0f}"
         summary.update({
             f"{tag}_load_torque_Nm": met["load_torque_Nm"],
             f"{tag}_mount_a_mean_N": met["mount_a_force_mean_N"],
+            f"{tag}_mount_a_paper_sign_min_N": float(np.min(-f)),
+            f"{tag}_mount_a_paper_sign_max_N": float(np.max(-f)),
             f"{tag}_mount_a_half_ptp_N": met["mount_a_force_amplitude_N"],
             f"{tag}_mount_a_ptp_N": met["mount_a_force_peak_to_peak_N"],
             f"{tag}_mount_a_peak_abs_N": met["mount_a_force_peak_N"],
@@ -101,13 +107,23 @@ def main(outdir=None, quick: bool = False) -> dict:
             f"{tag}_spring_part_ptp_N": float(np.ptp(-k * y_a)),
             f"{tag}_damper_part_ptp_N": float(np.ptp(-e.mounts.c * v_a)),
             f"{tag}_paper_amplitude_N": PAPER_AMPLITUDE[k],
+            f"{tag}_roll_ptp_rad": 2 * met["roll_amplitude_rad"],
+            f"{tag}_bounce_ptp_m": 2 * met["bounce_amplitude_m"],
         })
+        # Half the damping: does a lower c give the paper's stiffness dependence?
+        low_c = common.metrics(common.periodic(
+            common.TARGET_RPM, {**(over or {}), "mounts.c": LOW_DAMPING}))
+        summary[f"{tag}_c{LOW_DAMPING:.0f}_mount_a_ptp_N"] = low_c[
+            "mount_a_force_peak_to_peak_N"]
     summary["ratio_half_ptp_750k_to_250k"] = (summary["k750000_mount_a_half_ptp_N"]
                                               / summary["k250000_mount_a_half_ptp_N"])
+    summary[f"ratio_c{LOW_DAMPING:.0f}_ptp_750k_to_250k"] = (
+        summary[f"k750000_c{LOW_DAMPING:.0f}_mount_a_ptp_N"]
+        / summary[f"k250000_c{LOW_DAMPING:.0f}_mount_a_ptp_N"])
     summary["paper_ratio_750k_to_250k"] = PAPER_AMPLITUDE[750000.0] / PAPER_AMPLITUDE[250000.0]
     ax.set_xlim(*AXIS)
     ax.set_xlabel("crank rotation (rad)")
-    ax.set_ylabel("mount A force on the block (N), + up")
+    ax.set_ylabel("mount A force on the block (N), + down (the paper's sign)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="upper right")
     ax.set_ylim(-200, 400)

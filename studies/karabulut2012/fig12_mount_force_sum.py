@@ -48,7 +48,7 @@ def main(outdir=None, quick: bool = False) -> dict:
     fig, (ax, ay) = common.figure(1, 2, size=(12, 4.8), width_ratios=[1.7, 1])
     ax.plot(angle, f, lw=1.0, label="F_A + F_B")
     ax.plot(angle, -f, lw=0.6, color="0.6", ls="-",
-            label="-(F_A + F_B): the paper's apparent sign (+ down)")
+            label="-(F_A + F_B): the paper's sign (+ down, along its y_c)")
     ax.axhline(met["transmitted_force_mean_N"], color="C0", ls="--", lw=0.8,
                label=f"time mean {met['transmitted_force_mean_N']:.1f} N")
     ax.axhline(0, color="0.4", lw=0.6)

@@ -2,8 +2,9 @@
 
 The paper's graph was "obtained with zero external load" and has a signed axis
 (block vertical displacement, +0.1..-0.2 mm). In this model a zero-load engine has no
-steady speed below about 15 200 r/min (the gas pressure does not depend on speed, and
-friction only balances it there), so "zero load at a given speed" has no steady state.
+steady speed in the engine's range (the gas pressure does not depend on speed, and the
+load torque that holds a speed falls only slowly with it: 31.6 N m at 5000 r/min), so
+"zero load at a given speed" has no steady state.
 Three readings are drawn:
 
 1. **Unloaded run-up** (the most literal reading, and our interpretation of the
@@ -51,6 +52,7 @@ def periodic_rows(rpms, overrides, case: str) -> list[dict]:
             y = sol.samples()["bounce_m"].to_numpy()
             row.update({"load_torque_Nm": m["load_torque_Nm"],
                         "speed_fluctuation": m["speed_fluctuation"],
+                        "crank_speed_min_rad_s": m["crank_speed_min_rad_s"],
                         "bounce_min_m": float(y.min()), "bounce_max_m": float(y.max()),
                         "bounce_mean_m": m["bounce_mean_m"],
                         "bounce_half_ptp_m": m["bounce_amplitude_m"],

@@ -31,6 +31,7 @@ STUDIES = (
     "fig12_mount_force_sum",
     "fig13_crank_inertia_torque",
     "fig14_bounce_vs_speed",
+    "readings",
 )
 #: Metrics compared between the two formulations at 3000 r/min.
 FORMULATION_KEYS = (
