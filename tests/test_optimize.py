@@ -346,12 +346,14 @@ def test_derivatives_match_finite_differences(fd):
            for i, j in zip(*np.nonzero(np.abs(e_ad - e_fd) > tol), strict=True)]
     assert not bad, bad
     # Each variable matters to some metric (the test is not vacuous), e.g. the flywheel
-    # to the speed fluctuation (e = -1.00) and the counterweight to the first-order
+    # to the speed fluctuation (e = -0.97) and the counterweight to the first-order
     # force (e = -151: it is near its minimum at m_u = m_p).
     assert np.all(np.max(np.abs(e_ad), axis=0) > 0.1)
     i, j = FD_METRICS.index("speed_fluctuation"), FD_KEYS.index(
         "masses.crank_flywheel_inertia")
-    assert e_ad[i, j] == pytest.approx(-1.0, abs=0.01)
+    # Eq (19) on the absolute crank acceleration (issue 11): theta' (relative to the
+    # rolling block) swings with the reduced inertia I_CR I_C / (I_CR + I_C), e = -I_C/(I_C + I_CR).
+    assert e_ad[i, j] == pytest.approx(-2.4 / (2.4 + 0.08), abs=0.01)
 
 
 def test_implicit_derivative_matches_fd_of_same_function(fd):
@@ -454,33 +456,36 @@ def test_counterweight_recovers_balancing_rule_idealised(formulation):
     vertical force is the rotating/reciprocating inertia, cancelled by m_u R_u = m_p R.
 
     What is left at m_u = 0.7 kg comes from the block's roll (the cylinder axes tilt
-    with the block under the inertia torque): 0.036 N (paper) / 0.0064 N (consistent)
-    of order-1 force against 888 N at m_u = 0 (with a 100x block roll inertia it drops
-    to 7e-4 N). The bound above turns it into |m* - 0.7| <= 2.8e-5 kg (paper),
-    5.0e-6 kg (consistent); measured m* = 0.6999717 / 0.7000033 kg, i.e. 4.0e-5 and
-    4.7e-6 relative. Asserted: the bound, its consequence 1e-4 relative, and the
-    linear prediction (measured to 1e-10 / 8e-8 kg).
+    with the block under the inertia torque): 0.185 N (paper) / 0.0065 N (consistent)
+    of order-1 force against 888 N at m_u = 0. (Paper: since issue 11 eq (19) holds the
+    crank's absolute speed constant, so the speed relative to the rolling block, which
+    the paper's eqs use, keeps the roll rate's ripple; 0.036 N before.) The bound above
+    turns it into |m* - 0.7| <= 1.5e-4 kg (paper), 5.1e-6 kg (consistent); measured
+    m* = 0.6998547 / 0.7000033 kg, i.e. 2.1e-4 and 4.7e-6 relative. Asserted: the
+    bound, its consequence 3e-4 relative, and the linear prediction (measured to
+    7e-10 / 1.5e-10 kg).
     """
     c = balance_case({**HUGE_FLYWHEEL, **FRICTION_OFF, **GAS_OFF,
                       "model.formulation": formulation})
     assert c["F_m0"] == pytest.approx(c["F_r"], rel=1e-9)  # phasor = compute_metrics
     assert abs(c["m_opt"] - c["m0"]) <= c["bound"] * (1 + 1e-2)
-    assert abs(c["m_opt"] - c["m0"]) <= 1e-4 * c["m0"]
+    # 3e-4 (was 1e-4): the paper's relative crank speed ripples with the roll (issue 11).
+    assert abs(c["m_opt"] - c["m0"]) <= 3e-4 * c["m0"]
     assert c["m_opt"] == pytest.approx(c["m_lin"], abs=1e-6)
     assert c["F_opt"] <= c["F_m0"]
 
 
 def test_counterweight_on_full_engine_within_derived_bound():
-    """With gas, friction and the 4.2 % speed fluctuation (paper formulation) the
-    optimum is m_u = 0.70334 kg, 0.48 % above m_p R / R_u. The order-1 force at
-    m_u = 0.7 is 4.97 N: the second-order piston force m_p R lambda theta'^2 cos 2theta
+    """With gas, friction and the 4.3 % speed fluctuation (paper formulation) the
+    optimum is m_u = 0.70342 kg, 0.49 % above m_p R / R_u. The order-1 force at
+    m_u = 0.7 is 5.05 N: the second-order piston force m_p R lambda theta'^2 cos 2theta
     and the tangential term m_p R theta'' sin theta are modulated by the order-1 speed
     fluctuation into order 1, and the gas and friction forces have first-order vertical
     components in the paper's equations. With the speed held constant (huge flywheel)
     the deviation drops to 1.7e-4 kg, so the fluctuation is the main cause. Only the
     part of that residual in phase with the counterweight's force can be cancelled by
-    its mass: the optimum leaves 2.62 N (the quadrature part), as the linear model
-    predicts, and |m* - 0.7| = 3.34e-3 kg <= the bound 3.93e-3 kg.
+    its mass: the optimum leaves 2.59 N (the quadrature part), as the linear model
+    predicts, and |m* - 0.7| = 3.42e-3 kg <= the bound 3.99e-3 kg.
     """
     c = balance_case({})
     assert abs(c["m_opt"] - c["m0"]) <= c["bound"] * (1 + 1e-2)
