@@ -50,8 +50,9 @@ FRICTION_OFF = {f"friction.{k}": 0.0 for k in (
 #: Cylinder pressure constant at the crankcase pressure (101.325 kPa = A_0 / 2): no gas
 #: force on the pistons.
 GAS_OFF = {"gas.file": None, "gas.a": [202.65, 0.0], "gas.b": [0.0]}
-#: A flywheel so heavy that the crank speed is constant (paper formulation: speed
-#: fluctuation 8e-7 against 4.2 % at the engine's own 0.08 kg m^2).
+#: A flywheel so heavy that the crank's absolute speed is constant (paper formulation:
+#: the speed relative to the rolling block still fluctuates by 0.15 %, the roll rate,
+#: against 4.3 % at the engine's own 0.08 kg m^2; 8e-7 before issue 11's eq 19).
 HUGE_FLYWHEEL = {"masses.crank_flywheel_inertia": 1000.0}
 #: Rounding-level agreement of objectives that are equal in exact arithmetic: IPOPT
 #: stops at tol 1e-8 on the scaled KKT conditions of a baseline-normalised objective
