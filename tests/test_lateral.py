@@ -244,8 +244,9 @@ def test_natural_frequencies_with_lateral_motion(form):
 
     paper: M = diag(I_C, m_e + 2 m_p, m_e + 2 m_p); consistent: the roll inertia and
     bounce mass of the 3-DOF closed form, lateral mass m_e + 2 m_p (m_e and I_CR include
-    the counterweights, Table 2 as the paper states it), and the cross term M_phi,x = -2 m_p (R + l) + 2 m_u R_u (pistons above, counterweights
-    below the centre move sideways when the block rolls). Eigenvalues of a 6x6 with
+    the counterweights, Table 2 as the paper states it), and the cross term
+    M_phi,x = -2 m_p (R + l) + 2 m_u R_u (pistons above, counterweights below the centre
+    move sideways when the block rolls). Eigenvalues of a 6x6 with
     O(1e4) entries: 1e-9 relative."""
     h, k_l = -0.1, 4.0e5
     m = model(**LOSSLESS, **{"model.formulation": form, "model.lateral": True,

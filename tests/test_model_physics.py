@@ -149,7 +149,7 @@ def _held_crank_matrix(form: str, overrides: dict) -> np.ndarray:
 
 def _closed_forms(form: str, engine) -> dict:
     k, D = engine.mounts.k, engine.mounts.spacing
-    ms, cw = engine.masses, engine.counterweights
+    ms = engine.masses
     K_C, K_y = 2 * k * (D / 2) ** 2, 2 * k
     if form == "consistent":
         # Held crank at TDC: pistons at s = R + l on the axis, conrods and crank turning
@@ -244,6 +244,29 @@ def test_consistent_mass_matrix_and_free_crank_modes():
     w_y = np.sqrt(2 * k / M_yy)
     np.testing.assert_allclose(w, [0, 0, w_roll_free, w_roll_free, w_y, w_y],
                                rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("form", FORMS)
+def test_crank_keeps_its_absolute_angle_when_nothing_drives_it(form):
+    """Eq (19) on the crank's absolute acceleration (docs/validation.md, "Reading eqs
+    (19) and (23)"): lossless, I_B = 0, at TDC (theta = 0, beta = 0: the rod force has no
+    moment about the crank centre) and at rest relative to the block, no torque acts on
+    the crank, so it keeps its absolute angle while the block rolls back on its mounts:
+    theta'' = -phi'' (the reading I_CR theta'' would give theta'' = 0). In the consistent
+    formulation the counterweights, which I_CR includes, ride on the bouncing crank
+    centre: I_CR (theta'' + phi'') = sum m_u R_u sin(psi_i) y'' (docs/model.md, section
+    6), 1.7e-7 of phi'' here. Both exact up to round-off (1e-12 of phi'')."""
+    m = model(form, {**LOSSLESS, "masses.conrod_inertia": 0.0})
+    phi = 0.01
+    xdot = np.array(m.dynamics([0.0, phi, 0.0, 0.0, 0.0, 0.0], m.p0, [0.0, 0.0])).ravel()
+    th_dd, phi_dd, y_dd = xdot[3], xdot[4], xdot[5]
+    assert phi_dd < -10  # K_C phi / I_C = 30 rad/s^2 pulls the block back
+    expected = 0.0
+    if form == "consistent":
+        cw = E0.counterweights
+        expected = (2 * cw.mass * cw.radius * np.sin(cw.angle + phi) * y_dd
+                    / E0.masses.crank_flywheel_inertia)
+    assert abs(th_dd + phi_dd - expected) <= 1e-12 * abs(phi_dd)
 
 
 # -- 5. counterweights -------------------------------------------------------------
