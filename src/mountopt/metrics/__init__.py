@@ -9,7 +9,7 @@ n/2 is the n-th harmonic of the cycle in time (the cycle is two revolutions, so
 order 1 is once per revolution).
 """
 
-from .numeric import STATUS_FIELDS, NumericCycle, compute_metrics, order_spectrum
+from .numeric import STATUS_FIELDS, NumericCycle, amplitude, compute_metrics, order_spectrum
 from .registry import (
     FORCE_METRICS,
     MAX_ORDER,
@@ -26,5 +26,6 @@ from .registry import (
 )
 
 __all__ = ["FORCE_METRICS", "MAX_ORDER", "OBJECTIVE_ALIASES", "ORDERS", "STATUS_FIELDS",
-           "Metric", "NumericCycle", "compute_metrics", "family", "lookup", "metrics_for",
-           "model_metrics", "objective_metric", "order_spectrum", "register", "unregister"]
+           "Metric", "NumericCycle", "amplitude", "compute_metrics", "family", "lookup",
+           "metrics_for", "model_metrics", "objective_metric", "order_spectrum", "register",
+           "unregister"]

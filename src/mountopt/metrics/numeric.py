@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..periodic.solution import PeriodicSolution
-from .reductions import fourier
+from .reductions import Amplitude, fourier
 from .registry import ORDERS, lookup, metrics_for
 
 #: Status fields of every metrics dict (before the numbers).
@@ -82,6 +82,31 @@ def compute_metrics(sol: PeriodicSolution, spectra: bool = True,
                 "message": f"the solution holds non-finite values (metrics {', '.join(bad[:3])})"}
     out.update(values)
     return out
+
+
+class _ArrayCycle:
+    """A cycle context over bare arrays (max/min reductions only: no time base)."""
+
+    ops = np
+
+    def __init__(self, values: np.ndarray):
+        self._v = np.asarray(values, float)
+
+    def signal(self, column: str) -> np.ndarray:
+        return self._v
+
+    def max(self, values: np.ndarray, tag: str = "") -> float:
+        return float(np.max(values))
+
+    @staticmethod
+    def concat(*parts: np.ndarray) -> np.ndarray:
+        return np.concatenate(parts)
+
+
+def amplitude(values: np.ndarray) -> float:
+    """(max - min) / 2 of a sampled signal: the registry's ``Amplitude`` reduction on a
+    bare array."""
+    return float(Amplitude("values").value(_ArrayCycle(values)))
 
 
 def order_spectrum(sol: PeriodicSolution, values: np.ndarray,
