@@ -37,7 +37,7 @@ from .optimize.design import resolve_free
 from .optimize.problem import DesignProblem, OptimizationSpec
 from .periodic.collocation import DEFAULT_INTERVALS
 from .progress import Progress, progress_bar
-from .sweep.plan import metric_columns
+from .sweep.plan import metric_columns, model_code_hash
 from .sweep.recorder import MemoryRecorder, TableSpec, open_recorder, parse_bool
 
 #: Plan format version, stored in the sidecar ``<out>.plan.json``.
@@ -277,7 +277,8 @@ def table_spec(engine: Engine, names: list[str], spec: OptimizationSpec, points:
     columns += ["dominated", "pareto_rank"]
     parts = {"engine": engine_to_toml(engine), "objectives": names,
              "spec": {**asdict(spec), "free": spec.free_names},
-             "points": points, "n_intervals": n_intervals or DEFAULT_INTERVALS}
+             "points": points, "n_intervals": n_intervals or DEFAULT_INTERVALS,
+             "model code": model_code_hash()}
     part_hashes = {k: _hash(v) for k, v in parts.items()}
     n_rows = len(names) + len(_epsilon_grid([(1.0, 0.0)] * (len(names) - 1),
                                             points - len(names)))

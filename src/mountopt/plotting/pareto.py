@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import legend_beside
+from . import axis_label, legend_beside
 
 
 def plot_pareto(df: pd.DataFrame, path: str | Path, baseline: dict | None = None) -> None:
@@ -36,8 +36,8 @@ def plot_pareto(df: pd.DataFrame, path: str | Path, baseline: dict | None = None
     if base:
         ax.plot(base[cols[0]], base[cols[1]], "*", ms=14, color="k", label="paper design")
     failed = int((df["pareto_rank"] == -1).sum())
-    ax.set_xlabel(cols[0].removeprefix("objective_"))
-    ax.set_ylabel(cols[1].removeprefix("objective_"))
+    ax.set_xlabel(axis_label(cols[0]))
+    ax.set_ylabel(axis_label(cols[1]))
     ax.set_title("Pareto front" + (f" ({failed} failed points)" if failed else ""))
     ax.grid(alpha=0.3)
     legend_beside(ax)

@@ -11,10 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import legend_beside
-
-#: Axis labels for the columns that are not engine keys.
-LABELS = {"speed_rpm": "mean crank speed (r/min)"}
+from . import axis_label, legend_beside
 
 
 def input_columns(df: pd.DataFrame) -> list[str]:
@@ -64,15 +61,14 @@ def plot_sweep(df: pd.DataFrame, x: str, z: str, y: str | None = None,
     else:
         _contour(fig, ax, df, x, y, z, ok)
     n_bad = int((~ok).sum())
-    fig.suptitle(title or f"{z} ({len(df)} points"
-                 + (f", {n_bad} not converged)" if n_bad else ")"), fontsize=10)
+    fixed = [f"{c} = {df[c].iloc[0]:.6g}" for c in input_columns(df)
+             if c not in (x, y) and df[c].nunique() == 1]
+    fig.suptitle(title or f"{axis_label(z)} ({len(df)} points"
+                 + (f", {n_bad} not converged" if n_bad else "")
+                 + (f"; fixed: {', '.join(fixed)}" if fixed else "") + ")", fontsize=10)
     if path is not None:
         fig.savefig(path, dpi=110)
     return fig
-
-
-def _label(col: str) -> str:
-    return LABELS.get(col, col)
 
 
 def _is_log(values: np.ndarray) -> bool:
@@ -109,8 +105,8 @@ def _lines(ax, df: pd.DataFrame, x: str, z: str, ok: np.ndarray) -> None:
     _mark_failed(ax, df[x].to_numpy()[~ok], None)
     if _is_log(df[x].to_numpy()):
         ax.set_xscale("log")
-    ax.set_xlabel(_label(x))
-    ax.set_ylabel(_label(z))
+    ax.set_xlabel(axis_label(x))
+    ax.set_ylabel(axis_label(z))
     ax.grid(alpha=0.3)
     if others or not ok.all():
         legend_beside(ax)
@@ -128,17 +124,17 @@ def _contour(fig, ax, df: pd.DataFrame, x: str, y: str, z: str, ok: np.ndarray) 
         grid[np.searchsorted(uy, ys[ok]), np.searchsorted(ux, xs[ok])] = zs[ok]
         if np.isfinite(grid).sum() >= 4:
             cs = ax.contourf(ux, uy, np.ma.masked_invalid(grid), levels=15)
-            fig.colorbar(cs, ax=ax, label=_label(z))
+            fig.colorbar(cs, ax=ax, label=axis_label(z))
     elif ok.sum() >= 3:  # scattered (Latin hypercube): triangulate the converged points
         cs = ax.tricontourf(xs[ok], ys[ok], zs[ok], levels=15)
-        fig.colorbar(cs, ax=ax, label=_label(z))
+        fig.colorbar(cs, ax=ax, label=axis_label(z))
     ax.plot(xs[ok], ys[ok], ".", color="k", ms=2, alpha=0.5)
     _mark_failed(ax, xs[~ok], ys[~ok])
     if _is_log(xs):
         ax.set_xscale("log")
     if _is_log(ys):
         ax.set_yscale("log")
-    ax.set_xlabel(_label(x))
-    ax.set_ylabel(_label(y))
+    ax.set_xlabel(axis_label(x))
+    ax.set_ylabel(axis_label(y))
     if not ok.all():
         legend_beside(ax)

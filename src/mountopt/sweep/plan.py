@@ -125,6 +125,7 @@ class SweepPlan:
             "sample": self.sample,
             "spectra": self.spectra,
             "solver": SOLVER_SETTINGS,
+            "model_code": model_code_hash(),
             "columns": self.columns,
             "values": [[float(v) for v in row] for row in self.values],
             "speeds_rpm": [float(v) for v in self.speeds_rpm],
@@ -137,11 +138,24 @@ class SweepPlan:
         parts = {"engine": d["engine_toml"], "inputs": [d["keys"], d["values"]],
                  "speeds": d["speeds_rpm"], "sampling": [d["sample"], d["chunks"]],
                  "columns": [d["columns"], d["spectra"]],
-                 "solver": [d["solver"], d["format"]]}
+                 "solver": [d["solver"], d["format"]], "model code": d["model_code"]}
         return {k: _hash(v) for k, v in parts.items()}
 
     def plan_hash(self) -> str:
         return _hash(self.part_hashes())
+
+
+def model_code_hash() -> str:
+    """Hash of the source of everything that computes a row (model, periodic solvers,
+    metrics): a table written by other code is not resumed as if it were this one's
+    (its rows would silently stay the old numbers)."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for sub in ("model", "periodic", "metrics"):
+        for path in sorted((root / sub).rglob("*.py")):
+            h.update(path.relative_to(root).as_posix().encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
 
 
 def _hash(obj: Any) -> str:
