@@ -40,7 +40,7 @@ def parse_values(text: str, option: str, log: bool = False, positive: bool = Fal
         if len(parts) != 3:
             raise MountoptInputError(f"{option} = {text!r}: a grid is START:STOP:COUNT, "
                                      "e.g. 1e5:1e6:19")
-        lo, hi = (_number(s, option, text) for s in parts[:2])
+        lo, hi = (parse_number(s, option, text) for s in parts[:2])
         try:
             n = int(parts[2])
         except ValueError:
@@ -68,13 +68,14 @@ def parse_values(text: str, option: str, log: bool = False, positive: bool = Fal
         if max_count is not None and len(items) > max_count:
             raise MountoptInputError(f"{option}: {len(items)} values is more than "
                                      f"{max_count}{over}")
-        values = np.array([_number(s, option, text) for s in items])
+        values = np.array([parse_number(s, option, text) for s in items])
     if positive and np.any(values <= 0):
         raise MountoptInputError(f"{option} = {text!r}: every value must be > 0")
     return values
 
 
-def _number(s: str, option: str, text: str) -> float:
+def parse_number(s: str, option: str, text: str) -> float:
+    """A finite number from ``s`` (one-line error naming ``option = text`` otherwise)."""
     try:
         v = float(s)
     except ValueError:

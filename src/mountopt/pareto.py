@@ -97,14 +97,14 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
             run = problem.run()
             anchors[name] = (problem, run, problem.result(run))
         ranges = _ranges(anchors, rest)
-    collapsed = collapse_note(names, ranges)
-    eps_grid = [] if collapsed else _epsilon_grid(ranges, points - n_end)
-    bar.set_total(len(eps_grid) + n_end)
     for point, name in enumerate(names):
         if not recorder.done(point):
             _, _, res = anchors[name]
             recorder.add([_row(point, f"optimum of {name}", {}, res, names)])
             bar.update()
+    collapsed = collapse_note(names, [recorder.rows[i] for i in range(n_end)])
+    eps_grid = [] if collapsed else _epsilon_grid(ranges, points - n_end)
+    bar.set_total(len(eps_grid) + n_end)
     todo = [i for i in range(len(eps_grid)) if not recorder.done(n_end + i)]
     if not todo:
         bar.close()
@@ -183,21 +183,29 @@ def _ranges(anchors: dict, rest: list[str]) -> list[tuple[float, float]]:
     return ranges
 
 
-#: Objectives that differ by less than this (relative) between the single-objective
-#: optima have no trade-off: IPOPT stops at 1e-8 on baseline-normalised objectives and
-#: the periodic re-solves agree to ~1e-7, so 1e-5 is a factor 100 above the noise.
-COLLAPSE_RTOL = 1e-5
+#: A front whose objectives each change by less than this (relative) between the
+#: single-objective optima is no trade-off worth a front: the difference is below what
+#: a design review acts on and below the model's own accuracy against the paper (a few
+#: per cent, docs/validation.md); the solvers' noise (IPOPT 1e-8, periodic re-solves
+#: ~1e-7, sampled extremes ~1e-4) is far smaller still.
+COLLAPSE_RTOL = 1e-2
 
 
-def collapse_note(names: list[str], ranges: list[tuple[float, float]]) -> str | None:
-    """A one-line note if the front collapses to a point (every other objective is as
-    good at the first one's optimum as at its own): the objectives do not conflict."""
-    if all(abs(hi - lo) <= COLLAPSE_RTOL * max(abs(hi), abs(lo), 1e-300)
-           for hi, lo in ranges):
-        return (f"the front collapses to a point: {', '.join(names)} are minimised by the "
-                "same design (no trade-off here; e.g. above the block resonances soft "
-                "mounts reduce force and motion alike); only the single-objective optima "
-                "are reported")
+def collapse_note(names: list[str], ends: list[dict]) -> str | None:
+    """A one-line note if the front collapses to a point: every objective is within
+    :data:`COLLAPSE_RTOL` of its own optimum at every single-objective optimum."""
+    spreads = []
+    for j, name in enumerate(names):
+        own = float(ends[j][f"objective_{name}"])
+        worst = max(float(e[f"objective_{name}"]) for e in ends)
+        spreads.append((worst - own) / max(abs(own), 1e-300))
+    if max(spreads) < COLLAPSE_RTOL:
+        change = ", ".join(f"{n} by {100 * s:.2g} %" for n, s in zip(names, spreads,
+                                                                     strict=True))
+        return (f"the front collapses to a point: between the single-objective optima "
+                f"{change} (< {100 * COLLAPSE_RTOL:g} %): the objectives do not conflict "
+                "here (e.g. above the block resonances soft mounts reduce force and motion "
+                "alike); only the optima are reported")
     return None
 
 

@@ -27,7 +27,7 @@ Writes to ``out_dir`` (default ``results/optimal_mounts``):
   speed fluctuation, the load torque and the static roll under it at each review
   speed (and whether the 0.01 rad limit holds at all of them), active constraints,
   variables at their bounds, converged, IPOPT iterations, time, code version;
-* ``<case>.json``: ``result_to_dict`` of each attempt (the CLI's ``--json``);
+* ``<case>.json``: ``OptimizationResult.to_dict()`` of each attempt (the CLI's ``--json``);
 * ``<case>.png``: before/after mount forces and spectra (``plot_optimization``) of
   each converged attempt.
 
@@ -48,7 +48,6 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.cli.optimize_cmd import result_to_dict
 from mountopt.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
@@ -185,7 +184,7 @@ def run_attempt(engine, case: Case, name: str, speeds, aggregate, n_intervals,
     t0 = time.perf_counter()
     result = optimize(engine, spec, n_intervals=n_intervals)
     elapsed = time.perf_counter() - t0
-    data = result_to_dict(result)
+    data = result.to_dict()
     (out_dir / f"{name}.json").write_text(json.dumps(_jsonable(data), indent=2,
                                                      allow_nan=False))
     row = {"case": name, "description": case.description, "free": ",".join(case.free),

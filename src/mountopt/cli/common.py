@@ -431,12 +431,9 @@ def parse_constraint(text: str, allowed: list[str], engine: Engine
                                  "NAME>=VALUE, e.g. speed_fluctuation<=0.05")
     name, sense, raw = m.groups()
     check_metric(name, allowed, "--constraint", text)
-    try:
-        value = float(raw)
-    except ValueError:
-        raise MountoptInputError(f"--constraint {text}: {raw!r} is not a number") from None
-    if not math.isfinite(value):
-        raise MountoptInputError(f"--constraint {text}: the value must be a finite number")
+    from ..grids import parse_number
+
+    value = parse_number(raw, "--constraint", text)
     if sense == ">=" and upper_bound_only(name, engine):
         raise MountoptInputError(f"--constraint {text}: {name} is a max/min metric; it can "
                                  "only be bounded above (<=)")

@@ -74,7 +74,7 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, **
     with progress_bar(spec.starts, "optimize", unit="start",
                       enabled=progress and spec.starts > 1) as bar:
         result = optimize(engine, spec, n_intervals=shared["intervals"], progress=bar)
-    data = result_to_dict(result)
+    data = result.to_dict()
     if as_json:
         echo_json(data)
     else:
@@ -88,37 +88,6 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, **
         from ..plotting.optimize import plot_optimization
 
         plot_optimization(result, plot)
-
-
-def result_to_dict(result) -> dict:
-    """The JSON form of an optimisation result (SI units)."""
-    ok = result.converged
-    return {
-        "converged": ok, "status": result.status, "message": result.message,
-        "iterations": result.iterations, "target": result.target,
-        "objective_metrics": result.objective_metrics,
-        "speeds_rpm": result.speeds_rpm,
-        "objective_baseline": result.objective_baseline,
-        "objective_optimum": result.objective_optimum if ok else None,
-        "objective_normalisation": "objective = target metric / its baseline value, "
-                                   "squared for an order target and a lone RMS target "
-                                   "(aggregated over speeds)",
-        "design": result.design if ok else None,
-        "design_baseline": {v.key: v.baseline for v in result.variables},
-        "bounds": {v.key: [v.low, v.high] for v in result.variables},
-        "metrics_baseline": [_clean(m, result.objective_metrics)
-                             for m in result.metrics_baseline],
-        "metrics_optimum": [_clean(m, result.objective_metrics)
-                            for m in result.metrics_optimum] if ok else None,
-        "constraints": result.constraint_report if ok else None,
-        "starts": result.starts,
-        "solve_time_s": result.solve_time,
-    }
-
-
-def _clean(m: dict, keep: list[str]) -> dict:
-    """Metrics without the order spectra, except those that are the target."""
-    return {k: v for k, v in m.items() if "_order_" not in k or k in keep}
 
 
 def format_result(result) -> str:

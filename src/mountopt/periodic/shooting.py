@@ -38,7 +38,7 @@ class ShootingSolver(PeriodicSolver):
     method = "shooting"
 
     def __init__(self, model: EngineModel, n_samples: int = DEFAULT_SAMPLES,
-                 rtol: float = 1e-10, atol: float = 1e-12, tol: float = 1e-8,
+                 rtol: float = 1e-11, atol: float = 1e-13, tol: float = 1e-8,
                  max_iter: int = 30):
         if not (isinstance(n_samples, int | np.integer) and n_samples >= 8):
             raise MountoptInputError(f"n_samples = {n_samples}: an integer >= 8")
