@@ -38,6 +38,10 @@ def sobol_indices(names: list[str], values: np.ndarray, seed: int = 0,
         raise NotConvergedError(
             f"Sobol' indices: {int(np.sum(~np.isfinite(y)))} of {y.size} samples did not "
             "converge; the estimators need every sample")
+    if np.ptp(y) <= 1e-12 * max(np.max(np.abs(y)), 1e-300):
+        # A metric the tolerances do not move (e.g. a bounce that is zero by symmetry):
+        # no variance to apportion; every index is zero.
+        return {n: {"S1": 0.0, "S1_conf": 0.0, "ST": 0.0, "ST_conf": 0.0} for n in names}
     from SALib.analyze import sobol as sobol_analyze
 
     res = sobol_analyze.analyze(salib_problem(names), y, calc_second_order=False,

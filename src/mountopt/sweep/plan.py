@@ -235,7 +235,9 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
         Mean crank speeds, r/min (default ``operation.speed_rpm``); a full-factorial
         extra dimension, also with a Latin hypercube sample.
     sample
-        ``None`` (full factorial) or ``("lhs", n, seed)``.
+        ``None`` (full factorial), ``("lhs", n, seed)``, or ``("points", label)``: the
+        points themselves, ``vary`` giving each key one value per point (a tolerance
+        study's sample, :mod:`mountopt.robust`; ``label`` names the sample in the plan).
     log
         Keys whose grid text is logarithmic (and sampled log-uniformly with ``lhs``).
     spectra
@@ -283,7 +285,9 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
         speeds = np.asarray(speeds_rpm, dtype=float).ravel()
     if speeds.size == 0 or not np.all(np.isfinite(speeds)) or np.any(speeds <= 0):
         raise MountoptInputError("--speed-rpm: every speed must be a finite number > 0 r/min")
+    explicit = isinstance(sample, (tuple, list)) and len(sample) == 2 and sample[0] == "points"
     n_inner = math.prod(len(g) for g in grids) if sample is None else (
+        len(grids[0]) if explicit and grids else
         sample[1] if isinstance(sample, (tuple, list)) and len(sample) == 3
         and isinstance(sample[1], (int, np.integer)) else 1)
     check_size(n_inner * len(speeds), allow_large, [len(g) for g in grids], len(speeds),
@@ -292,6 +296,14 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
     if sample is None:
         inner, inner_chunks = _full_factorial(grids)
         sample_text = "grid"
+    elif explicit:
+        if not keys or len({len(g) for g in grids}) != 1:
+            raise MountoptInputError("sample points: one value per point for every key")
+        inner = np.column_stack(grids)
+        span = np.ptp(inner, axis=0)
+        unit = (inner - inner.min(axis=0)) / np.where(span > 0, span, 1.0)
+        inner_chunks = _split(_nearest_neighbour_path(unit))
+        sample_text = str(sample[1])
     else:
         if not (isinstance(sample, (tuple, list)) and len(sample) == 3
                 and sample[0] == "lhs" and isinstance(sample[1], (int, np.integer))
