@@ -30,9 +30,17 @@ from pydantic import (
     model_validator,
 )
 
+from . import engine_spatial
+from .engine_spatial import (
+    BalanceShaftEntry,
+    CounterweightEntry,
+    CylinderEntry,
+    MountEntry,
+    Powertrain,
+)
 from .errors import MountoptInputError
 
-BUILTIN_ENGINES = ("karabulut2012",)
+BUILTIN_ENGINES = ("karabulut2012", "karabulut2012-spatial", "inline4-transverse")
 DEFAULT_ENGINE = "karabulut2012"
 
 
@@ -58,6 +66,8 @@ class ModelOptions(_Section):
     friction_smoothing: float = Field(1e-3, gt=0, le=1)
     side_force_iterations: int = Field(3, ge=0, le=20)
     lateral: bool = False
+    # spatial model (issue 13, engine_spatial.py): "planar" is today's model
+    dof: Literal["planar", "spatial"] = "planar"
 
 
 class Mounts(_Section):
@@ -83,9 +93,16 @@ class Geometry(_Section):
     crank_radius: float = Field(gt=0)
     conrod_length: float = Field(gt=0)
     bore: float = Field(gt=0)
-    crank_pin_angle: float = Field(ge=0, le=4 * math.pi)
-    firing_interval: float = Field(ge=0, le=4 * math.pi)
+    # crank_pin_angle, firing_interval: planar model only (required there, checked in
+    # engine_spatial.check); the spatial model has its cylinder table instead.
+    crank_pin_angle: float | None = Field(None, ge=0, le=4 * math.pi)
+    firing_interval: float | None = Field(None, ge=0, le=4 * math.pi)
     cylinder_top_height: float = Field(0.30, gt=0)
+    # spatial model only (engine_spatial.LAYOUTS): the cylinder table as a shorthand
+    layout: str | None = Field(None, description="standard cylinder table, e.g. inline-4")
+    cylinder_spacing: float | None = Field(None, gt=0, le=1.0,
+                                           description="m, axial distance between "
+                                                       "neighbouring cylinders (layout)")
 
     @model_validator(mode="after")
     def _check(self) -> Geometry:
@@ -94,6 +111,8 @@ class Geometry(_Section):
                 f"geometry.conrod_length = {self.conrod_length}: must be greater than "
                 f"geometry.crank_radius = {self.crank_radius}"
             )
+        if self.crank_pin_angle is None or self.firing_interval is None:
+            return self  # spatial engine (or missing: engine_spatial.check says so)
         # Cylinder 2 must be at top dead centre when it fires: its pin lags pin 1 by
         # crank_pin_angle, so firing_interval = crank_pin_angle (mod 2 pi).
         d = (self.firing_interval - self.crank_pin_angle) / (2 * math.pi)
@@ -110,8 +129,9 @@ class Masses(_Section):
     reciprocating: float = Field(gt=0)
     conrod_inertia: float = Field(ge=0)
     crank_flywheel_inertia: float = Field(gt=0)
-    block_roll_inertia: float = Field(gt=0)
-    block_mass: float = Field(gt=0)
+    # planar model only (spatial: [powertrain]); required there (engine_spatial.check)
+    block_roll_inertia: float | None = Field(None, gt=0)
+    block_mass: float | None = Field(None, gt=0)
 
 
 class Counterweights(_Section):
@@ -231,32 +251,51 @@ class Engine(BaseModel):
     model_config = _STRICT
     engine: EngineInfo = EngineInfo()
     model: ModelOptions = ModelOptions()
-    mounts: Mounts
+    mounts: Mounts | None = None  # planar model only (engine_spatial.check)
     geometry: Geometry
     masses: Masses
     counterweights: Counterweights
     friction: Friction
     gas: Gas
     operation: Operation
+    # -- spatial model (issue 13): sections and checks in engine_spatial.py ---------
+    powertrain: Powertrain | None = None
+    cylinder: list[CylinderEntry] | None = None
+    counterweight: list[CounterweightEntry] | None = None
+    balance_shaft: list[BalanceShaftEntry] | None = None
+    mount: list[MountEntry] | None = None
     # Directory that a relative gas.file is resolved against (not part of the file).
     source_dir: str | None = Field(None, exclude=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _spatial_entries(cls, data: Any) -> Any:
+        return engine_spatial.prepare(data)
+
+    @model_validator(mode="after")
+    def _spatial_check(self) -> Engine:
+        engine_spatial.check(self)
+        return self
 
     # -- access by engine key ------------------------------------------------------
     def get(self, key: str) -> Any:
         section, name = _split_key(key)
+        if section in engine_spatial.SPATIAL_SECTIONS:
+            return engine_spatial.get_value(self, section, name)
         return getattr(getattr(self, section), name)
 
     def with_values(self, values: dict[str, Any]) -> Engine:
         """A copy with ``{"section.key": value}`` applied and the result re-validated."""
         data = self.to_dict()
         for key, value in values.items():
-            section, name = _split_key(key)
-            _check_known(section, name)
-            data[section][name] = value
+            _set_value(data, key, value)
         return _validate(data, self.source_dir)
 
-    def to_dict(self) -> dict[str, dict[str, Any]]:
-        return self.model_dump(exclude={"source_dir"})
+    def to_dict(self) -> dict[str, Any]:
+        """Every section given (absent optional sections, e.g. the spatial ones of a
+        planar engine, left out), as plain data."""
+        return {k: v for k, v in self.model_dump(exclude={"source_dir"}).items()
+                if v is not None}
 
     # -- derived data --------------------------------------------------------------
     def gas_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
@@ -315,12 +354,14 @@ class Engine(BaseModel):
         """Engine keys of every numeric (float) value, in a fixed order."""
         keys = []
         for section in NUMERIC_SECTIONS:
+            if getattr(self, section) is None:  # [mounts] of a spatial engine
+                continue
             for name, field in _SECTION_CLASSES[section].model_fields.items():
                 if field.annotation in (float, float | None) and (
                     self.get(f"{section}.{name}") is not None
                 ):
                     keys.append(f"{section}.{name}")
-        return keys
+        return keys + engine_spatial.numeric_keys(self)
 
 
 NUMERIC_SECTIONS = (
@@ -328,19 +369,37 @@ NUMERIC_SECTIONS = (
     "operation",
 )
 _SECTION_CLASSES: dict[str, type[BaseModel]] = {
-    name: field.annotation for name, field in Engine.model_fields.items()
-    if name != "source_dir"
-}
+    name: (Mounts if name == "mounts" else field.annotation)
+    for name, field in Engine.model_fields.items()
+    if name != "source_dir" and name not in engine_spatial.SPATIAL_SECTIONS
+} | engine_spatial.SECTION_CLASSES
 
 
 def _split_key(key: str) -> tuple[str, str]:
+    """(section, rest): ``rest`` is ``key`` for two-part keys, ``name.key`` (or
+    ``centre_of_mass.x``) for the spatial sections' three-part keys."""
     parts = key.split(".")
+    if parts[0] in engine_spatial.SPATIAL_SECTIONS and len(parts) >= 2 and all(parts):
+        return parts[0], ".".join(parts[1:])
     if len(parts) != 2 or not all(parts):
         raise EngineError(f"engine key {key!r}: must be 'section.key', e.g. 'mounts.k'")
     return parts[0], parts[1]
 
 
+def _set_value(data: dict, key: str, value: Any) -> None:
+    """Apply ``key = value`` to raw engine data (in place), checking the key."""
+    section, name = _split_key(key)
+    _check_known(section, name)
+    if section in engine_spatial.SPATIAL_SECTIONS:
+        engine_spatial.set_value(data, section, name, value)
+    else:
+        data.setdefault(section, {})[name] = value
+
+
 def _check_known(section: str, name: str) -> None:
+    if section in engine_spatial.SPATIAL_SECTIONS:
+        engine_spatial.check_key(section, name)
+        return
     if section not in _SECTION_CLASSES:
         raise EngineError(
             f"{section}.{name}: unknown section {section!r}; allowed: "
@@ -453,9 +512,7 @@ def load_engine(source: str | Path | None = None, overrides: dict[str, Any] | No
     except tomllib.TOMLDecodeError as err:
         raise EngineError(f"engine file {label}: not valid TOML ({err})") from None
     for key, value in (overrides or {}).items():
-        section, name = _split_key(key)
-        _check_known(section, name)
-        data.setdefault(section, {})[name] = value
+        _set_value(data, key, value)
     return _validate(data, source_dir)
 
 
@@ -490,9 +547,7 @@ def engine_to_toml(engine: Engine) -> str:
         data["gas"] = {"unit": engine.gas.unit, "load": engine.gas.load, "traces": [
             {"speed_rpm": s, "load": v, "a": list(a / scale), "b": list(b / scale)}
             for s, v, a, b in engine.gas_traces()]}
-    for section in data.values():
-        for name in [n for n, v in section.items() if v is None]:
-            del section[name]
+    data = engine_spatial.strip_unset(data)
     header = (
         f"# mountopt engine description, exported from {engine.engine.name!r}.\n"
         "# SI units; every key is documented in docs/engine_format.md.\n"

@@ -35,7 +35,7 @@ def resolve_engine(engine_source: str | None, assignments: tuple[str, ...]) -> E
 def layout_warnings(engine: Engine) -> list[str]:
     """What the planar model leaves out for this crank layout (docs/model.md)."""
     pin = engine.geometry.crank_pin_angle
-    if abs(math.remainder(pin, 2 * math.pi)) < 1e-9:
+    if pin is None or abs(math.remainder(pin, 2 * math.pi)) < 1e-9:  # None: spatial
         return []
     return [f"geometry.crank_pin_angle = {pin:.6g} rad: the pins are not in phase, so "
             "the two cylinders' inertia forces form a rocking couple about the lateral "

@@ -57,6 +57,11 @@ def engine_items(eng: Engine) -> list[tuple[str, str]]:
     """
     items = []
     for section, body in eng.to_dict().items():
+        if isinstance(body, list):  # spatial [[mount]] etc.: section.<name>.key
+            for entry in body:
+                items += [(f"{section}.{entry['name']}.{name}", toml_value(value))
+                          for name, value in entry.items() if name != "name"]
+            continue
         for name, value in body.items():
             items.append((f"{section}.{name}", toml_value(value)))
     return items
