@@ -119,14 +119,8 @@ class EngineModel:
                 + ", ".join(self.param_keys)) from None
 
 
-def build_model(engine: Engine, jit: bool = False) -> EngineModel:
-    """Build the CasADi model of ``engine`` (formulation from ``model.formulation``).
-
-    ``jit=True`` compiles the dynamics (and the derivatives solvers ask for) to machine
-    code with the system C compiler: about ten times faster evaluation for a compile of
-    5-15 s the first time; the objects are cached on disk (:mod:`mountopt.jitcache`),
-    so later builds of the same model cost about a second.
-    """
+def function_options(jit: bool) -> dict:
+    """CasADi Function options of the model's dynamics and outputs (CSE, optional JIT)."""
     cc = shutil.which("gcc") or shutil.which("cc")
     if jit and cc is None:
         raise ValueError("jit = True: needs a C compiler (gcc or cc) on PATH; none found")
@@ -141,6 +135,22 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
         fopts.update({"jit": True, "compiler": "shell", "jit_temp_suffix": True,
                       "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep,
                                       "compiler": jit_compiler(cc)}})
+    return fopts
+
+
+def build_model(engine: Engine, jit: bool = False) -> EngineModel:
+    """Build the CasADi model of ``engine`` (formulation from ``model.formulation``).
+
+    ``jit=True`` compiles the dynamics (and the derivatives solvers ask for) to machine
+    code with the system C compiler: about ten times faster evaluation for a compile of
+    5-15 s the first time; the objects are cached on disk (:mod:`mountopt.jitcache`),
+    so later builds of the same model cost about a second.
+    """
+    if engine.model.dof == "spatial":  # issue 13: model/spatial/
+        from .spatial import build_spatial_model
+
+        return build_spatial_model(engine, jit)
+    fopts = function_options(jit)
     keys = parameter_keys(engine)
     lateral = engine.model.lateral
     names = LATERAL_STATE_NAMES if lateral else STATE_NAMES
