@@ -373,6 +373,8 @@ _SECTION_CLASSES: dict[str, type[BaseModel]] = {
     for name, field in Engine.model_fields.items()
     if name != "source_dir" and name not in engine_spatial.SPATIAL_SECTIONS
 } | engine_spatial.SECTION_CLASSES
+#: The pydantic class of every section, by section name (spatial ones included).
+SECTION_CLASSES = _SECTION_CLASSES
 
 
 def _split_key(key: str) -> tuple[str, str]:

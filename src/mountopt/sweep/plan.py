@@ -28,7 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from ..engine import NUMERIC_SECTIONS, Engine, EngineError, engine_to_toml, load_engine
+from ..engine import (
+    NUMERIC_SECTIONS,
+    SECTION_CLASSES,
+    Engine,
+    EngineError,
+    engine_to_toml,
+    load_engine,
+)
 from ..grids import parse_values
 from ..metrics import compute_metrics
 from ..periodic.collocation import (
@@ -148,7 +155,7 @@ def sweepable_keys() -> list[str]:
     """
     keys = []
     for section in NUMERIC_SECTIONS:
-        for name, fld in Engine.model_fields[section].annotation.model_fields.items():
+        for name, fld in SECTION_CLASSES[section].model_fields.items():
             if fld.annotation in (float, float | None):
                 keys.append(f"{section}.{name}")
     keys.remove("operation.speed_rpm")
@@ -165,8 +172,7 @@ def check_key(key: str, option: str = "--vary") -> str:
         raise EngineError(f"{option} {key}: the speed is its own dimension; use "
                           "--speed-rpm (speeds_rpm= in Python)")
     section, _, name = key.partition(".")
-    if section in Engine.model_fields and section != "source_dir" and name in (
-            Engine.model_fields[section].annotation.model_fields):
+    if section in SECTION_CLASSES and name in SECTION_CLASSES[section].model_fields:
         raise EngineError(f"{option} {key}: not a numeric engine value (sweeps vary "
                           f"real numbers); {listing}")
     raise EngineError(f"{option} {key}: unknown engine key; {listing}")
