@@ -11,6 +11,7 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
 import tomli_w
 
 from mountopt.engine import Engine, load_engine
@@ -52,3 +53,43 @@ def lossless(data: dict) -> dict:
     for m in data["mount"]:
         m["c_u"] = m["c_v"] = m["c_w"] = 0.0
     return data
+
+
+# -- a symmetric layout whose modes decouple (test_spatial_modes, test_spatial_static) --
+A, B = 0.20, 0.15  # mounts at x_G +- A, y = +-B, in the plane of the centre of mass
+K_U, K_V, K_W = 1.0e5, 2.0e5, 3.0e5
+R_U = 0.076  # counterweight radius making the crank train's centre of mass z = 0
+
+
+def decoupled_data() -> dict:
+    """karabulut2012-spatial on four equal mounts at x_G +- A, y = +-B in the plane of
+    the held assembly's centre of mass, axes aligned."""
+    data = builtin_data("karabulut2012-spatial")
+    g, m = data["geometry"], data["masses"]
+    x_g = data["powertrain"]["centre_of_mass"][0]
+    # m_u R_u = m_p (R + l): pistons at TDC and counterweights balance about the axis.
+    data["counterweights"].update({
+        "mass": m["reciprocating"] * (g["crank_radius"] + g["conrod_length"]) / R_U,
+        "radius": R_U})
+    data["mount"] = [
+        {"name": f"m{i}", "x": x_g + sx * A, "y": sy * B, "z": 0.0, "k_u": K_U, "k_v": K_V,
+         "k_w": K_W, "c_u": 100.0, "c_v": 100.0, "c_w": 100.0}
+        for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1)))]
+    return data
+
+
+def decoupled_closed_forms(data: dict) -> np.ndarray:
+    """sqrt(K_ii / M_ii) / 2 pi of each direction (Hz), sorted."""
+    g, m, cw, pt = data["geometry"], data["masses"], data["counterweights"], data["powertrain"]
+    m_p, m_u, R_u = m["reciprocating"], cw["mass"], cw["radius"]
+    s = g["crank_radius"] + g["conrod_length"]  # gudgeon-pin height at TDC
+    dx = g["cylinder_spacing"] / 2  # both cylinders +-dx from the centre of mass
+    mass = pt["mass"] + 2 * (m_p + m_u)
+    I = np.diag(pt["inertia"])
+    I_xx = (I[0] + m["crank_flywheel_inertia"] + 2 * m["conrod_inertia"]
+            + 2 * m_p * s**2 + 2 * m_u * R_u**2)
+    I_yy = I[1] + 2 * m_p * (s**2 + dx**2) + 2 * m_u * (R_u**2 + dx**2)
+    I_zz = I[2] + 2 * (m_p + m_u) * dx**2
+    k = [4 * K_U / mass, 4 * K_V / mass, 4 * K_W / mass, 4 * K_W * B**2 / I_xx,
+         4 * K_W * A**2 / I_yy, 4 * (K_U * B**2 + K_V * A**2) / I_zz]
+    return np.sort(np.sqrt(k) / (2 * np.pi))

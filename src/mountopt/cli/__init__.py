@@ -17,7 +17,8 @@ from ..engine import EngineError
 
 SUBCOMMAND_MODULES = (
     "engine_cmd", "simulate_cmd", "periodic_cmd", "optimize_cmd", "sweep_cmd",
-    "pareto_cmd", "plot_cmd", "pressure_cmd", "orders_cmd",
+    "pareto_cmd", "plot_cmd", "pressure_cmd", "orders_cmd", "modes_cmd", "static_cmd",
+    "draw_cmd",
 )
 
 

@@ -1,0 +1,26 @@
+"""``mountopt engine draw``: the powertrain in three views (front, side, top), to check
+positions and mount orientations at a glance (:mod:`mountopt.plotting.geometry`)."""
+
+from __future__ import annotations
+
+import click
+
+from .common import engine_options, resolve_engine
+from .engine_cmd import engine
+
+
+@engine.command()
+@click.option("--out", default="geometry.png", show_default=True, metavar="FILE.png",
+              help="PNG to write.")
+@engine_options
+def draw(out, engine_source, assignments):
+    """Draw the powertrain, its cylinders, mounts and torque roll axis (PNG)."""
+    from ..plotting.geometry import plot_geometry
+
+    eng = resolve_engine(engine_source, assignments)
+    try:
+        plot_geometry(eng, out)
+    except OSError as err:
+        raise ValueError(f"--out {out!r}: cannot write the file ({err.strerror or err})"
+                         ) from None
+    click.echo(f"wrote {out}")

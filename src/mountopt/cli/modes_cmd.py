@@ -1,0 +1,83 @@
+"""``mountopt modes``: rigid-body modes of the powertrain on its mounts, crank held.
+
+Six modes for a spatial engine, two or three (roll, bounce[, lateral]) for the planar
+model: natural frequencies, the kinetic-energy distribution at the centre of mass,
+dominant directions, torque roll axis, elastic centre, damped frequencies and damping
+ratios (:mod:`mountopt.model.spatial.modes`, docs/model.md section 13.9).
+"""
+
+from __future__ import annotations
+
+import click
+import numpy as np
+
+from ..model.spatial.modes import DIRECTIONS, Modes, engine_modes
+from . import main
+from .common import echo_json, engine_options, resolve_engine
+from .engine_cmd import write_text
+
+
+@main.command()
+@click.option("--crank-angle", type=float, default=0.0, show_default=True, metavar="RAD",
+              help="Crank angle at which the crank is held (0: cylinder 1 at TDC).")
+@click.option("--json", "as_json", is_flag=True, help="Print the modes as JSON.")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv",
+              help="CSV with one row per mode.")
+@click.option("--plot", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
+              help="PNG of the kinetic-energy table as a heat map with the frequencies.")
+@engine_options
+def modes(crank_angle, as_json, out, plot, engine_source, assignments):
+    """Natural frequencies, mode shapes and energy distribution of the mounted block."""
+    engine = resolve_engine(engine_source, assignments)
+    if not np.isfinite(crank_angle):
+        raise ValueError(f"--crank-angle {crank_angle}: must be a finite number (rad)")
+    if engine.model.dof != "spatial" and crank_angle != 0.0:
+        raise ValueError("--crank-angle: only for a spatial engine (the planar modes are "
+                         "taken at TDC)")
+    result = engine_modes(engine, crank_angle=crank_angle)
+    if out:
+        import pandas as pd
+
+        write_text(out, pd.DataFrame(result.table()).to_csv(index=False), "--out")
+    if plot:
+        from ..plotting.modes import plot_modes
+
+        try:
+            plot_modes(result, plot, title=engine.engine.name)
+        except OSError as err:
+            raise ValueError(f"--plot {plot!r}: cannot write the file "
+                             f"({err.strerror or err})") from None
+    if as_json:
+        echo_json(result.to_dict())
+        return
+    click.echo(format_modes(result))
+    for path in (out, plot):
+        if path:
+            click.echo(f"wrote {path}")
+
+
+def format_modes(m: Modes) -> str:
+    """The readable table: one column per mode, the energy shares in percent."""
+    head = f"{'':<22}" + "".join(f"{j + 1:>9}" for j in range(m.n))
+    lines = [f"rigid-body modes ({m.model} model, crank held at {m.crank_angle:g} rad)",
+             head,
+             f"{'frequency (Hz)':<22}" + "".join(f"{f:9.3f}" for f in m.frequencies_hz),
+             f"{'damped (Hz)':<22}" + "".join(f"{f:9.3f}" for f in m.damped_frequencies_hz),
+             f"{'damping ratio':<22}" + "".join(f"{z:9.3f}" for z in m.damping_ratios),
+             f"{'dominant':<22}" + "".join(f"{d['direction']:>9}" for d in m.dominant()),
+             "kinetic energy (%) at the centre of mass:"]
+    present = sorted(m.coords)
+    for i in present:
+        lines.append(f"  {DIRECTIONS[i]:<20}" + "".join(
+            f"{v:9.1f}" for v in m.kinetic_energy_percent[i]))
+    c = m.centre_of_mass + 0.0  # no "-0"
+    lines.append(f"mass {m.mass:.5g} kg, centre of mass ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) m")
+    t = m.torque_roll_axis
+    angle = ("" if m.roll_axis_angle_deg is None
+             else f", {m.roll_axis_angle_deg:.2f} deg from the roll mode's axis")
+    lines.append(f"torque roll axis ({t[0]:.4f}, {t[1]:.4f}, {t[2]:.4f}){angle}")
+    if m.elastic_centre is not None:
+        e = m.elastic_centre
+        lines.append(f"elastic centre ({e[0]:.4g}, {e[1]:.4g}, {e[2]:.4g}) m "
+                     f"(coupling residual {m.elastic_centre_residual:.2g})")
+    return "\n".join(lines)

@@ -1,0 +1,71 @@
+"""``mountopt static``: static load cases of a spatial engine on its mounts.
+
+Cases: gravity; gravity plus the reaction of each ``--torque``; each ``--accel``
+field (in g, the apparent gravity in the engine frame, so ``0,0,-3`` is a 3 g bump and
+``-1,0,-1`` braking at 1 g). Per case the block's displacement and rotation, each
+mount's deflection (global and local) and its force on the block
+(:mod:`mountopt.model.spatial.static`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import click
+
+from ..model.spatial.static import LoadCase, StaticResult, static_cases
+from . import main
+from .common import echo_json, engine_options, resolve_engine
+
+
+def parse_accel(text: str) -> tuple[float, float, float]:
+    """``gx,gy,gz`` (in g) as three finite numbers; a one-line error otherwise."""
+    parts = [s.strip() for s in text.split(",")]
+    try:
+        values = tuple(float(s) for s in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise ValueError(f"--accel {text!r}: must be three finite numbers gx,gy,gz in g, "
+                         "e.g. 0,0,-3")
+    return values
+
+
+@main.command()
+@click.option("--torque", "torques", type=float, multiple=True, metavar="NM",
+              help="Crank torque (N m, delivered): a case 'gravity + torque' (repeatable).")
+@click.option("--accel", "accels", multiple=True, metavar="GX,GY,GZ",
+              help="Acceleration field in g, engine frame (repeatable), e.g. 0,0,-3.")
+@click.option("--json", "as_json", is_flag=True, help="Print the cases as JSON.")
+@engine_options
+def static(torques, accels, as_json, engine_source, assignments):
+    """Static deflections and mount forces under gravity, torque and g-loads."""
+    engine = resolve_engine(engine_source, assignments)
+    cases = [LoadCase("gravity")]
+    for t in torques:
+        if not math.isfinite(t):
+            raise ValueError(f"--torque {t}: must be a finite number (N m)")
+        cases.append(LoadCase(f"gravity + torque {t:g} N m", (0.0, 0.0, -1.0), t))
+    for a in accels:
+        g = parse_accel(a)
+        cases.append(LoadCase(f"accel {','.join(f'{v:g}' for v in g)} g", g, 0.0))
+    results = static_cases(engine, cases)
+    if as_json:
+        echo_json({"cases": [r.to_dict() for r in results]})
+        return
+    click.echo("\n\n".join(format_case(r) for r in results))
+
+
+def format_case(r: StaticResult) -> str:
+    """One case as text: block motion (mm, mrad), per mount deflection (mm) and force (N)."""
+    b = r.block
+    lines = [f"case: {r.case.name}",
+             f"  block origin  x {b[0] * 1e3:8.3f}  y {b[1] * 1e3:8.3f}  z {b[2] * 1e3:8.3f} mm"
+             f"   rx {b[3] * 1e3:8.3f}  ry {b[4] * 1e3:8.3f}  rz {b[5] * 1e3:8.3f} mrad",
+             f"  {'mount':<14}{'deflection u, v, w (mm)':>30}{'force on block x, y, z (N)':>36}"]
+    for name, d in r.mounts.items():
+        u = d["deflection_local_m"] * 1e3
+        f = d["force_N"]
+        lines.append(f"  {name:<14}{u[0]:10.3f}{u[1]:10.3f}{u[2]:10.3f}"
+                     f"{f[0]:12.1f}{f[1]:12.1f}{f[2]:12.1f}")
+    return "\n".join(lines)

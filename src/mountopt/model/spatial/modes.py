@@ -1,0 +1,300 @@
+"""Rigid-body modes of the powertrain on its mounts, crank held (docs/model.md 13.9).
+
+Linearised about rest with the crank held to the block at ``theta`` (default TDC of
+cylinder 1), the block coordinates obey ``M q'' + C q' + K q = 0``; the spatial model
+supplies the 6 x 6 matrices (``model.held``, in the frame origin's translation and the
+rotation), the planar model its 2 or 3 (:func:`mountopt.model.modal.mode_matrices`).
+
+Reported, as design reviews show them: natural frequencies; mode shapes and the
+kinetic-energy distribution at the **centre of mass of the held assembly** (block plus
+crank train), ``share_i = phi_i (M phi)_i / phi^T M phi`` (products of inertia make
+some shares negative; every column sums to 100 %); each mode's dominant direction;
+the torque roll axis ``I^-1 e_x`` (direction; ``I`` the assembly's inertia tensor at
+its centre of mass) and its angle to the roll mode's rotation axis; the elastic
+centre; with damping the damped frequencies and damping ratios.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...engine import Engine
+
+DIRECTIONS = ("x", "y", "z", "rx", "ry", "rz")
+
+
+@dataclass
+class Modes:
+    """Modes of one engine (all arrays numpy; SI units; directions :data:`DIRECTIONS`).
+
+    ``coords``: indices into DIRECTIONS of the model's block coordinates (six for the
+    spatial model; (rx, z) or (rx, z, y) for the planar one). ``mode_shapes`` (6, n):
+    mass-normalised (``phi^T M phi = 1``) at the centre of mass, largest entry
+    positive; rows of absent directions are zero, as in ``kinetic_energy_percent``.
+    """
+
+    model: str
+    crank_angle: float
+    coords: tuple[int, ...]
+    frequencies_hz: np.ndarray
+    mode_shapes: np.ndarray
+    kinetic_energy_percent: np.ndarray
+    damped_frequencies_hz: np.ndarray
+    damping_ratios: np.ndarray
+    mass: float
+    centre_of_mass: np.ndarray
+    inertia: np.ndarray | None
+    torque_roll_axis: np.ndarray
+    roll_axis_angle_deg: float | None
+    elastic_centre: np.ndarray | None
+    elastic_centre_residual: float | None
+    matrices: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.frequencies_hz)
+
+    def dominant(self) -> list[dict]:
+        """Per mode: the direction with the largest kinetic-energy share and its percent."""
+        out = []
+        for j in range(self.n):
+            i = int(np.argmax(self.kinetic_energy_percent[:, j]))
+            out.append({"direction": DIRECTIONS[i],
+                        "percent": float(self.kinetic_energy_percent[i, j])})
+        return out
+
+    def to_dict(self) -> dict:
+        """The ``mountopt modes --json`` document."""
+        def vec(a):
+            return None if a is None else [float(v) for v in np.ravel(a)]
+
+        def mat(a):
+            return [[float(v) for v in row] for row in a]
+
+        return {
+            "model": self.model, "crank_angle_rad": self.crank_angle,
+            "directions": list(DIRECTIONS),
+            "frequencies_hz": vec(self.frequencies_hz),
+            "kinetic_energy_percent": mat(self.kinetic_energy_percent),
+            "dominant": self.dominant(),
+            "torque_roll_axis": vec(self.torque_roll_axis),
+            "roll_axis_angle_deg": self.roll_axis_angle_deg,
+            "mode_shapes": mat(self.mode_shapes),
+            "damped_frequencies_hz": [None if not np.isfinite(v) else float(v)
+                                      for v in self.damped_frequencies_hz],
+            "damping_ratios": [None if not np.isfinite(v) else float(v)
+                               for v in self.damping_ratios],
+            "mass_kg": self.mass, "centre_of_mass_m": vec(self.centre_of_mass),
+            "inertia_kg_m2": None if self.inertia is None else mat(self.inertia),
+            "elastic_centre_m": vec(self.elastic_centre),
+            "elastic_centre_residual": self.elastic_centre_residual,
+        }
+
+    def table(self) -> list[dict]:
+        """One row per mode (the ``--out`` CSV)."""
+        rows = []
+        for j, d in enumerate(self.dominant()):
+            row = {"mode": j + 1, "frequency_hz": self.frequencies_hz[j],
+                   "damped_frequency_hz": self.damped_frequencies_hz[j],
+                   "damping_ratio": self.damping_ratios[j], "dominant": d["direction"]}
+            row.update({f"energy_{a}_percent": self.kinetic_energy_percent[i, j]
+                        for i, a in enumerate(DIRECTIONS)})
+            row.update({f"shape_{a}": self.mode_shapes[i, j]
+                        for i, a in enumerate(DIRECTIONS)})
+            rows.append(row)
+        return rows
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    return np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+
+
+def _to_centre(M: np.ndarray, coords: tuple[int, ...]) -> tuple[np.ndarray, float, np.ndarray]:
+    """(T, mass, centre): coordinates at the centre of mass are ``q_G = T q``.
+
+    The mass matrix of a rigid body about a point at ``-c`` from its centre has the
+    translation-rotation block ``-m [c]x`` (``t_G = t + rho x c``); ``c`` is read from
+    the entries present (least squares), absent directions count zero.
+    """
+    full = np.full((6, 6), np.nan)
+    idx = list(coords)
+    full[np.ix_(idx, idx)] = M
+    t = [i for i in range(3) if i in coords]
+    m = float(np.mean([full[i, i] for i in t]))
+    # Unknown c: -m [c]x[i, j-3] = M[i, j] for translation i, rotation j present.
+    rows, rhs = [], []
+    for i in t:
+        for j in (3, 4, 5):
+            if j in coords:
+                a = np.zeros(3)
+                for k in range(3):
+                    e = np.zeros(3)
+                    e[k] = 1
+                    a[k] = -m * _skew(e)[i, j - 3]
+                rows.append(a)
+                rhs.append(full[i, j])
+    c = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)[0] if rows else np.zeros(3)
+    A = np.eye(6)
+    A[:3, 3:] = -_skew(c)  # t_G = t - [c]x rho
+    return A[np.ix_(idx, idx)], m, c
+
+
+def modes_from_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, coords: tuple[int, ...],
+                        model: str = "spatial", crank_angle: float = 0.0) -> Modes:
+    """Modes of ``M q'' + C q' + K q = 0`` in the block coordinates ``coords`` (indices
+    into :data:`DIRECTIONS`, about the frame origin)."""
+    M, C, K = (np.asarray(a, float) for a in (M, C, K))
+    n = len(coords)
+    T, mass, c = _to_centre(M, coords)
+    Ti = np.linalg.inv(T)
+    MG, KG = Ti.T @ M @ Ti, Ti.T @ K @ Ti
+    lam, vec = _generalized_eig(KG, MG)
+    order = np.argsort(lam)
+    lam, vec = lam[order], vec[:, order]
+    freqs = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)
+    shapes = np.zeros((6, n))
+    energy = np.zeros((6, n))
+    for j in range(n):
+        v = vec[:, j] / np.sqrt(vec[:, j] @ MG @ vec[:, j])
+        v = v * np.sign(v[np.argmax(np.abs(v))])
+        share = v * (MG @ v) / (v @ MG @ v) * 100
+        shapes[list(coords), j] = v
+        energy[list(coords), j] = share
+    fd, zeta = _damped(M, C, K, freqs)
+    rot = [k for k, i in enumerate(coords) if i >= 3]
+    inertia, tra, angle = None, np.array([1.0, 0.0, 0.0]), None
+    if len(rot) == 3:
+        inertia = MG[np.ix_(rot, rot)]
+        tra = np.linalg.solve(inertia, [1.0, 0.0, 0.0])
+        tra /= np.linalg.norm(tra)
+        roll = int(np.argmax(energy[3]))
+        axis = shapes[3:, roll]
+        angle = float(np.degrees(np.arccos(min(1.0, abs(axis @ tra) / np.linalg.norm(axis)))))
+    ec, res = (None, None)
+    if n == 6:
+        ec, res = elastic_centre(K)
+    return Modes(model=model, crank_angle=crank_angle, coords=tuple(coords),
+                 frequencies_hz=freqs, mode_shapes=shapes, kinetic_energy_percent=energy,
+                 damped_frequencies_hz=fd, damping_ratios=zeta, mass=mass,
+                 centre_of_mass=c, inertia=inertia, torque_roll_axis=tra,
+                 roll_axis_angle_deg=angle, elastic_centre=ec, elastic_centre_residual=res,
+                 matrices={"M": M, "C": C, "K": K})
+
+
+def _generalized_eig(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenpairs of K v = lam M v for symmetric K, positive definite M (Cholesky)."""
+    L = np.linalg.cholesky(0.5 * (M + M.T))
+    Li = np.linalg.inv(L)
+    A = Li @ (0.5 * (K + K.T)) @ Li.T
+    lam, w = np.linalg.eigh(0.5 * (A + A.T))
+    return lam, Li.T @ w
+
+
+def _damped(M, C, K, freqs) -> tuple[np.ndarray, np.ndarray]:
+    """Damped frequencies (Hz) and damping ratios, matched to the undamped modes in
+    order of |lambda|; NaN for a mode without a complex pair (overdamped)."""
+    n = M.shape[0]
+    Mi = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Mi @ K, -Mi @ C]])
+    lam = np.linalg.eigvals(A)
+    pairs = sorted([v for v in lam if v.imag > 1e-9 * max(abs(v), 1e-300)], key=abs)
+    fd, zeta = np.full(n, np.nan), np.full(n, np.nan)
+    for j, v in enumerate(pairs[:n]):
+        fd[j] = v.imag / (2 * np.pi)
+        zeta[j] = -v.real / abs(v)
+    return fd, zeta
+
+
+def elastic_centre(K: np.ndarray) -> tuple[np.ndarray, float]:
+    """The point through which a force gives translation only, and how exactly.
+
+    With the compliance ``F = K^-1`` about the origin, a force ``f`` through ``e``
+    rotates the block by ``(F_rt + F_rr [e]x) f``; ``e`` solves ``F_rt + F_rr [e]x = 0``
+    in the least-squares sense (exactly for a mount set with such a point). Returns
+    ``(e, residual)``, the residual relative to ``|F_rt|`` (0: a true elastic centre).
+    """
+    F = np.linalg.inv(K)
+    Frt, Frr = F[3:, :3], F[3:, 3:]
+    rows, rhs = [], []
+    for a in range(3):
+        for b in range(3):
+            row = np.zeros(3)
+            for k in range(3):
+                e = np.zeros(3)
+                e[k] = 1
+                row[k] = (Frr @ _skew(e))[a, b]
+            rows.append(row)
+            rhs.append(-Frt[a, b])
+    e, *_ = np.linalg.lstsq(np.array(rows), np.array(rhs), rcond=None)
+    res = np.linalg.norm(Frt + Frr @ _skew(e)) / max(np.linalg.norm(Frt), 1e-300)
+    return e, float(res)
+
+
+def engine_modes(engine: Engine, params: np.ndarray | None = None, crank_angle: float = 0.0,
+                 model=None) -> Modes:
+    """Modes of an engine, spatial or planar (crank held at ``crank_angle``, rad).
+
+    ``model``: an already built model of ``engine`` (built here if None); ``params``
+    its parameter vector (default the engine's values).
+    """
+    if engine.model.dof == "spatial":
+        if model is None:
+            from .assemble import build_spatial_model
+
+            model = build_spatial_model(engine)
+        p = model.p0 if params is None else params
+        M, C, K = (np.array(a) for a in model.held(crank_angle, p))
+        return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle)
+    return planar_modes(engine, params)
+
+
+def planar_modes(engine: Engine, params: np.ndarray | None = None) -> Modes:
+    """The planar model's 2 (roll, bounce) or 3 (with lateral) modes, crank held at TDC
+    (:func:`mountopt.model.modal.mode_matrices`): roll -> rx, bounce -> z, lateral -> y."""
+    from ..modal import mode_matrices
+    from ..params import Params, parameter_keys, parameter_values
+
+    keys = parameter_keys(engine)
+    p = parameter_values(engine, keys) if params is None else params
+    lateral = engine.model.lateral
+    M, C, K = (np.array([[float(v) for v in row] for row in a]) for a in mode_matrices(
+        Params(keys, p), engine.model.formulation, lateral))
+    coords = (3, 2, 1) if lateral else (3, 2)
+    return modes_from_matrices(M, C, K, coords, "planar", 0.0)
+
+
+def rigid_body_matrices(mass: float, centre_of_mass, inertia, mounts: list[dict]
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(M, C, K) 6 x 6 about the origin of a rigid body (no crank train) on mounts,
+    from the spatial model's own kinetic energy and mount functions.
+
+    ``mounts``: dicts with ``x, y, z, k_u, k_v, k_w, c_u, c_v, c_w, rx, ry, rz``. For
+    checks that transform a whole description (the crank train is fixed to the x axis
+    by definition of the frame, so it cannot be rotated with it).
+    """
+    import casadi as ca
+
+    from . import mounts as mount_model
+    from . import powertrain
+    from .layout import MountSpec
+
+    I = np.asarray(inertia, float)
+    P = {"powertrain.mass": float(mass)}
+    P.update({f"powertrain.centre_of_mass.{a}": float(v)
+              for a, v in zip("xyz", centre_of_mass, strict=True)})
+    for k, (i, j) in {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1),
+                      "xz": (0, 2), "yz": (1, 2)}.items():
+        P[f"powertrain.inertia.{k}"] = float(I[i, j])
+    q, qd = ca.SX.sym("q", 7), ca.SX.sym("qd", 7)
+    T = powertrain.kinetic_energy(q, qd, P)
+    specs = [MountSpec(str(i), tuple(m[a] for a in "xyz"), tuple(m[f"k_{a}"] for a in "uvw"),
+                       tuple(m[f"c_{a}"] for a in "uvw"),
+                       tuple(m.get(f"r{a}", 0.0) for a in "xyz")) for i, m in enumerate(mounts)]
+    V = sum(mount_model.potential(s, q[1:4], q[4:7]) for s in specs)
+    D = sum(mount_model.dissipation(s, qd[1:4], qd[4:7]) for s in specs)
+    f = ca.Function("rb", [q, qd], [ca.hessian(T, qd[1:])[0], ca.hessian(D, qd[1:])[0],
+                                    ca.hessian(V, q[1:])[0]])
+    M, C, K = (np.array(a) for a in f(np.zeros(7), np.zeros(7)))
+    return M, C, K

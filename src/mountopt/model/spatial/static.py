@@ -1,0 +1,96 @@
+"""Static load cases of the spatial model (docs/model.md 13.10, ``mountopt static``).
+
+A load case is a uniform acceleration field ``a`` (in g, the apparent gravity in the
+engine frame: ``(0, 0, -1)`` is gravity alone, ``(0, 0, -3)`` a 3 g bump, ``(-1, 0,
+-1)`` braking at 1 g with gravity) and a crank torque ``T`` (N m, the torque the engine
+delivers, positive in the direction of rotation). With the crank held at TDC the
+mounts carry the weight ``m a g0`` of the whole assembly at its centre of mass and the
+torque's reaction ``-T`` about the crank axis:
+
+    K q_b = (F, c x F - T e_x),     F = m g0 a,
+
+``K`` the mounts' 6 x 6 stiffness about the origin, ``q_b`` the origin's translation
+and the block rotation (linear: valid while the deflections stay in the mounts'
+linear range). Per mount: deflection ``d = t + rho x r`` (global and local) and the
+force of the mount on the block ``-K_m d``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...engine import Engine, EngineError
+from ...engine_spatial import mount_axes
+from .modes import engine_modes
+
+G0 = 9.80665  # m/s^2, standard gravity
+
+
+@dataclass
+class LoadCase:
+    """``accel_g``: acceleration field in g (engine frame); ``torque_Nm``: crank torque."""
+
+    name: str
+    accel_g: tuple[float, float, float] = (0.0, 0.0, -1.0)
+    torque_Nm: float = 0.0
+
+
+@dataclass
+class StaticResult:
+    """Static deflection under one load case (SI; block = the frame origin's
+    translation x, y, z (m) and rotation rx, ry, rz (rad))."""
+
+    case: LoadCase
+    block: np.ndarray
+    centre_of_mass_displacement: np.ndarray
+    mounts: dict[str, dict[str, np.ndarray]]
+
+    def to_dict(self) -> dict:
+        names = ("x_m", "y_m", "z_m", "rx_rad", "ry_rad", "rz_rad")
+        return {
+            "case": self.case.name, "accel_g": list(self.case.accel_g),
+            "torque_Nm": self.case.torque_Nm,
+            "block": {n: float(v) for n, v in zip(names, self.block, strict=True)},
+            "centre_of_mass_displacement_m": [float(v) for v in
+                                              self.centre_of_mass_displacement],
+            "mounts": {m: {k: [float(x) for x in v] for k, v in d.items()}
+                       for m, d in self.mounts.items()},
+        }
+
+
+def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | None = None,
+                 model=None) -> list[StaticResult]:
+    """Solve every load case (crank held at TDC); one model build for all of them."""
+    if engine.model.dof != "spatial":
+        raise EngineError("mountopt static: needs a spatial engine (model.dof = "
+                          "\"spatial\"); the planar model's static roll under load is "
+                          "mountopt.model.modal.static_deflection")
+    from .assemble import build_spatial_model
+
+    model = build_spatial_model(engine) if model is None else model
+    p = model.p0 if params is None else params
+    modes = engine_modes(engine, p, 0.0, model)
+    K = modes.matrices["K"]
+    mass, c = modes.mass, modes.centre_of_mass
+    # The mount data at these parameter values (the engine's own, or overrides).
+    values = dict(zip(model.param_keys, p, strict=True))
+    out = []
+    for case in cases:
+        F = mass * G0 * np.asarray(case.accel_g, float)
+        load = np.concatenate([F, np.cross(c, F) - case.torque_Nm * np.array([1.0, 0, 0])])
+        q = np.linalg.solve(K, load)
+        t, rho = q[:3], q[3:]
+        per = {}
+        for m in engine.mount:
+            pre = f"mount.{m.name}."
+            r = np.array([values[pre + a] for a in "xyz"])
+            A = mount_axes(*(values[pre + f"r{a}"] for a in "xyz"))
+            k = np.array([values[pre + f"k_{a}"] for a in "uvw"])
+            d = t + np.cross(rho, r)
+            f_loc = -k * (A.T @ d)
+            per[m.name] = {"deflection_m": d, "deflection_local_m": A.T @ d,
+                           "force_N": A @ f_loc, "force_local_N": f_loc}
+        out.append(StaticResult(case, q, t + np.cross(rho, c), per))
+    return out
