@@ -77,3 +77,30 @@ def test_energy_not_conserved_with_a_dropped_term(tmp_path):
     X = np.hstack([x0[:, None], np.array(intg(x0=x0)["xf"])])
     E = np.array(model.energy.map(X.shape[1])(X, model.p0)).ravel()
     assert np.max(np.abs(E - E[0])) / E[0] > 1e-4
+
+
+def test_equations_are_lagrange_of_the_exact_energy(tmp_path):
+    """The model's accelerations satisfy Lagrange's equations written from its own
+    exact energy (T = E(q, q') - E(q, 0), V = E(q, 0)) by symbolic differentiation:
+    the projected Newton-Euler evaluation (model/spatial/inertia.py) is the same
+    equations. Lossless, so Q = 0; random states with large rotations and rates."""
+    model = build_model(coupled_engine(tmp_path))
+    n = model.n_q
+    x = ca.SX.sym("x", model.n_x)
+    q, qd = x[:n], x[n:]
+    E = model.energy(x, model.p0)
+    V = model.energy(ca.vertcat(q, ca.DM.zeros(n)), model.p0)
+    T = E - V
+    p_mom = ca.gradient(T, qd)
+    qdd = model.dynamics(x, model.p0, [0.0, 0.0])[n:]
+    res = ca.jacobian(p_mom, qd) @ qdd + ca.jtimes(p_mom, q, qd) - ca.gradient(T, q) \
+        + ca.gradient(V, q)
+    f = ca.Function("r", [x], [res, ca.jacobian(p_mom, qd) @ qdd])
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        x0 = np.concatenate([[rng.uniform(0, 4 * np.pi)], rng.normal(0, 2e-3, 3),
+                             rng.normal(0, 0.05, 3), [rng.uniform(100, 600)],
+                             rng.normal(0, 0.05, 3), rng.normal(0, 2.0, 3)])
+        r, inertia = (np.array(v).ravel() for v in f(x0))
+        # Round-off of O(|M qdd|) terms: relative 1e-15 per operation, ~1e-12 overall.
+        assert np.max(np.abs(r)) < 1e-9 * np.max(np.abs(inertia)), (r, inertia)

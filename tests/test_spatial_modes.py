@@ -188,3 +188,11 @@ def test_cli_modes_table():
     r = CliRunner().invoke(main, ["modes", "--engine", "inline4-transverse"])
     assert r.exit_code == 0, r.output
     assert "torque roll axis" in r.output and "Hz" in r.output
+
+
+@pytest.mark.parametrize("engine", ["inline4-transverse", "karabulut2012"])
+def test_cli_engine_draw(tmp_path, engine):
+    png = tmp_path / "geometry.png"
+    r = CliRunner().invoke(main, ["engine", "draw", "--engine", engine, "--out", str(png)])
+    assert r.exit_code == 0, r.output
+    assert png.stat().st_size > 10000

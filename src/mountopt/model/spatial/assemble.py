@@ -22,9 +22,9 @@ import numpy as np
 from ...engine import Engine
 from ..params import parameter_keys, parameter_values
 from ..system import EngineModel, function_options
-from . import crank_train, layout, mounts, powertrain
+from . import crank_train, inertia, layout, mounts, powertrain
 from .frame import body_angular_velocity, cross, cylinder_axes, rotation
-from .signals import spatial_signals
+from .signals import STATE_COLUMNS, spatial_signals
 
 N_Q = 7
 STATE_NAMES = ("theta", "block_x", "block_y", "block_z", "block_rx", "block_ry",
@@ -50,17 +50,11 @@ class SpatialEngineModel(EngineModel):
     free_loads: ca.Function | None = None
     mount_names: tuple[str, ...] = ()
     cylinder_names: tuple[str, ...] = ()
-    signals: list | None = None
-    vectors: list | None = None
-    state_scale: np.ndarray | None = None
 
     def static_guess(self, p: np.ndarray, load_torque: float) -> np.ndarray:
-        """Static equilibrium q (theta entry 0) under the load torque's reaction.
-
-        The mounts carry ``-M_Q`` about the crank axis: ``K q_b = (0, 0, 0, -M_Q, 0, 0)``.
-        """
-        _, _, K = (np.array(m) for m in self.held(0.0, p))
-        return np.concatenate([[0.0], np.linalg.solve(K, [0, 0, 0, -load_torque, 0, 0])])
+        """Static equilibrium q (theta entry 0) under the load torque's reaction
+        (``static_state`` as numbers)."""
+        return np.array(self.static_state(p, load_torque), float).ravel()
 
 
 def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel:
@@ -78,7 +72,8 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
 
     specs = layout.cylinders(engine, P)
     mts = layout.mounts(engine, P)
-    w_x = body_angular_velocity(rho, rho_dot)[0]
+    w_b = body_angular_velocity(rho, rho_dot)
+    w_x = w_b[0]
     ct = crank_train.build(q, qd, qdd, w_x, specs, layout.counterweights(engine, P, specs),
                            layout.balance_shafts(engine, P), P, engine.gas_table())
     T = powertrain.kinetic_energy(q, qd, P) + crank_train.kinetic_energy(ct, q, qd)
@@ -91,14 +86,18 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     Q = -ca.gradient(D, qd)
     Q[0] += crank_train.internal_forces(ct, qd, P) + startup
     Q += -load * ca.gradient(w_x + qd[0], qd)
-    p_mom = ca.gradient(T, qd)
-    M = ca.jacobian(p_mom, qd)
-    bias = ca.jtimes(p_mom, q, qd) - ca.gradient(T, q) + ca.gradient(V, q) - Q
+    # d/dt dT/dq' - dT/dq = M q'' + h, body by body (inertia.py; checked against the
+    # derivatives of T in tests/test_spatial_energy.py).
+    M, h = inertia.generalised_inertia([powertrain.centre_point(q, qd, P), *ct.points],
+                                       ct.spins, w_b, powertrain.inertia_tensor(P), q, qd)
+    bias = h + ca.gradient(V, q) - Q
     # The piston friction enters only Q_theta = sum f_i ds_i: one factorisation of M
     # serves every sweep of the side-force loop.
     e_theta = ca.DM.zeros(N_Q)
     e_theta[0] = 1
-    sol = ca.solve(M, ca.horzcat(-bias, e_theta))
+    # M is symmetric positive definite: LDL^T (a third of the QR's instructions).
+    D_, LT, perm = ca.ldl(M)
+    sol = ca.ldl_solve(ca.horzcat(-bias, e_theta), D_, LT, perm)
     a0, g = sol[:, 0], sol[:, 1]
 
     def accelerations(frictions):
@@ -109,7 +108,7 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     rod_base = crank_train.time_derivative(w_x, q, qd, qdd)
     side_expr = []
     for i, (c, s) in enumerate(zip(ct.cyls, specs, strict=True)):
-        a_p = crank_train.time_derivative(ca.jtimes(ct.pistons[i], q, qd), q, qd, qdd)
+        a_p = ct.pistons[i].acceleration(qdd)
         side_expr.append(crank_train.side_force(
             c, s, a_p, ct.axes[i], rod_base - c.beta_ddot, f_sym[i],
             P["friction.big_end_bearing"], qd[0] + c.beta_dot))
@@ -131,7 +130,7 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     def at(e):
         return ca.substitute(e, qdd, acc)
 
-    out = _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_x, load, sides, frictions)
+    out = _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_b, load, sides, frictions)
     names = list(out)
     y = at(ca.vertcat(*out.values()))
     y = ca.vertcat(y, acc)
@@ -149,34 +148,34 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     Kb = ca.substitute(ca.hessian(V, q[1:])[0], x, rest)
     Cb = ca.substitute(ca.hessian(D, qd[1:])[0], x, rest)
     held = ca.Function("held", [theta, p], [Mb, Cb, Kb], ["theta", "p"], ["M", "C", "K"])
+    # Static position under the load's reaction: the mounts carry -M_Q about the crank
+    # axis, K q_b = (0, 0, 0, -M_Q, 0, 0) (K does not depend on the state).
+    load_sym = ca.SX.sym("load")
+    K_rest = ca.substitute(Kb, theta, 0)
+    q_static = ca.vertcat(0, ca.solve(K_rest, ca.vertcat(0, 0, 0, -load_sym, 0, 0)))
+    static_state = ca.Function("static_state", [p, load_sym], [q_static], ["p", "load"],
+                               ["q"])
     omega = ca.SX.sym("omega")
     spin = ca.vertcat(theta, ca.DM.zeros(N_Q - 1), omega, ca.DM.zeros(N_Q - 1))
-    Fd, Md = _free_loads(ct, q, qd, qdd, 0)
+    Fd, Md = crank_train.free_loads(ct, q, qd, qdd, w_b, 0)
     F0 = ca.substitute(ca.substitute(Fd, qdd, ca.DM.zeros(N_Q)), x, spin)
     M0 = ca.substitute(ca.substitute(Md, qdd, ca.DM.zeros(N_Q)), x, spin)
     free = ca.Function("free_loads", [theta, omega, p], [F0, M0],
                        ["theta", "theta_dot", "p"], ["F", "M"])
     states, output_signals, vectors = spatial_signals(
         [m.name for m in mts], [s.name for s in specs])
+    assert [s.column for s in output_signals] == names
+    assert [s.column for s in states] == [STATE_COLUMNS[n] for n in STATE_NAMES[1:]]
     return SpatialEngineModel(
         engine=engine, param_keys=keys, p0=parameter_values(engine, keys),
         dynamics=dynamics, outputs=outputs, energy=energy, output_names=names,
         state_names=STATE_NAMES, held=held, free_loads=free,
         mount_names=tuple(m.name for m in mts), cylinder_names=tuple(s.name for s in specs),
-        signals=states + output_signals, vectors=vectors, state_scale=STATE_SCALE.copy())
+        signals=states + output_signals, vectors=vectors, static_state=static_state,
+        state_scale=STATE_SCALE.copy())
 
 
-def _free_loads(ct, q, qd, qdd, load):
-    """Force and moment (about the fixed origin) of the crank train on the block:
-    ``-dP/dt`` and ``-dH/dt - M_Q e_x`` (gas, friction and starter are internal)."""
-    Pm, H = crank_train.momenta(ct, q, qd)
-    e_x = rotation(q[4], q[5], q[6])[:, 0]
-    F = -crank_train.time_derivative(Pm, q, qd, qdd)
-    M = -crank_train.time_derivative(H, q, qd, qdd) - load * e_x
-    return F, M
-
-
-def _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_x, load, sides, frictions) -> dict:
+def _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_b, load, sides, frictions) -> dict:
     """Model outputs (name -> expression, may contain qdd); docs/model.md section 13.6."""
     t, rho, t_dot, rho_dot = q[1:4], q[4:7], qd[1:4], qd[4:7]
     out: dict = {}
@@ -194,13 +193,13 @@ def _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_x, load, sides, frictions)
         out[f"transmitted_force_{a}_N"] = F_tot[i]
     for i, a in enumerate("xyz"):
         out[f"transmitted_moment_{a}_Nm"] = M_tot[i]
-    Fd, Md = _free_loads(ct, q, qd, qdd, load)
+    Fd, Md = crank_train.free_loads(ct, q, qd, qdd, w_b, load)
     for i, a in enumerate("xyz"):
         out[f"free_force_{a}_N"] = Fd[i]
     for i, a in enumerate("xyz"):
         out[f"free_moment_{a}_Nm"] = Md[i]
     out["crank_inertia_torque_Nm"] = P["masses.crank_flywheel_inertia"] * (
-        crank_train.time_derivative(w_x + qd[0], q, qd, qdd))
+        crank_train.time_derivative(w_b[0] + qd[0], q, qd, qdd))
     out["gas_torque_Nm"] = sum(-c.gas_force * c.ds for c in ct.cyls)
     for s, n, f in zip(specs, sides, frictions, strict=True):
         out[f"side_force_{s.name}_N"] = n

@@ -21,6 +21,7 @@ from ..counterweights import counterweight_position
 from ..cylinders import Cylinder, cylinder, gas_series
 from ..friction import piston_friction
 from .frame import Expr, cross, cylinder_axes, radial, rotation
+from .inertia import Point, Spin, point
 from .layout import BalanceShaftSpec, CounterweightSpec, CylinderSpec
 
 
@@ -29,18 +30,21 @@ class CrankTrain:
     """The crank train at the current state (all expressions).
 
     ``cyls``: planar per-cylinder kinematics and gas (:class:`Cylinder`) with their
-    ``specs``; ``pistons``/``weights``/``unbalances``: absolute positions (m) of the
-    point masses with their ``masses``; ``spins``: (inertia, rate about the block's x)
-    of the bodies spinning about axes parallel to the crank (crank and flywheel, rods,
-    balance shafts).
+    ``specs``; ``points``: every point mass (pistons first, one per cylinder, then
+    counterweights and balance-shaft unbalances) with its position Jacobian;
+    ``axes``: (e_u, e_v) of each cylinder in absolute axes; ``spins``: the bodies
+    turning about axes parallel to the crank (crank and flywheel, rods, shafts).
     """
 
     specs: list[CylinderSpec]
     cyls: list[Cylinder]
-    points: list[tuple[Expr, Expr]]  # (mass, absolute position) of every point mass
-    pistons: list[Expr]
-    axes: list[tuple[Expr, Expr]]  # (e_u, e_v) of each cylinder in absolute axes
-    spins: list[tuple[Expr, Expr]]
+    points: list[Point]
+    axes: list[tuple[Expr, Expr]]
+    spins: list[Spin]
+
+    @property
+    def pistons(self) -> list[Point]:
+        return self.points[:len(self.specs)]
 
 
 def build(q: Expr, qd: Expr, qdd: Expr, w_x: Expr, specs: list[CylinderSpec],
@@ -52,52 +56,56 @@ def build(q: Expr, qd: Expr, qdd: Expr, w_x: Expr, specs: list[CylinderSpec],
     A = rotation(q[4], q[5], q[6])
     gas_a, gas_b = gas_series(qd[0], P, gas)
     p_cc = P["operation.crankcase_pressure"]
-    cyls, pistons, axes, points, spins = [], [], [], [], []
-    spins.append((P["masses.crank_flywheel_inertia"], w_x + qd[0]))
+    cyls, axes, points, spins = [], [], [], []
+    spins.append(Spin(P["masses.crank_flywheel_inertia"], w_x + qd[0]))
     for s in specs:
         c = cylinder(theta, qd[0], qdd[0], s.lag + s.bank, s.firing, s.R, s.l, s.area, p_cc,
                      gas_a, gas_b)
         e_u, e_v = cylinder_axes(s.bank)
-        r_p = t + A @ (ca.vertcat(s.x, 0, 0) + c.s * e_v)
         cyls.append(c)
-        pistons.append(r_p)
         axes.append((A @ e_u, A @ e_v))
-        points.append((s.m_p, r_p))
-        spins.append((s.I_B, w_x - c.beta_dot))  # the rod's absolute angle: phi - beta
+        points.append(point(s.m_p, t + A @ (ca.vertcat(s.x, 0, 0) + c.s * e_v), q, qd))
+        spins.append(Spin(s.I_B, w_x - c.beta_dot))  # the rod's absolute angle: phi - beta
     for cw in weights:
         s, c = specs[cw.throw], cyls[cw.throw]
         e_u, e_v = cylinder_axes(s.bank)
         uv = counterweight_position(c.theta, cw.radius, cw.angle)
-        points.append((cw.mass, t + A @ (ca.vertcat(cw.x, 0, 0) + uv[0] * e_u + uv[1] * e_v)))
+        points.append(point(cw.mass, t + A @ (ca.vertcat(cw.x, 0, 0) + uv[0] * e_u
+                                                + uv[1] * e_v), q, qd))
     for b in shafts:
         r_b = ca.vertcat(b.x, b.y, b.z) + b.radius * radial(b.ratio * theta + b.phase)
-        points.append((b.mass, t + A @ r_b))
-        spins.append((b.inertia, w_x + b.ratio * qd[0]))
-    return CrankTrain(specs, cyls, points, pistons, axes, spins)
+        points.append(point(b.mass, t + A @ r_b, q, qd))
+        spins.append(Spin(b.inertia, w_x + b.ratio * qd[0]))
+    return CrankTrain(specs, cyls, points, axes, spins)
 
 
 def kinetic_energy(ct: CrankTrain, q: Expr, qd: Expr) -> Expr:
     """Kinetic energy (J) of the crank train's moving parts, exact."""
     T = 0
-    for m, r in ct.points:
-        T += 0.5 * m * ca.sumsqr(ca.jtimes(r, q, qd))
-    for inertia, rate in ct.spins:
-        T += 0.5 * inertia * rate**2
+    for pt in ct.points:
+        T += 0.5 * pt.mass * ca.sumsqr(pt.J @ qd)
+    for s in ct.spins:
+        T += 0.5 * s.inertia * s.rate**2
     return T
 
 
-def momenta(ct: CrankTrain, q: Expr, qd: Expr) -> tuple[Expr, Expr]:
-    """Linear momentum (N s) and angular momentum about the fixed origin (N m s) of the
-    crank train's moving parts (the spinning bodies about the block's x axis)."""
-    e_x = rotation(q[4], q[5], q[6])[:, 0]
-    Pm, H = ca.DM.zeros(3), ca.DM.zeros(3)
-    for m, r in ct.points:
-        v = ca.jtimes(r, q, qd)
-        Pm += m * v
-        H += m * cross(r, v)
-    for inertia, rate in ct.spins:
-        H += inertia * rate * e_x
-    return Pm, H
+def free_loads(ct: CrankTrain, q: Expr, qd: Expr, qdd: Expr, w_b: Expr, load: Expr
+               ) -> tuple[Expr, Expr]:
+    """Force (N) and moment about the fixed origin (N m) of the crank train on the block:
+    ``-dP/dt`` and ``-dH/dt - M_Q A e_x`` (P, H the moving parts' linear and angular
+    momentum; gas, friction and starter act between block and crank train and cancel;
+    the load acts on the crank from outside)."""
+    A = rotation(q[4], q[5], q[6])
+    e_x, de_x = A[:, 0], A @ cross(w_b, ca.DM([1, 0, 0]))  # A e_x and its rate
+    F, M = ca.SX.zeros(3), ca.SX.zeros(3)
+    for pt in ct.points:
+        a = pt.acceleration(qdd)
+        F -= pt.mass * a
+        M -= pt.mass * cross(pt.r, a)
+    for s in ct.spins:
+        rate_dot = ca.jtimes(s.rate, q, qd) + ca.jtimes(s.rate, qd, qdd)
+        M -= s.inertia * (rate_dot * e_x + s.rate * de_x)
+    return F, M - load * e_x
 
 
 def time_derivative(e: Expr, q: Expr, qd: Expr, qdd: Expr) -> Expr:

@@ -34,3 +34,12 @@ def kinetic_energy(q: Expr, qd: Expr, P: Mapping[str, Expr]) -> Expr:
     v_G = ca.jtimes(r_G, q, qd)
     w = body_angular_velocity(r, qd[4:7])
     return 0.5 * P["powertrain.mass"] * ca.sumsqr(v_G) + 0.5 * ca.dot(w, inertia_tensor(P) @ w)
+
+
+def centre_point(q: Expr, qd: Expr, P: Mapping[str, Expr]):
+    """The powertrain's translation as a point mass at its centre of mass
+    (:class:`~.inertia.Point`)."""
+    from .inertia import point
+
+    r_G = q[1:4] + rotation(q[4], q[5], q[6]) @ centre_of_mass(P)
+    return point(P["powertrain.mass"], r_G, q, qd)
