@@ -67,18 +67,10 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     P = dict(zip(keys, ca.vertsplit(p), strict=True))
     q, qd = x[:N_Q], x[N_Q:]
     qdd = ca.SX.sym("qdd", N_Q)
-    t, rho, t_dot, rho_dot = q[1:4], q[4:7], qd[1:4], qd[4:7]
     load, startup = u[0], u[1]
 
-    specs = layout.cylinders(engine, P)
-    mts = layout.mounts(engine, P)
-    w_b = body_angular_velocity(rho, rho_dot)
+    specs, mts, w_b, ct, T, V, D, M, h = _mechanism(engine, P, q, qd, qdd)
     w_x = w_b[0]
-    ct = crank_train.build(q, qd, qdd, w_x, specs, layout.counterweights(engine, P, specs),
-                           layout.balance_shafts(engine, P), P, engine.gas_table())
-    T = powertrain.kinetic_energy(q, qd, P) + crank_train.kinetic_energy(ct, q, qd)
-    V = sum(mounts.potential(m, t, rho) for m in mts)
-    D = sum(mounts.dissipation(m, t_dot, rho_dot) for m in mts)
 
     # Generalised forces: dampers (Rayleigh), internal crank-train forces on theta,
     # starter on theta (block reaction implicit: relative coordinate), the load on the
@@ -86,10 +78,6 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     Q = -ca.gradient(D, qd)
     Q[0] += crank_train.internal_forces(ct, qd, P) + startup
     Q += -load * ca.gradient(w_x + qd[0], qd)
-    # d/dt dT/dq' - dT/dq = M q'' + h, body by body (inertia.py; checked against the
-    # derivatives of T in tests/test_spatial_energy.py).
-    M, h = inertia.generalised_inertia([powertrain.centre_point(q, qd, P), *ct.points],
-                                       ct.spins, w_b, powertrain.inertia_tensor(P), q, qd)
     bias = h + ca.gradient(V, q) - Q
     # The piston friction enters only Q_theta = sum f_i ds_i: one factorisation of M
     # serves every sweep of the side-force loop.
@@ -143,11 +131,7 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
 
     # Held crank, block at rest: linear matrices and the free loads.
     theta = ca.SX.sym("theta")
-    rest = ca.vertcat(theta, ca.DM.zeros(2 * N_Q - 1))
-    Mb = ca.substitute(M[1:, 1:], x, rest)
-    Kb = ca.substitute(ca.hessian(V, q[1:])[0], x, rest)
-    Cb = ca.substitute(ca.hessian(D, qd[1:])[0], x, rest)
-    held = ca.Function("held", [theta, p], [Mb, Cb, Kb], ["theta", "p"], ["M", "C", "K"])
+    held, Kb = _held(x, p, theta, M, V, D)
     # Static position under the load's reaction: the mounts carry -M_Q about the crank
     # axis, K q_b = (0, 0, 0, -M_Q, 0, 0) (K does not depend on the state).
     load_sym = ca.SX.sym("load")
@@ -173,6 +157,46 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
         mount_names=tuple(m.name for m in mts), cylinder_names=tuple(s.name for s in specs),
         signals=states + output_signals, vectors=vectors, static_state=static_state,
         state_scale=STATE_SCALE.copy())
+
+
+def _mechanism(engine: Engine, P: dict, q, qd, qdd) -> tuple:
+    """Bodies, energies and the inertia terms ``M q'' + h`` (see build_spatial_model)."""
+    t, rho, t_dot, rho_dot = q[1:4], q[4:7], qd[1:4], qd[4:7]
+    specs = layout.cylinders(engine, P)
+    mts = layout.mounts(engine, P)
+    w_b = body_angular_velocity(rho, rho_dot)
+    ct = crank_train.build(q, qd, qdd, w_b[0], specs, layout.counterweights(engine, P, specs),
+                           layout.balance_shafts(engine, P), P, engine.gas_table())
+    T = powertrain.kinetic_energy(q, qd, P) + crank_train.kinetic_energy(ct, q, qd)
+    V = sum(mounts.potential(m, t, rho) for m in mts)
+    D = sum(mounts.dissipation(m, t_dot, rho_dot) for m in mts)
+    # d/dt dT/dq' - dT/dq = M q'' + h, body by body (inertia.py; checked against the
+    # derivatives of T in tests/test_spatial_energy.py).
+    M, h = inertia.generalised_inertia([powertrain.centre_point(q, qd, P), *ct.points],
+                                       ct.spins, w_b, powertrain.inertia_tensor(P), q, qd)
+    return specs, mts, w_b, ct, T, V, D, M, h
+
+
+def _held(x, p, theta, M, V, D) -> tuple[ca.Function, ca.SX]:
+    """``held(theta, p) -> (M, C, K)`` of the block coordinates at rest, crank held."""
+    q, qd = x[:N_Q], x[N_Q:]
+    rest = ca.vertcat(theta, ca.DM.zeros(2 * N_Q - 1))
+    Mb = ca.substitute(M[1:, 1:], x, rest)
+    Kb = ca.substitute(ca.hessian(V, q[1:])[0], x, rest)
+    Cb = ca.substitute(ca.hessian(D, qd[1:])[0], x, rest)
+    held = ca.Function("held", [theta, p], [Mb, Cb, Kb], ["theta", "p"], ["M", "C", "K"])
+    return held, Kb
+
+
+def build_held(engine: Engine) -> tuple[ca.Function, np.ndarray]:
+    """Only ``held(theta, p) -> (M, C, K)`` (and the engine's p0): the modes and static
+    cases without the cost of the full model (no side-force loop, no outputs)."""
+    keys = parameter_keys(engine)
+    x, p, qdd = ca.SX.sym("x", 2 * N_Q), ca.SX.sym("p", len(keys)), ca.SX.sym("qdd", N_Q)
+    P = dict(zip(keys, ca.vertsplit(p), strict=True))
+    *_, V, D, M, _h = _mechanism(engine, P, x[:N_Q], x[N_Q:], qdd)
+    held, _ = _held(x, p, ca.SX.sym("theta"), M, V, D)
+    return held, parameter_values(engine, keys)
 
 
 def _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_b, load, sides, frictions) -> dict:

@@ -241,11 +241,13 @@ def engine_modes(engine: Engine, params: np.ndarray | None = None, crank_angle: 
     """
     if engine.model.dof == "spatial":
         if model is None:
-            from .assemble import build_spatial_model
+            from .assemble import build_held
 
-            model = build_spatial_model(engine)
-        p = model.p0 if params is None else params
-        M, C, K = (np.array(a) for a in model.held(crank_angle, p))
+            held, p0 = build_held(engine)
+        else:
+            held, p0 = model.held, model.p0
+        p = p0 if params is None else params
+        M, C, K = (np.array(a) for a in held(crank_angle, p))
         return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle)
     return planar_modes(engine, params)
 

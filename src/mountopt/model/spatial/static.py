@@ -67,15 +67,16 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
         raise EngineError("mountopt static: needs a spatial engine (model.dof = "
                           "\"spatial\"); the planar model's static roll under load is "
                           "mountopt.model.modal.static_deflection")
-    from .assemble import build_spatial_model
+    from ..params import parameter_keys, parameter_values
 
-    model = build_spatial_model(engine) if model is None else model
-    p = model.p0 if params is None else params
+    keys = model.param_keys if model is not None else parameter_keys(engine)
+    p = (model.p0 if model is not None else parameter_values(engine, keys)) if (
+        params is None) else params
     modes = engine_modes(engine, p, 0.0, model)
     K = modes.matrices["K"]
     mass, c = modes.mass, modes.centre_of_mass
     # The mount data at these parameter values (the engine's own, or overrides).
-    values = dict(zip(model.param_keys, p, strict=True))
+    values = dict(zip(keys, p, strict=True))
     out = []
     for case in cases:
         F = mass * G0 * np.asarray(case.accel_g, float)
