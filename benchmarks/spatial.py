@@ -1,0 +1,147 @@
+"""Benchmark of the spatial model (issue 13) beside the planar one, same run.
+
+Run as ``python benchmarks/spatial.py`` (a few minutes on 2 cores). Prints a table and
+writes ``results/benchmarks/spatial.csv``. Measured (medians of repeats; the load
+average at start is written too -- timings on a shared machine are noisy):
+
+* model build: inline4-transverse and karabulut2012-spatial (target 2 s), and the
+  planar karabulut2012 (consistent) for comparison; dynamics instruction counts;
+* modes: ``engine_modes`` per call with a built model (target 5 ms inside Python),
+  and from the engine alone (builds the held-crank matrices, what ``mountopt modes``
+  pays);
+* periodic: collocation at 3000 r/min, cold (from the solver's guess) and warm (from
+  the solution at the same point), jit off and on, for inline4-transverse (targets:
+  warm 20 ms, cold 200 ms) and the planar consistent engine; a breakdown of one
+  Newton iteration (Jacobian evaluation, sparse LU) for the spatial model.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import sys
+import time
+from datetime import date
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pandas as pd
+
+from mountopt.engine import load_engine
+from mountopt.model import build_model
+from mountopt.model.spatial.modes import engine_modes
+from mountopt.periodic import CollocationSolver, OperatingPoint
+
+OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "spatial.csv"
+TARGETS = {"build": 2.0, "modes": 0.005, "warm": 0.020, "cold": 0.200}
+OP = OperatingPoint.from_rpm(3000.0)
+
+
+def median_time(f, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        f()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args()
+    rows = []
+
+    def row(quantity, setting, value, unit, repeats=1, note=""):
+        rows.append({"quantity": quantity, "setting": setting, "value": value, "unit": unit,
+                     "repeats": repeats, "note": note})
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        print(f"{quantity:<45} {setting:<26} {shown:>12} {unit:<4} {note}")
+
+    row("machine", "", f"{os.cpu_count()} cores, {platform.machine()}", "", 1,
+        f"{date.today()}, casadi {ca.__version__}, python {sys.version.split()[0]}")
+    row("load average at start", "", os.getloadavg()[0], "")
+    engines = {
+        "inline4-transverse": load_engine("inline4-transverse"),
+        "karabulut2012-spatial": load_engine("karabulut2012-spatial"),
+        "karabulut2012 (planar consistent)": load_engine(None, {"model.formulation":
+                                                                "consistent"}),
+    }
+    models = {}
+    for name, eng in engines.items():
+        t = median_time(lambda eng=eng: build_model(eng), args.repeats)
+        models[name] = m = build_model(eng)
+        note = f"dynamics {m.dynamics.n_instructions()} instructions, {m.n_q} DOF"
+        row("model build", name, t, "s", args.repeats, note)
+        if m.n_q == 7:
+            row("target build <= 2 s", name, "PASS" if t <= TARGETS["build"] else "MISS", "")
+
+    eng, model = engines["inline4-transverse"], models["inline4-transverse"]
+    n = 200
+    t = median_time(lambda: engine_modes(eng, model=model), n)
+    row("modes per call, model built", "inline4-transverse", t, "s", n)
+    row("target modes <= 5 ms", "", "PASS" if t <= TARGETS["modes"] else "MISS", "",
+        note=f"factor {t / TARGETS['modes']:.2f}")
+    t = median_time(lambda: engine_modes(eng), args.repeats)
+    row("modes from the engine (held matrices built)", "inline4-transverse", t, "s",
+        args.repeats, "what mountopt modes pays besides start-up")
+
+    for name in ("inline4-transverse", "karabulut2012 (planar consistent)"):
+        for jit in (False, True):
+            setting = f"{name.split(' ')[0]}, jit {'on' if jit else 'off'}"
+            m = build_model(engines[name], jit=jit) if jit else models[name]
+            solver = CollocationSolver(m)
+            first = solver.solve(OP)  # builds the rootfinder and its Jacobian
+            assert first.converged, first.message
+            cold = [solver.solve(OP) for _ in range(3)]
+            t_cold = statistics.median(s.solve_time for s in cold)
+            warm = [solver.solve(OP, warm=first) for _ in range(args.repeats)]
+            t_warm = statistics.median(s.solve_time for s in warm)
+            row("collocation cold solve (Newton)", setting, t_cold, "s", 3,
+                f"{cold[0].iterations} Newton iterations, load {first.load_torque:.5g} N m")
+            row("collocation warm solve (Newton)", setting, t_warm, "s", args.repeats,
+                f"{warm[0].iterations} Newton iterations")
+            if name.startswith("inline4"):
+                row("target warm <= 20 ms", setting,
+                    "PASS" if t_warm <= TARGETS["warm"] else "MISS", "",
+                    note=f"factor {t_warm / TARGETS['warm']:.1f}")
+                row("target cold <= 200 ms", setting,
+                    "PASS" if t_cold <= TARGETS["cold"] else "MISS", "",
+                    note=f"factor {t_cold / TARGETS['cold']:.1f}")
+                if not jit:
+                    _breakdown(solver, first, row)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    pd.DataFrame(rows).to_csv(args.out, index=False)
+    print(f"wrote {args.out}")
+
+
+def _breakdown(solver, sol, row) -> None:
+    """One Newton iteration of the spatial collocation: Jacobian, residual, sparse LU."""
+    g, w, p, tg = solver._g["speed"], solver._w, solver._p, solver._target
+    target = 4 * np.pi / OP.speed_rad_s
+    J = ca.Function("J", [w, p, tg], [ca.jacobian(g, w)])
+    G = ca.Function("G", [w, p, tg], [g])
+    Jn = J(sol.raw, sol.params, target)
+    t_j = median_time(lambda: J(sol.raw, sol.params, target), 3)
+    t_g = median_time(lambda: G(sol.raw, sol.params, target), 3)
+    ls = ca.Linsol("ls", "csparse", Jn.sparsity())
+    rhs = G(sol.raw, sol.params, target)
+
+    def lu():
+        ls.sfact(Jn)
+        ls.nfact(Jn)
+        ls.solve(Jn, rhs)
+
+    t_lu = median_time(lu, 3)
+    row("  Jacobian evaluation", "inline4, jit off", t_j, "s", 3,
+        f"{solver.n_w} unknowns, {Jn.nnz()} nonzeros")
+    row("  residual evaluation", "inline4, jit off", t_g, "s", 3)
+    row("  sparse LU (csparse)", "inline4, jit off", t_lu, "s", 3)
+
+
+if __name__ == "__main__":
+    main()
