@@ -577,7 +577,6 @@ def set_value(data: dict, section: str, rest: str, value: Any) -> None:
     if len(parts) == 1:
         raise _error(f"{section}.{rest}: give the entry, '{section}.<name>.{rest}'")
     entries = data.get(section)
-    engine_like = None
     if not entries and section == "cylinder" and isinstance(data.get("geometry"), dict) \
             and data["geometry"].get("layout") is not None:
         raise _error(f"cylinder.{parts[0]}: the cylinders come from geometry.layout = "
@@ -587,7 +586,7 @@ def set_value(data: dict, section: str, rest: str, value: Any) -> None:
     if section != "mount":
         for i, e in enumerate(named):
             e.setdefault("name", str(i + 1))
-    entry = _find(named, section, parts[0], engine_like)
+    entry = _find(named, section, parts[0])
     entry[parts[1]] = value
     data[section] = named
 
