@@ -79,17 +79,22 @@ def decoupled_data() -> dict:
 
 
 def decoupled_closed_forms(data: dict) -> np.ndarray:
-    """sqrt(K_ii / M_ii) / 2 pi of each direction (Hz), sorted."""
+    """sqrt(K_ii / M_ii) / 2 pi of each direction (Hz), sorted.
+
+    Table 2's reading (docs/model.md 13.3): the powertrain's mass and tensor and I_CR
+    include the counterweights, counted on the crank axis at their x; the held assembly
+    has them at radius R_u instead, which adds m_u R_u^2 to I_yy only (their polar part
+    about x is I_CR's, their axial offsets are already in the powertrain's tensor).
+    """
     g, m, cw, pt = data["geometry"], data["masses"], data["counterweights"], data["powertrain"]
     m_p, m_u, R_u = m["reciprocating"], cw["mass"], cw["radius"]
     s = g["crank_radius"] + g["conrod_length"]  # gudgeon-pin height at TDC
     dx = g["cylinder_spacing"] / 2  # both cylinders +-dx from the centre of mass
-    mass = pt["mass"] + 2 * (m_p + m_u)
+    mass = pt["mass"] + 2 * m_p
     I = np.diag(pt["inertia"])
-    I_xx = (I[0] + m["crank_flywheel_inertia"] + 2 * m["conrod_inertia"]
-            + 2 * m_p * s**2 + 2 * m_u * R_u**2)
-    I_yy = I[1] + 2 * m_p * (s**2 + dx**2) + 2 * m_u * (R_u**2 + dx**2)
-    I_zz = I[2] + 2 * (m_p + m_u) * dx**2
+    I_xx = I[0] + m["crank_flywheel_inertia"] + 2 * m["conrod_inertia"] + 2 * m_p * s**2
+    I_yy = I[1] + 2 * m_p * (s**2 + dx**2) + 2 * m_u * R_u**2
+    I_zz = I[2] + 2 * m_p * dx**2
     k = [4 * K_U / mass, 4 * K_V / mass, 4 * K_W / mass, 4 * K_W * B**2 / I_xx,
          4 * K_W * A**2 / I_yy, 4 * (K_U * B**2 + K_V * A**2) / I_zz]
     return np.sort(np.sqrt(k) / (2 * np.pi))

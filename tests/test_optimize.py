@@ -159,6 +159,7 @@ def free_box(engine):
     return spec, optimize(engine, spec, n_intervals=N)
 
 
+@pytest.mark.slow
 def test_optimum_beats_grid_without_constraints(engine, setup, free_box):
     spec, result = free_box
     ks = np.linspace(*FREE_BOUNDS["mounts.k"], 7)
@@ -191,6 +192,7 @@ def constrained_box(engine):
     return spec, optimize(engine, spec, n_intervals=N)
 
 
+@pytest.mark.slow
 def test_optimum_beats_feasible_grid_with_constraints(engine, setup, constrained_box):
     spec, result = constrained_box
     ks = np.linspace(*CONSTRAINED_BOUNDS["mounts.k"], 7)
@@ -213,6 +215,7 @@ def test_optimum_beats_feasible_grid_with_constraints(engine, setup, constrained
 
 
 # -- 4. NLP objective against the independent re-solve ----------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["free_box", "constrained_box"])
 def test_nlp_objective_equals_resolved_metric(request, setup, which):
     """The NLP's amplitude is (hi - lo)/2 of epigraph bounds on outputs interpolated
@@ -327,6 +330,7 @@ def elasticity(J, x0, value):
     return J * x0[None, :] / value[:, None]
 
 
+@pytest.mark.slow
 def test_metric_function_values_are_compute_metrics(fd):
     """Same samples, same quadrature: values agree to the O(h^5) interpolation
     difference of the outputs (measured <= 5e-9 relative: top displacement)."""
@@ -334,10 +338,12 @@ def test_metric_function_values_are_compute_metrics(fd):
         assert v == pytest.approx(fd["base_metrics"][name], rel=1e-7), name
 
 
+@pytest.mark.slow
 def test_fd_stencil_does_not_switch_extreme_sample(fd):
     assert fd["switches"] == []
 
 
+@pytest.mark.slow
 def test_derivatives_match_finite_differences(fd):
     e_ad = elasticity(fd["J_ad"], fd["x0"], fd["value"])
     e_fd = elasticity(fd["J_fd"], fd["x0"], fd["value"])
@@ -346,14 +352,17 @@ def test_derivatives_match_finite_differences(fd):
            for i, j in zip(*np.nonzero(np.abs(e_ad - e_fd) > tol), strict=True)]
     assert not bad, bad
     # Each variable matters to some metric (the test is not vacuous), e.g. the flywheel
-    # to the speed fluctuation (e = -1.00) and the counterweight to the first-order
+    # to the speed fluctuation (e = -0.97) and the counterweight to the first-order
     # force (e = -151: it is near its minimum at m_u = m_p).
     assert np.all(np.max(np.abs(e_ad), axis=0) > 0.1)
     i, j = FD_METRICS.index("speed_fluctuation"), FD_KEYS.index(
         "masses.crank_flywheel_inertia")
-    assert e_ad[i, j] == pytest.approx(-1.0, abs=0.01)
+    # Eq (19) on the absolute crank acceleration (issue 11): theta' (relative to the
+    # rolling block) swings with the reduced inertia I_CR I_C / (I_CR + I_C), e = -I_C/(I_C + I_CR).
+    assert e_ad[i, j] == pytest.approx(-2.4 / (2.4 + 0.08), abs=0.01)
 
 
+@pytest.mark.slow
 def test_implicit_derivative_matches_fd_of_same_function(fd):
     """The same check against FD of metric_function itself (isolates CasADi's
     implicit-function derivative through the rootfinder from the definitions)."""
@@ -362,6 +371,7 @@ def test_implicit_derivative_matches_fd_of_same_function(fd):
     assert np.all(np.abs(e_ad - e_fd) <= FD_RTOL * np.maximum(np.abs(e_fd), E_FLOOR))
 
 
+@pytest.mark.slow
 def test_nlp_reduced_gradient_matches_metric_function(engine, setup, fd):
     """The NLP's own functions (full space: design s, collocation unknowns, lifted
     partial sums) give the same reduced gradient as metric_function.
@@ -448,39 +458,44 @@ def balance_case(overrides: dict):
         F_opt=result.metrics_optimum[0]["transmitted_force_order_1"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("formulation", ["paper", "consistent"])
 def test_counterweight_recovers_balancing_rule_idealised(formulation):
     """Crank speed constant (huge flywheel), no friction, no gas: the only first-order
     vertical force is the rotating/reciprocating inertia, cancelled by m_u R_u = m_p R.
 
     What is left at m_u = 0.7 kg comes from the block's roll (the cylinder axes tilt
-    with the block under the inertia torque): 0.036 N (paper) / 0.0064 N (consistent)
-    of order-1 force against 888 N at m_u = 0 (with a 100x block roll inertia it drops
-    to 7e-4 N). The bound above turns it into |m* - 0.7| <= 2.8e-5 kg (paper),
-    5.0e-6 kg (consistent); measured m* = 0.6999717 / 0.7000033 kg, i.e. 4.0e-5 and
-    4.7e-6 relative. Asserted: the bound, its consequence 1e-4 relative, and the
-    linear prediction (measured to 1e-10 / 8e-8 kg).
+    with the block under the inertia torque): 0.185 N (paper) / 0.0065 N (consistent)
+    of order-1 force against 888 N at m_u = 0. (Paper: since issue 11 eq (19) holds the
+    crank's absolute speed constant, so the speed relative to the rolling block, which
+    the paper's eqs use, keeps the roll rate's ripple; 0.036 N before.) The bound above
+    turns it into |m* - 0.7| <= 1.5e-4 kg (paper), 5.1e-6 kg (consistent); measured
+    m* = 0.6998547 / 0.7000033 kg, i.e. 2.1e-4 and 4.7e-6 relative. Asserted: the
+    bound, its consequence 3e-4 relative, and the linear prediction (measured to
+    7e-10 / 1.5e-10 kg).
     """
     c = balance_case({**HUGE_FLYWHEEL, **FRICTION_OFF, **GAS_OFF,
                       "model.formulation": formulation})
     assert c["F_m0"] == pytest.approx(c["F_r"], rel=1e-9)  # phasor = compute_metrics
     assert abs(c["m_opt"] - c["m0"]) <= c["bound"] * (1 + 1e-2)
-    assert abs(c["m_opt"] - c["m0"]) <= 1e-4 * c["m0"]
+    # 3e-4 (was 1e-4): the paper's relative crank speed ripples with the roll (issue 11).
+    assert abs(c["m_opt"] - c["m0"]) <= 3e-4 * c["m0"]
     assert c["m_opt"] == pytest.approx(c["m_lin"], abs=1e-6)
     assert c["F_opt"] <= c["F_m0"]
 
 
+@pytest.mark.slow
 def test_counterweight_on_full_engine_within_derived_bound():
-    """With gas, friction and the 4.2 % speed fluctuation (paper formulation) the
-    optimum is m_u = 0.70334 kg, 0.48 % above m_p R / R_u. The order-1 force at
-    m_u = 0.7 is 4.97 N: the second-order piston force m_p R lambda theta'^2 cos 2theta
+    """With gas, friction and the 4.3 % speed fluctuation (paper formulation) the
+    optimum is m_u = 0.70342 kg, 0.49 % above m_p R / R_u. The order-1 force at
+    m_u = 0.7 is 5.05 N: the second-order piston force m_p R lambda theta'^2 cos 2theta
     and the tangential term m_p R theta'' sin theta are modulated by the order-1 speed
     fluctuation into order 1, and the gas and friction forces have first-order vertical
     components in the paper's equations. With the speed held constant (huge flywheel)
     the deviation drops to 1.7e-4 kg, so the fluctuation is the main cause. Only the
     part of that residual in phase with the counterweight's force can be cancelled by
-    its mass: the optimum leaves 2.62 N (the quadrature part), as the linear model
-    predicts, and |m* - 0.7| = 3.34e-3 kg <= the bound 3.93e-3 kg.
+    its mass: the optimum leaves 2.59 N (the quadrature part), as the linear model
+    predicts, and |m* - 0.7| = 3.42e-3 kg <= the bound 3.99e-3 kg.
     """
     c = balance_case({})
     assert abs(c["m_opt"] - c["m0"]) <= c["bound"] * (1 + 1e-2)

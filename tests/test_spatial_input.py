@@ -104,7 +104,7 @@ BAD_SETS = {
                             ["powertrain.inertia", "not positive definite"]),
     "unknown mount": ("mount.C.k_u=1e5", ["mount.C", "no mount named", "A_front"]),
     "negative rate": ("mount.A_front.k_w=-5", ["mount.A_front.k_w", "-5",
-                                               "greater than or equal to 0"]),
+                                               "plausible range >= 0", "N/m"]),
     "boolean rate": ("mount.A_front.k_w=true", ["mount.A_front.k_w", "not a boolean"]),
     "unknown key": ("mount.A_front.stiffness=1", ["mount.A_front.stiffness", "k_u"]),
     "unknown inertia entry": ("powertrain.inertia.xq=1", ["powertrain.inertia.xq", "xy"]),
@@ -150,3 +150,12 @@ def test_three_part_keys_round_trip(tmp_path):
         a, b = load_engine(name, {"powertrain.inertia.yz": 0.05}), load_engine(str(out))
         assert a.numeric_keys() == b.numeric_keys()
         assert all(a.get(k) == b.get(k) for k in a.numeric_keys())
+
+
+def test_powertrain_must_exceed_the_counterweights_it_includes():
+    """Table 2's reading: the powertrain and I_CR include the counterweights."""
+    assert_one_line_error(show("--engine", "karabulut2012-spatial", "--set",
+                               "counterweights.mass=40"), "powertrain.mass", "counterweights")
+    assert_one_line_error(show("--engine", "karabulut2012-spatial", "--set",
+                               "counterweights.radius=0.3"),
+                          "masses.crank_flywheel_inertia", "counterweights")

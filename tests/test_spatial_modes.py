@@ -101,11 +101,17 @@ def test_rotating_the_description_rotates_the_modes():
 def _held_inertia(engine) -> tuple[float, np.ndarray, np.ndarray]:
     """Mass, centre and inertia tensor of block + crank train held at theta = 0, from
     the engine data by hand (inline4-transverse: in-line, bank 0, one counterweight
-    per throw from [counterweights])."""
+    per throw from [counterweights]).
+
+    Table 2's reading: the powertrain description includes each counterweight as its
+    mass on the crank axis at its x, and I_CR its inertia about the axis; held, it sits
+    at radius R_u: a point mass -m_u on the axis and +m_u at its place, and the crank's
+    spin I_CR - sum m_u R_u^2."""
     g, ms, cw, pt = engine.geometry, engine.masses, engine.counterweights, engine.powertrain
     pins = [0.0, math.pi, math.pi, 0.0]  # inline-4 pin lags (docs/engine_format.md)
     R, l = g.crank_radius, g.conrod_length
-    points = [(pt.mass, np.array(pt.centre_of_mass))]
+    c_pt = np.array(pt.centre_of_mass)
+    points = []
     for i, lag in enumerate(pins):
         x = i * g.cylinder_spacing
         th = -lag  # cylinder i's crank angle at theta = 0
@@ -113,13 +119,16 @@ def _held_inertia(engine) -> tuple[float, np.ndarray, np.ndarray]:
         points.append((ms.reciprocating, np.array([x, 0.0, s])))
         a = th + cw.angle
         points.append((cw.mass, np.array([x, -cw.radius * math.sin(a), cw.radius * math.cos(a)])))
-    mass = sum(m for m, _ in points)
-    c = sum(m * r for m, r in points) / mass
-    I = np.array(pt.inertia, float)
+        points.append((-cw.mass, np.array([x, 0.0, 0.0])))
+    mass = pt.mass + sum(m for m, _ in points)
+    c = (pt.mass * c_pt + sum(m * r for m, r in points)) / mass
+    d = c_pt - c
+    I = np.array(pt.inertia, float) + pt.mass * (d @ d * np.eye(3) - np.outer(d, d))
     for m, r in points:
         d = r - c
         I = I + m * (d @ d * np.eye(3) - np.outer(d, d))
-    I[0, 0] += ms.crank_flywheel_inertia + 4 * ms.conrod_inertia  # spin axes parallel to x
+    # spin axes parallel to x: the crank without its counterweights, and the rods
+    I[0, 0] += ms.crank_flywheel_inertia - 4 * cw.mass * cw.radius**2 + 4 * ms.conrod_inertia
     return mass, c, I
 
 

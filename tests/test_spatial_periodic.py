@@ -20,6 +20,7 @@ import pytest
 from mountopt.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
+from mountopt.model.mounts import MOUNT_SIDE
 from mountopt.periodic import CYCLE, CollocationSolver, OperatingPoint, ShootingSolver
 from mountopt.simulate import Simulator
 
@@ -75,7 +76,9 @@ def test_spatial_paper_engine_reads_table2_like_the_planar_one(reduction):
     for key in ("reciprocating", "conrod_inertia", "crank_flywheel_inertia"):
         assert getattr(se.masses, key) == getattr(pe.masses, key)
     assert se.counterweights == pe.counterweights and se.friction == pe.friction
-    for side, y in (("A", pe.mounts.spacing / 2), ("B", -pe.mounts.spacing / 2)):
+    side_of = {"A": -1.0, "B": 1.0}  # planar u of mount A, B in D/2 (model/mounts.py)
+    assert side_of == MOUNT_SIDE
+    for side, y in ((s, side_of[s] * pe.mounts.spacing / 2) for s in "AB"):
         pair = [m for m in se.mount if m.name.startswith(side + "_")]
         assert all(m.y == y and m.z == pe.mounts.height for m in pair)
         assert sum(m.k_w for m in pair) == pe.mounts.k

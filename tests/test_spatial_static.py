@@ -24,8 +24,8 @@ T = 120.0
 def _solve(tmp_path):
     data = decoupled_data()
     engine = engine_from(tmp_path, data)
-    m = data["powertrain"]["mass"] + 2 * (data["masses"]["reciprocating"]
-                                          + data["counterweights"]["mass"])
+    # the powertrain includes the counterweights (Table 2's reading); add the pistons
+    m = data["powertrain"]["mass"] + 2 * data["masses"]["reciprocating"]
     cases = [LoadCase("torque", (0.0, 0.0, 0.0), T), LoadCase("gravity"),
              LoadCase("braking", (-1.0, 0.0, -1.0))]
     return static_cases(engine, cases), m

@@ -28,9 +28,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
-from .schema import quantity
+from .schema import meaning_of, quantity, range_of, unit_of
 
 if TYPE_CHECKING:
     from .engine import Engine
@@ -123,14 +123,16 @@ class Powertrain(_Entry):
     """The block and everything rigidly fixed to it (docs/model.md, "Spatial model")."""
 
     mass: float = quantity(unit="kg", meaning="mass of the block and everything rigidly "
-                           "fixed to it, crankshaft and flywheel included; without pistons, "
-                           "counterweights and balance-shaft unbalances", gt=0, le=1e4)
+                           "fixed to it, crankshaft, flywheel and counterweights included "
+                           "(Table 2's m_e); without pistons and balance-shaft unbalances",
+                           gt=0, le=1e4)
     centre_of_mass: list[float] = quantity(
         unit="m", meaning="[x, y, z] of that mass's centre, engine frame")
     inertia: list[list[float]] = quantity(
         unit="kg m^2", meaning="3 x 3 inertia tensor about the centre of mass in engine "
-        "axes (off-diagonal entries: minus the products of inertia); without the crank "
-        "and flywheel's inertia about the crank axis (masses.crank_flywheel_inertia)")
+        "axes (off-diagonal entries: minus the products of inertia), counterweights as "
+        "points on the crank axis; without the inertia about the crank axis of what spins "
+        "(masses.crank_flywheel_inertia)")
 
     @model_validator(mode="after")
     def _check(self) -> Powertrain:
@@ -166,7 +168,8 @@ class Powertrain(_Entry):
 class CylinderEntry(_Entry):
     """One cylinder: axial position, bank, pin and firing angle; optional overrides."""
 
-    name: str | None = None
+    name: str | None = quantity(None, unit="-", meaning="used in engine keys and outputs "
+                                "(default: its position 1, 2, ...)")
     x: float = quantity(unit="m", meaning="axial position of the cylinder axis along the "
                         "crank axis (0: cylinder 1's throw)", ge=-5.0, le=5.0)
     bank_angle: float = quantity(0.0, unit="rad", meaning="cylinder axis rotated about +x "
@@ -191,8 +194,10 @@ class CylinderEntry(_Entry):
 class CounterweightEntry(_Entry):
     """A counterweight on one throw (point mass on the crankshaft)."""
 
-    name: str | None = None
-    cylinder: str = Field(description="name of the cylinder whose throw carries it")
+    name: str | None = quantity(None, unit="-", meaning="used in engine keys (default: "
+                                "its position 1, 2, ...)")
+    cylinder: str = quantity(unit="-", meaning="name of the cylinder whose throw carries "
+                             "it")
     mass: float = quantity(unit="kg", meaning="counterweight mass", ge=0, le=50.0)
     radius: float = quantity(unit="m", meaning="distance of its mass centre from the crank "
                              "axis", ge=0, le=0.5)
@@ -206,9 +211,10 @@ class CounterweightEntry(_Entry):
 class BalanceShaftEntry(_Entry):
     """A rotating unbalance on a shaft parallel to the crank axis, geared to the crank."""
 
-    name: str | None = None
-    ratio: Literal[-2, -1, 1, 2] = Field(description="shaft speed / crank speed: 1 or 2 "
-                                         "with the crank, -1 or -2 against it")
+    name: str | None = quantity(None, unit="-", meaning="used in engine keys (default: "
+                                "its position 1, 2, ...)")
+    ratio: Literal[-2, -1, 1, 2] = quantity(unit="-", meaning="shaft speed / crank speed: "
+                                            "1 or 2 with the crank, -1 or -2 against it")
     x: float = quantity(unit="m", meaning="axial position of the unbalance", ge=-5, le=5)
     y: float = quantity(unit="m", meaning="shaft axis position", ge=-5, le=5)
     z: float = quantity(unit="m", meaning="shaft axis position", ge=-5, le=5)
@@ -223,7 +229,7 @@ class BalanceShaftEntry(_Entry):
 class MountEntry(_Entry):
     """A mount: a linear spring-damper between a block point and the ground."""
 
-    name: str = Field(description="mount name, used in engine keys and outputs")
+    name: str = quantity(unit="-", meaning="mount name, used in engine keys and outputs")
     x: float = quantity(unit="m", meaning="mount point (elastic centre of the mount), "
                         "engine frame", ge=-5, le=5)
     y: float = quantity(unit="m", meaning="mount point, engine frame", ge=-5, le=5)
@@ -261,9 +267,17 @@ def _entry_error(section: str, name: str, err: ValidationError) -> str:
             return f"{section}.{name}.{msg}"
         return f"{section}.{name}: {msg}"
     value = e.get("input")
+    key = f"{section}.{name}.{loc}"
     if e["type"] == "missing":
-        return f"{section}.{name}.{loc}: required, missing"
-    return f"{section}.{name}.{loc} = {value!r}: {msg[:1].lower() + msg[1:]}"
+        return f"{key}: missing; a required key (docs/engine_format.md)"
+    field = LIST_SECTIONS[section].model_fields.get(str(e["loc"][0]))
+    if e["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal") \
+            and field is not None:
+        unit = unit_of(field)
+        unit = "" if unit in ("", "-") else f" {unit}"
+        return (f"{key} = {value!r}: outside the plausible range {range_of(field)}{unit} "
+                f"({meaning_of(field)})")
+    return f"{key} = {value!r}: {msg[:1].lower() + msg[1:]}"
 
 
 def prepare(data: Any) -> Any:
@@ -368,6 +382,51 @@ def check(engine: Engine) -> None:
             raise ValueError(f"counterweight.{cw.name}.cylinder = {cw.cylinder!r}: no such "
                              "cylinder; cylinders: " + ", ".join(names))
     _check_mount_set(engine)
+    _check_mass_split(engine, cyls)
+
+
+def counterweight_table(engine: Engine, cyls: list[dict] | None = None) -> list[tuple]:
+    """``(mass, radius, x)`` of every counterweight: a throw's ``[[counterweight]]``
+    entries, or the ``[counterweights]`` one at the cylinder's x."""
+    cyls = cylinder_table(engine) if cyls is None else cyls
+    out, covered = [], set()
+    x_of = {c["name"]: c["x"] for c in cyls}
+    for cw in engine.counterweight or []:
+        covered.add(cw.cylinder)
+        out.append((cw.mass, cw.radius, x_of[cw.cylinder] if cw.x is None else cw.x))
+    cw0 = engine.counterweights
+    out += [(cw0.mass, cw0.radius, c["x"]) for c in cyls if c["name"] not in covered]
+    return out
+
+
+def _check_mass_split(engine: Engine, cyls: list[dict]) -> None:
+    """The powertrain and I_CR include the counterweights (Table 2's reading,
+    docs/model.md section 13.3): what is left of them must be a physical body."""
+    cws = counterweight_table(engine, cyls)
+    m_u = sum(m for m, _, _ in cws)
+    pt = engine.powertrain
+    if pt.mass <= m_u:
+        raise ValueError(f"powertrain.mass = {pt.mass:g}: must exceed the counterweights' "
+                         f"mass {m_u:g} kg, which it includes (Table 2's reading)")
+    J = sum(m * r**2 for m, r, _ in cws)
+    I_cr = engine.masses.crank_flywheel_inertia
+    if I_cr <= J:
+        raise ValueError(f"masses.crank_flywheel_inertia = {I_cr:g}: must exceed the "
+                         f"counterweights' inertia about the crank axis {J:.6g} kg m^2, "
+                         "which it includes (Table 2's reading)")
+    c = np.array(pt.centre_of_mass, float)
+    rest = pt.mass - m_u
+    c_b = (pt.mass * c - sum(m * np.array([x, 0, 0]) for m, _, x in cws)) / rest
+    I = np.array(pt.inertia, float)
+    for m, _, x in cws:
+        d = np.array([x, 0, 0]) - c
+        I = I - m * (d @ d * np.eye(3) - np.outer(d, d))
+    d = c_b - c
+    I = I - rest * (d @ d * np.eye(3) - np.outer(d, d))
+    if np.linalg.eigvalsh(I)[0] <= 0:
+        raise ValueError("powertrain.inertia: not positive definite once the "
+                         "counterweights it includes (on the crank axis) are taken out; "
+                         "the tensor is too small for the counterweights' mass and spread")
 
 
 def _check_cylinders(engine: Engine, cyls: list[dict]) -> None:
@@ -512,6 +571,16 @@ def check_key(section: str, rest: str) -> None:
     if parts[1] not in _float_fields(cls):
         raise _error(f"{section}.{rest}: unknown key; numeric keys of a {section}: "
                      + ", ".join(_float_fields(cls)))
+
+
+def field_of(section: str, rest: str):
+    """The schema field behind a spatial key (``rest`` after the section: ``A.k_u``,
+    ``k_u`` for a table entry's own key, ``inertia.xy``)."""
+    check_key(section, rest)
+    parts = rest.split(".")
+    cls = SECTION_CLASSES[section]
+    name = parts[0] if section == "powertrain" or len(parts) == 1 else parts[1]
+    return cls.model_fields[name]
 
 
 def get_value(engine: Engine, section: str, rest: str) -> Any:

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import click
 
-from .common import engine_options, resolve_engine
+from ..errors import MountoptInputError
+from .common import engine_options, plot_path, resolve_engine
 from .engine_cmd import engine
 
 
 @engine.command()
-@click.option("--out", default="geometry.png", show_default=True, metavar="FILE.png",
-              help="PNG to write.")
+@click.option("--out", type=plot_path(), default="geometry.png", show_default=True,
+              metavar="FILE.png", help="Image to write (PNG, PDF, SVG, ...).")
 @engine_options
 def draw(out, engine_source, assignments):
     """Draw the powertrain, its cylinders, mounts and torque roll axis (PNG)."""
@@ -21,6 +22,6 @@ def draw(out, engine_source, assignments):
     try:
         plot_geometry(eng, out)
     except OSError as err:
-        raise ValueError(f"--out {out!r}: cannot write the file ({err.strerror or err})"
-                         ) from None
+        raise MountoptInputError(f"--out = {out}: cannot write the file "
+                                 f"({err.strerror or err})") from None
     click.echo(f"wrote {out}")

@@ -9,31 +9,30 @@ ratios (:mod:`mountopt.model.spatial.modes`, docs/model.md section 13.9).
 from __future__ import annotations
 
 import click
-import numpy as np
 
+from ..errors import MountoptInputError
 from ..model.spatial.modes import DIRECTIONS, Modes, engine_modes
 from . import main
-from .common import echo_json, engine_options, resolve_engine
+from .common import Number, OutputFile, echo_json, engine_options, plot_path, resolve_engine
 from .engine_cmd import write_text
 
 
 @main.command()
-@click.option("--crank-angle", type=float, default=0.0, show_default=True, metavar="RAD",
+@click.option("--crank-angle", type=Number("rad"), default=0.0, show_default=True,
+              metavar="RAD",
               help="Crank angle at which the crank is held (0: cylinder 1 at TDC).")
 @click.option("--json", "as_json", is_flag=True, help="Print the modes as JSON.")
-@click.option("--out", type=click.Path(dir_okay=False), default=None, metavar="FILE.csv",
+@click.option("--out", type=OutputFile(), default=None, metavar="FILE.csv",
               help="CSV with one row per mode.")
-@click.option("--plot", type=click.Path(dir_okay=False), default=None, metavar="FILE.png",
+@click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
               help="PNG of the kinetic-energy table as a heat map with the frequencies.")
 @engine_options
 def modes(crank_angle, as_json, out, plot, engine_source, assignments):
     """Natural frequencies, mode shapes and energy distribution of the mounted block."""
     engine = resolve_engine(engine_source, assignments)
-    if not np.isfinite(crank_angle):
-        raise ValueError(f"--crank-angle {crank_angle}: must be a finite number (rad)")
     if engine.model.dof != "spatial" and crank_angle != 0.0:
-        raise ValueError("--crank-angle: only for a spatial engine (the planar modes are "
-                         "taken at TDC)")
+        raise MountoptInputError(f"--crank-angle = {crank_angle:g}: only for a spatial "
+                                 "engine (the planar modes are taken at TDC)")
     result = engine_modes(engine, crank_angle=crank_angle)
     if out:
         import pandas as pd
@@ -45,8 +44,8 @@ def modes(crank_angle, as_json, out, plot, engine_source, assignments):
         try:
             plot_modes(result, plot, title=engine.engine.name)
         except OSError as err:
-            raise ValueError(f"--plot {plot!r}: cannot write the file "
-                             f"({err.strerror or err})") from None
+            raise MountoptInputError(f"--plot = {plot}: cannot write the file "
+                                     f"({err.strerror or err})") from None
     if as_json:
         echo_json(result.to_dict())
         return

@@ -13,9 +13,10 @@ import math
 
 import click
 
+from ..errors import MountoptInputError
 from ..model.spatial.static import LoadCase, StaticResult, static_cases
 from . import main
-from .common import echo_json, engine_options, resolve_engine
+from .common import Number, echo_json, engine_options, resolve_engine
 
 
 def parse_accel(text: str) -> tuple[float, float, float]:
@@ -26,13 +27,13 @@ def parse_accel(text: str) -> tuple[float, float, float]:
     except ValueError:
         values = ()
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"--accel {text!r}: must be three finite numbers gx,gy,gz in g, "
-                         "e.g. 0,0,-3")
+        raise MountoptInputError(f"--accel = {text}: must be three finite numbers gx,gy,gz "
+                                 "in g, e.g. 0,0,-3")
     return values
 
 
 @main.command()
-@click.option("--torque", "torques", type=float, multiple=True, metavar="NM",
+@click.option("--torque", "torques", type=Number("N m"), multiple=True, metavar="NM",
               help="Crank torque (N m, delivered): a case 'gravity + torque' (repeatable).")
 @click.option("--accel", "accels", multiple=True, metavar="GX,GY,GZ",
               help="Acceleration field in g, engine frame (repeatable), e.g. 0,0,-3.")
@@ -43,8 +44,6 @@ def static(torques, accels, as_json, engine_source, assignments):
     engine = resolve_engine(engine_source, assignments)
     cases = [LoadCase("gravity")]
     for t in torques:
-        if not math.isfinite(t):
-            raise ValueError(f"--torque {t}: must be a finite number (N m)")
         cases.append(LoadCase(f"gravity + torque {t:g} N m", (0.0, 0.0, -1.0), t))
     for a in accels:
         g = parse_accel(a)

@@ -21,6 +21,7 @@ from ..engine import Engine
 from ..jitcache import jit_compiler
 from . import consistent, paper
 from .cylinders import cylinders
+from .gas import GasTable
 from .modal import static_deflection
 from .params import Params, parameter_keys, parameter_values
 from .signals import Signal, Vector, planar_signals
@@ -149,6 +150,18 @@ class EngineModel:
                 + ", ".join(self.param_keys)) from None
 
 
+def engine_signals(engine: Engine) -> tuple[list[Signal], list[Vector]]:
+    """The signals (states after the crank angle, then outputs) and vectors the model
+    of ``engine`` publishes, without building it (what metric names and table columns
+    are known from)."""
+    if engine.model.dof == "spatial":
+        from .spatial.signals import engine_spatial_signals
+
+        return engine_spatial_signals(engine)
+    states, outputs, vectors = planar_signals(engine.model.lateral)
+    return [*states, *outputs], vectors
+
+
 def function_options(jit: bool) -> dict:
     """CasADi Function options of the model's dynamics and outputs (CSE, optional JIT)."""
     cc = shutil.which("gcc") or shutil.which("cc")
@@ -191,7 +204,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     P = Params(keys, p)
     q, qd = x[:n_q], x[n_q:]
     qdd = ca.SX.sym("qdd", n_q)
-    gas = engine.gas_table()
+    gas = GasTable.from_engine(engine)
     equations = FORMULATIONS[engine.model.formulation]
     cyls = cylinders(q[0], qd[0], qdd[0], P, gas)
 

@@ -658,11 +658,18 @@ def _check_spec(spec: OptimizationSpec) -> None:
             raise MountoptInputError(f"--bound {key}={lo}:{hi}: LO and HI finite, LO < HI")
 
 
-def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None
-             ) -> OptimizationResult:
-    """Solve the design problem ``spec`` for ``engine`` (multi-start if asked)."""
+def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
+             progress=None) -> OptimizationResult:
+    """Solve the design problem ``spec`` for ``engine`` (multi-start if asked).
+
+    ``progress``: a bar (:func:`mountopt.progress.progress_bar`) advanced once per start.
+    """
     problem = DesignProblem(engine, spec, n_intervals)
-    runs = [problem.run(x0=xs) for xs in problem.start_points()]
+    runs = []
+    for xs in problem.start_points():
+        runs.append(problem.run(x0=xs))
+        if progress is not None:
+            progress.update(1)
     good = [r for r in runs if r.success]
     best = min(good, key=lambda r: r.f) if good else runs[0]
     return problem.result(best, runs)

@@ -34,9 +34,11 @@ def engine_geometry(engine) -> dict:
                   for m in engine.mount]
     else:
         cyls = [("1-2", np.zeros(3), np.array([0.0, 0.0, h]))]
+        from ..model.mounts import MOUNT_SIDE  # planar u (= spatial y) in units of D/2
+
         D, zm = engine.mounts.spacing, engine.mounts.height
-        mounts = [("A", np.array([0.0, D / 2, zm]), np.eye(3)),
-                  ("B", np.array([0.0, -D / 2, zm]), np.eye(3))]
+        mounts = [(n, np.array([0.0, side * D / 2, zm]), np.eye(3))
+                  for n, side in MOUNT_SIDE.items()]
     return {"cylinders": cyls, "mounts": mounts, "centre": modes.centre_of_mass,
             "tra": modes.torque_roll_axis, "name": engine.engine.name}
 

@@ -143,6 +143,10 @@ class ToleranceSet:
     tolerances: dict[str, Tolerance]
     nominal: dict[str, float]
     factors: list[Factor] = field(default_factory=list)
+    #: follower -> leader of the derived values made explicit for a tolerance of their
+    #: own (``mounts.k_b`` following ``mounts.k``): a design change of the leader still
+    #: moves the follower (:meth:`scenario`).
+    ties: dict[str, str] = field(default_factory=dict)
 
     @property
     def keys(self) -> list[str]:
@@ -151,6 +155,19 @@ class ToleranceSet:
     @property
     def factor_names(self) -> list[str]:
         return [f.name for f in self.factors]
+
+    def scenario(self, values: np.ndarray) -> dict[str, tuple[str, float]]:
+        """Engine values of one sample as changes relative to the nominal:
+        ``{key: ("scale", factor)}`` for relative tolerances (they follow a design
+        change of the key), ``{key: ("shift", offset)}`` for absolute ones."""
+        out = {}
+        for key, v in zip(self.keys, np.asarray(values, float), strict=True):
+            tol, nom = self.tolerances[key], self.nominal[key]
+            if tol.kind == "relative" or (tol.kind == "normal" and tol.relative):
+                out[key] = ("scale", float(v / nom) if nom else 1.0)
+            else:
+                out[key] = ("shift", float(v - nom))
+        return out
 
     def values(self, q: np.ndarray) -> np.ndarray:
         """Engine values (n, len(keys)) at factor unit variables ``q`` (n, n_factors)."""
@@ -219,7 +236,8 @@ def resolve_tolerances(engine: Engine, specs: dict[str, Tolerance] | list[tuple[
         used.update(members)
         factors.append(Factor(name, members))
     factors += [Factor(k, (k,)) for k in tolerances if k not in used]
-    return ToleranceSet(engine, tolerances, nominal, factors)
+    ties = {f: FOLLOWERS[f] for f in pins}
+    return ToleranceSet(engine, tolerances, nominal, factors, ties)
 
 
 def parse_groups(texts: list[str] | tuple[str, ...]) -> dict[str, str]:

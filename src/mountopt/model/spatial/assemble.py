@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from ...engine import Engine
+from ..gas import GasTable
 from ..params import parameter_keys, parameter_values
 from ..system import EngineModel, function_options
 from . import crank_train, inertia, layout, mounts, powertrain
@@ -165,15 +166,19 @@ def _mechanism(engine: Engine, P: dict, q, qd, qdd) -> tuple:
     specs = layout.cylinders(engine, P)
     mts = layout.mounts(engine, P)
     w_b = body_angular_velocity(rho, rho_dot)
-    ct = crank_train.build(q, qd, qdd, w_b[0], specs, layout.counterweights(engine, P, specs),
-                           layout.balance_shafts(engine, P), P, engine.gas_table())
-    T = powertrain.kinetic_energy(q, qd, P) + crank_train.kinetic_energy(ct, q, qd)
+    weights = layout.counterweights(engine, P, specs)
+    ct = crank_train.build(q, qd, qdd, w_b[0], specs, weights,
+                           layout.balance_shafts(engine, P), P, GasTable.from_engine(engine))
+    # Table 2's reading (powertrain.py): the described powertrain and I_CR include the
+    # counterweights, which are moving bodies of their own here.
+    block = powertrain.body(P, [(cw.mass, cw.x) for cw in weights])
+    T = powertrain.kinetic_energy(q, qd, block) + crank_train.kinetic_energy(ct, q, qd)
     V = sum(mounts.potential(m, t, rho) for m in mts)
     D = sum(mounts.dissipation(m, t_dot, rho_dot) for m in mts)
     # d/dt dT/dq' - dT/dq = M q'' + h, body by body (inertia.py; checked against the
     # derivatives of T in tests/test_spatial_energy.py).
-    M, h = inertia.generalised_inertia([powertrain.centre_point(q, qd, P), *ct.points],
-                                       ct.spins, w_b, powertrain.inertia_tensor(P), q, qd)
+    M, h = inertia.generalised_inertia([powertrain.centre_point(q, qd, block), *ct.points],
+                                       ct.spins, w_b, block.inertia, q, qd)
     return specs, mts, w_b, ct, T, V, D, M, h
 
 

@@ -57,7 +57,10 @@ def build(q: Expr, qd: Expr, qdd: Expr, w_x: Expr, specs: list[CylinderSpec],
     gas_a, gas_b = gas_series(qd[0], P, gas)
     p_cc = P["operation.crankcase_pressure"]
     cyls, axes, points, spins = [], [], [], []
-    spins.append(Spin(P["masses.crank_flywheel_inertia"], w_x + qd[0]))
+    # I_CR includes the counterweights' inertia about the crank axis (Table 2, read as
+    # the planar consistent model does); they are point masses of their own below.
+    crank = P["masses.crank_flywheel_inertia"] - sum(cw.mass * cw.radius**2 for cw in weights)
+    spins.append(Spin(crank, w_x + qd[0]))
     for s in specs:
         c = cylinder(theta, qd[0], qdd[0], s.lag + s.bank, s.firing, s.R, s.l, s.area, p_cc,
                      gas_a, gas_b)

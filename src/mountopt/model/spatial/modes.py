@@ -290,7 +290,7 @@ def rigid_body_matrices(mass: float, centre_of_mass, inertia, mounts: list[dict]
                       "xz": (0, 2), "yz": (1, 2)}.items():
         P[f"powertrain.inertia.{k}"] = float(I[i, j])
     q, qd = ca.SX.sym("q", 7), ca.SX.sym("qd", 7)
-    T = powertrain.kinetic_energy(q, qd, P)
+    T = powertrain.kinetic_energy(q, qd, powertrain.described(P))
     specs = [MountSpec(str(i), tuple(m[a] for a in "xyz"), tuple(m[f"k_{a}"] for a in "uvw"),
                        tuple(m[f"c_{a}"] for a in "uvw"),
                        tuple(m.get(f"r{a}", 0.0) for a in "xyz")) for i, m in enumerate(mounts)]

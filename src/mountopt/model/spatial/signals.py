@@ -84,3 +84,12 @@ def spatial_signals(mounts: list[str], cylinders: list[str]
         unit = "m/s^2" if len(a) == 1 else "rad/s^2"
         outputs.append(Signal(f"block_{a}_ddot", unit, f"block {_WORDS[a]} acceleration"))
     return states, outputs, vectors
+
+
+def engine_spatial_signals(engine) -> tuple[list[Signal], list[Vector]]:
+    """(signals, vectors) of a spatial engine's model without building it."""
+    from ...engine_spatial import cylinder_table
+
+    states, outputs, vectors = spatial_signals([m.name for m in engine.mount],
+                                               [c["name"] for c in cylinder_table(engine)])
+    return [*states, *outputs], vectors
