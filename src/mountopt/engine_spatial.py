@@ -340,11 +340,12 @@ def check(engine: Engine) -> None:
             if _get_plain(engine, key) is not None:
                 raise ValueError(f"{key}: only with model.dof = \"spatial\"")
         if engine.mounts is None:
-            raise ValueError("[mounts]: missing; the planar model (model.dof = \"planar\") "
-                             "needs it")
+            raise ValueError("[mounts]: missing; a required section with model.dof = "
+                             "\"planar\" (docs/engine_format.md)")
         for key in PLANAR_ONLY:
             if _get_plain(engine, key) is None:
-                raise ValueError(f"{key}: required, missing (model.dof = \"planar\")")
+                raise ValueError(f"{key}: missing; a required key with model.dof = "
+                                 "\"planar\" (docs/engine_format.md)")
         return
     if engine.model.formulation == "paper":
         raise ValueError("model.formulation = \"paper\": not with model.dof = \"spatial\" "
@@ -360,10 +361,11 @@ def check(engine: Engine) -> None:
             raise ValueError(f"{key}: not used with model.dof = \"spatial\" (the "
                              "powertrain section and the cylinder table replace it)")
     if engine.powertrain is None:
-        raise ValueError("[powertrain]: missing; model.dof = \"spatial\" needs the "
-                         "powertrain's mass, centre_of_mass and inertia")
+        raise ValueError("[powertrain]: missing; a required section with model.dof = "
+                         "\"spatial\" (mass, centre_of_mass, inertia; docs/engine_format.md)")
     if not engine.mount:
-        raise ValueError("[[mount]]: missing; model.dof = \"spatial\" needs the mounts")
+        raise ValueError("[[mount]]: missing; a required table with model.dof = \"spatial\" "
+                         "(docs/engine_format.md)")
     if geo.layout is not None and geo.layout not in LAYOUTS:
         raise ValueError(f"geometry.layout = {geo.layout!r}: unknown layout; allowed: "
                          + ", ".join(LAYOUTS))
