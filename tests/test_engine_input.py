@@ -252,7 +252,7 @@ def doc_tables() -> dict[str, list[dict[str, str]]]:
     tables: dict[str, list[dict[str, str]]] = {}
     section, header = None, None
     for line in DOC.read_text().splitlines():
-        m = re.match(r"^##+ .*`\[\[?([a-z.]+)\]\]?`", line)
+        m = re.match(r"^##+ .*`\[\[?([a-z._]+)\]\]?`", line)
         if m:
             section, header = m.group(1), None
         elif line.startswith("| Key |"):

@@ -32,10 +32,18 @@ from pydantic import (
 )
 from pydantic.fields import FieldInfo
 
+from . import engine_spatial
+from .engine_spatial import (
+    BalanceShaftEntry,
+    CounterweightEntry,
+    CylinderEntry,
+    MountEntry,
+    Powertrain,
+)
 from .errors import MountoptInputError
 from .schema import meaning_of, quantity, range_of, unit_of
 
-BUILTIN_ENGINES = ("karabulut2012",)
+BUILTIN_ENGINES = ("karabulut2012", "karabulut2012-spatial", "inline4-transverse")
 DEFAULT_ENGINE = "karabulut2012"
 
 
@@ -69,6 +77,10 @@ class ModelOptions(_Section):
         "side force -> accelerations loop")
     lateral: bool = quantity(False, unit="-", meaning="lateral block translation as a "
                              "fourth degree of freedom (not in the paper)")
+    # spatial model (issue 13, engine_spatial.py): "planar" is today's model
+    dof: Literal["planar", "spatial"] = quantity(
+        "planar", unit="-", meaning="planar: the paper's model (roll, bounce[, lateral]); "
+        "spatial: six block degrees of freedom on [[mount]] tables")
 
 
 # Plausible ranges (docs/engine_format.md): wide enough for any road-vehicle or small
@@ -109,14 +121,23 @@ class Geometry(_Section):
     conrod_length: float = quantity(unit="m", gt=0, le=2.0, meaning="connecting-rod "
                                     "length, big end to gudgeon pin (l)")
     bore: float = quantity(unit="m", gt=0, le=1.0, meaning="piston diameter")
-    crank_pin_angle: float = quantity(unit="rad", ge=0, le=4 * math.pi,
-                                      meaning="angle by which crank pin 2 lags pin 1 (eta)")
-    firing_interval: float = quantity(unit="rad", ge=0, le=4 * math.pi,
-                                      meaning="crank angle by which cylinder 2 fires after "
-                                              "cylinder 1")
+    # crank_pin_angle, firing_interval: planar model only (required there, checked in
+    # engine_spatial.check); the spatial model has its cylinder table instead.
+    crank_pin_angle: float | None = quantity(None, unit="rad", ge=0, le=4 * math.pi,
+                                             meaning="angle by which crank pin 2 lags pin 1 "
+                                                     "(eta); planar model")
+    firing_interval: float | None = quantity(None, unit="rad", ge=0, le=4 * math.pi,
+                                             meaning="crank angle by which cylinder 2 fires "
+                                                     "after cylinder 1; planar model")
     cylinder_top_height: float = quantity(0.30, unit="m", gt=0, le=5.0,
                                           meaning="crank centre to cylinder top (top-of-"
                                                   "block displacement outputs)")
+    # spatial model only (engine_spatial.LAYOUTS): the cylinder table as a shorthand
+    layout: str | None = quantity(None, unit="-", meaning="standard cylinder table, e.g. "
+                                  "inline-4 (spatial model)")
+    cylinder_spacing: float | None = quantity(None, unit="m", gt=0, le=1.0,
+                                              meaning="axial distance between neighbouring "
+                                                      "cylinders of geometry.layout")
 
     @model_validator(mode="after")
     def _check(self) -> Geometry:
@@ -125,6 +146,8 @@ class Geometry(_Section):
                 f"geometry.conrod_length = {self.conrod_length}: must be greater than "
                 f"geometry.crank_radius = {self.crank_radius}"
             )
+        if self.crank_pin_angle is None or self.firing_interval is None:
+            return self  # spatial engine (or missing: engine_spatial.check says so)
         # Cylinder 2 must be at top dead centre when it fires: its pin lags pin 1 by
         # crank_pin_angle, so firing_interval = crank_pin_angle (mod 2 pi).
         d = (self.firing_interval - self.crank_pin_angle) / (2 * math.pi)
@@ -144,11 +167,12 @@ class Masses(_Section):
                                      "the gudgeon pin (I_B)")
     crank_flywheel_inertia: float = quantity(unit="kg m^2", **_HEAVY,
                                              meaning="crankshaft plus flywheel (I_CR)")
-    block_roll_inertia: float = quantity(unit="kg m^2", **_HEAVY,
-                                         meaning="engine body about the crankshaft "
-                                                 "centre (I_C)")
-    block_mass: float = quantity(unit="kg", **_HEAVY, meaning="total mass of the engine "
-                                 "body (m_e)")
+    # planar model only (spatial: [powertrain]); required there (engine_spatial.check)
+    block_roll_inertia: float | None = quantity(None, unit="kg m^2", **_HEAVY,
+                                                meaning="engine body about the crankshaft "
+                                                        "centre (I_C); planar model")
+    block_mass: float | None = quantity(None, unit="kg", **_HEAVY, meaning="total mass of "
+                                        "the engine body (m_e); planar model")
 
 
 class Counterweights(_Section):
@@ -327,32 +351,51 @@ class Engine(BaseModel):
     model_config = _STRICT
     engine: EngineInfo = EngineInfo()
     model: ModelOptions = ModelOptions()
-    mounts: Mounts
+    mounts: Mounts | None = None  # planar model only (engine_spatial.check)
     geometry: Geometry
     masses: Masses
     counterweights: Counterweights
     friction: Friction
     gas: Gas
     operation: Operation
+    # -- spatial model (issue 13): sections and checks in engine_spatial.py ---------
+    powertrain: Powertrain | None = None
+    cylinder: list[CylinderEntry] | None = None
+    counterweight: list[CounterweightEntry] | None = None
+    balance_shaft: list[BalanceShaftEntry] | None = None
+    mount: list[MountEntry] | None = None
     # Directory that a relative gas.file is resolved against (not part of the file).
     source_dir: str | None = Field(None, exclude=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _spatial_entries(cls, data: Any) -> Any:
+        return engine_spatial.prepare(data)
+
+    @model_validator(mode="after")
+    def _spatial_check(self) -> Engine:
+        engine_spatial.check(self)
+        return self
 
     # -- access by engine key ------------------------------------------------------
     def get(self, key: str) -> Any:
         section, name = _split_key(key)
+        if section in engine_spatial.SPATIAL_SECTIONS:
+            return engine_spatial.get_value(self, section, name)
         return getattr(getattr(self, section), name)
 
     def with_values(self, values: dict[str, Any]) -> Engine:
         """A copy with ``{"section.key": value}`` applied and the result re-validated."""
         data = self.to_dict()
         for key, value in values.items():
-            section, name = _split_key(key)
-            _check_known(section, name)
-            data[section][name] = value
+            _set_value(data, key, value)
         return _validate(data, self.source_dir)
 
-    def to_dict(self) -> dict[str, dict[str, Any]]:
-        return self.model_dump(exclude={"source_dir"})
+    def to_dict(self) -> dict[str, Any]:
+        """Every section given (absent optional sections, e.g. the spatial ones of a
+        planar engine, left out), as plain data."""
+        return {k: v for k, v in self.model_dump(exclude={"source_dir"}).items()
+                if v is not None}
 
     # -- derived data --------------------------------------------------------------
     def gas_coefficients(self) -> tuple[np.ndarray, np.ndarray]:
@@ -415,12 +458,14 @@ class Engine(BaseModel):
         """Engine keys of every numeric (float) value, in a fixed order."""
         keys = []
         for section in NUMERIC_SECTIONS:
+            if getattr(self, section) is None:  # [mounts] of a spatial engine
+                continue
             for name, field in _SECTION_CLASSES[section].model_fields.items():
                 if field.annotation in (float, float | None) and (
                     self.get(f"{section}.{name}") is not None
                 ):
                     keys.append(f"{section}.{name}")
-        return keys
+        return keys + engine_spatial.numeric_keys(self)
 
 
 def _hat(x: float, nodes: np.ndarray) -> np.ndarray:
@@ -435,9 +480,12 @@ NUMERIC_SECTIONS = (
     "operation",
 )
 _SECTION_CLASSES: dict[str, type[BaseModel]] = {
-    name: field.annotation for name, field in Engine.model_fields.items()
-    if name != "source_dir"
-}
+    name: (Mounts if name == "mounts" else field.annotation)
+    for name, field in Engine.model_fields.items()
+    if name != "source_dir" and name not in engine_spatial.SPATIAL_SECTIONS
+} | engine_spatial.SECTION_CLASSES
+#: The pydantic class of every section, by section name (spatial ones included).
+SECTION_CLASSES = _SECTION_CLASSES
 
 
 def field_info(key: str) -> FieldInfo:
@@ -448,6 +496,8 @@ def field_info(key: str) -> FieldInfo:
         return GasTrace.model_fields[parts[2]]
     section, name = _split_key(key)
     _check_known(section, name)
+    if section in engine_spatial.SPATIAL_SECTIONS:  # mount.<name>.k_u, powertrain.inertia.xy
+        return engine_spatial.field_of(section, name)
     return _SECTION_CLASSES[section].model_fields[name]
 
 
@@ -462,13 +512,30 @@ def describe(key: str) -> str:
 
 
 def _split_key(key: str) -> tuple[str, str]:
+    """(section, rest): ``rest`` is ``key`` for two-part keys, ``name.key`` (or
+    ``centre_of_mass.x``) for the spatial sections' three-part keys."""
     parts = key.split(".")
+    if parts[0] in engine_spatial.SPATIAL_SECTIONS and len(parts) >= 2 and all(parts):
+        return parts[0], ".".join(parts[1:])
     if len(parts) != 2 or not all(parts):
         raise EngineError(f"engine key {key!r}: must be 'section.key', e.g. 'mounts.k'")
     return parts[0], parts[1]
 
 
+def _set_value(data: dict, key: str, value: Any) -> None:
+    """Apply ``key = value`` to raw engine data (in place), checking the key."""
+    section, name = _split_key(key)
+    _check_known(section, name)
+    if section in engine_spatial.SPATIAL_SECTIONS:
+        engine_spatial.set_value(data, section, name, value)
+    else:
+        data.setdefault(section, {})[name] = value
+
+
 def _check_known(section: str, name: str) -> None:
+    if section in engine_spatial.SPATIAL_SECTIONS:
+        engine_spatial.check_key(section, name)
+        return
     if section not in _SECTION_CLASSES:
         raise EngineError(
             f"{section}.{name}: unknown section {section!r}; allowed: "
@@ -640,9 +707,7 @@ def load_engine(source: str | Path | None = None, overrides: dict[str, Any] | No
     except tomllib.TOMLDecodeError as err:
         raise EngineError(f"{label}: not valid TOML ({err})") from None
     for key, value in (overrides or {}).items():
-        section, name = _split_key(key)
-        _check_known(section, name)
-        data.setdefault(section, {})[name] = value
+        _set_value(data, key, value)
     return _validate(data, source_dir)
 
 
@@ -714,6 +779,11 @@ def engine_to_toml(engine: Engine) -> str:
             lines.append(f"{k} = {text}{pad}# {describe(f'{prefix}.{k}')}")
 
     for section, values in data.items():
+        if isinstance(values, list):  # the spatial [[mount]], [[cylinder]], ... tables
+            for entry in values:
+                lines += ["", f"[[{section}]]"]
+                body(section, entry)
+            continue
         lines += ["", f"[{section}]"]
         body(section, values)
     for trace in traces or []:

@@ -61,11 +61,17 @@ def key_table(eng: Engine) -> list[tuple[str, str, str, str, str]]:
     """
     rows = []
     for section, body in eng.to_dict().items():
-        for name, value in body.items():
-            key = f"{section}.{name}"
-            f = field_info(key)
-            rows.append((key, toml_value(value), unit_of(f) or "-", range_of(f) or "-",
-                         meaning_of(f)))
+        # spatial [[mount]] etc.: one key per entry and field, section.<name>.key
+        entries = [(f"{section}.{e['name']}.", e) for e in body] if isinstance(
+            body, list) else [(f"{section}.", body)]
+        for prefix, values in entries:
+            for name, value in values.items():
+                if isinstance(body, list) and name == "name":
+                    continue
+                key = prefix + name
+                f = field_info(key)
+                rows.append((key, toml_value(value), unit_of(f) or "-", range_of(f) or "-",
+                             meaning_of(f)))
     return rows
 
 

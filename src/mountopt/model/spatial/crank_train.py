@@ -1,0 +1,151 @@
+"""The crank train of the spatial model: pistons, conrods, crankshaft, counterweights
+and balance shafts, each at its own axial position and bank angle.
+
+Every body is written in block axes as a function of the crank angle ``theta`` and
+carried by the block's exact motion ``r = t + A(rho) r_B``. Per cylinder the planar
+building blocks are reused (:func:`mountopt.model.cylinders.cylinder` for the slider
+crank and gas, :func:`~mountopt.model.counterweights.counterweight_position`,
+:func:`~mountopt.model.friction.piston_friction`) in the cylinder's own plane (axes
+e_u, e_v of :func:`~.frame.cylinder_axes`); the conrod is, as in the planar model, a
+massless link carrying the rotary inertia I_B about an axis parallel to the crank.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import casadi as ca
+
+from ..counterweights import counterweight_position
+from ..cylinders import Cylinder, cylinder, gas_series
+from ..friction import piston_friction
+from .frame import Expr, cross, cylinder_axes, radial, rotation
+from .inertia import Point, Spin, point
+from .layout import BalanceShaftSpec, CounterweightSpec, CylinderSpec
+
+
+@dataclass
+class CrankTrain:
+    """The crank train at the current state (all expressions).
+
+    ``cyls``: planar per-cylinder kinematics and gas (:class:`Cylinder`) with their
+    ``specs``; ``points``: every point mass (pistons first, one per cylinder, then
+    counterweights and balance-shaft unbalances) with its position Jacobian;
+    ``axes``: (e_u, e_v) of each cylinder in absolute axes; ``spins``: the bodies
+    turning about axes parallel to the crank (crank and flywheel, rods, shafts).
+    """
+
+    specs: list[CylinderSpec]
+    cyls: list[Cylinder]
+    points: list[Point]
+    axes: list[tuple[Expr, Expr]]
+    spins: list[Spin]
+
+    @property
+    def pistons(self) -> list[Point]:
+        return self.points[:len(self.specs)]
+
+
+def build(q: Expr, qd: Expr, qdd: Expr, w_x: Expr, specs: list[CylinderSpec],
+          weights: list[CounterweightSpec], shafts: list[BalanceShaftSpec],
+          P: Mapping[str, Expr], gas) -> CrankTrain:
+    """Positions and spins of every moving body; ``w_x`` is the block's angular velocity
+    about its own x axis (body axes), ``gas`` the engine's gas table."""
+    theta, t = q[0], q[1:4]
+    A = rotation(q[4], q[5], q[6])
+    gas_a, gas_b = gas_series(qd[0], P, gas)
+    p_cc = P["operation.crankcase_pressure"]
+    cyls, axes, points, spins = [], [], [], []
+    # I_CR includes the counterweights' inertia about the crank axis (Table 2, read as
+    # the planar consistent model does); they are point masses of their own below.
+    crank = P["masses.crank_flywheel_inertia"] - sum(cw.mass * cw.radius**2 for cw in weights)
+    spins.append(Spin(crank, w_x + qd[0]))
+    for s in specs:
+        c = cylinder(theta, qd[0], qdd[0], s.lag + s.bank, s.firing, s.R, s.l, s.area, p_cc,
+                     gas_a, gas_b)
+        e_u, e_v = cylinder_axes(s.bank)
+        cyls.append(c)
+        axes.append((A @ e_u, A @ e_v))
+        points.append(point(s.m_p, t + A @ (ca.vertcat(s.x, 0, 0) + c.s * e_v), q, qd))
+        spins.append(Spin(s.I_B, w_x - c.beta_dot))  # the rod's absolute angle: phi - beta
+    for cw in weights:
+        s, c = specs[cw.throw], cyls[cw.throw]
+        e_u, e_v = cylinder_axes(s.bank)
+        uv = counterweight_position(c.theta, cw.radius, cw.angle)
+        points.append(point(cw.mass, t + A @ (ca.vertcat(cw.x, 0, 0) + uv[0] * e_u
+                                                + uv[1] * e_v), q, qd))
+    for b in shafts:
+        r_b = ca.vertcat(b.x, b.y, b.z) + b.radius * radial(b.ratio * theta + b.phase)
+        points.append(point(b.mass, t + A @ r_b, q, qd))
+        spins.append(Spin(b.inertia, w_x + b.ratio * qd[0]))
+    return CrankTrain(specs, cyls, points, axes, spins)
+
+
+def kinetic_energy(ct: CrankTrain, q: Expr, qd: Expr) -> Expr:
+    """Kinetic energy (J) of the crank train's moving parts, exact."""
+    T = 0
+    for pt in ct.points:
+        T += 0.5 * pt.mass * ca.sumsqr(pt.J @ qd)
+    for s in ct.spins:
+        T += 0.5 * s.inertia * s.rate**2
+    return T
+
+
+def free_loads(ct: CrankTrain, q: Expr, qd: Expr, qdd: Expr, w_b: Expr, load: Expr
+               ) -> tuple[Expr, Expr]:
+    """Force (N) and moment about the fixed origin (N m) of the crank train on the block:
+    ``-dP/dt`` and ``-dH/dt - M_Q A e_x`` (P, H the moving parts' linear and angular
+    momentum; gas, friction and starter act between block and crank train and cancel;
+    the load acts on the crank from outside)."""
+    A = rotation(q[4], q[5], q[6])
+    e_x, de_x = A[:, 0], A @ cross(w_b, ca.DM([1, 0, 0]))  # A e_x and its rate
+    F, M = ca.SX.zeros(3), ca.SX.zeros(3)
+    for pt in ct.points:
+        a = pt.acceleration(qdd)
+        F -= pt.mass * a
+        M -= pt.mass * cross(pt.r, a)
+    for s in ct.spins:
+        rate_dot = ca.jtimes(s.rate, q, qd) + ca.jtimes(s.rate, qd, qdd)
+        M -= s.inertia * (rate_dot * e_x + s.rate * de_x)
+    return F, M - load * e_x
+
+
+def time_derivative(e: Expr, q: Expr, qd: Expr, qdd: Expr) -> Expr:
+    """d/dt of an expression of (q, q') along the motion (q'' symbolic)."""
+    return ca.jtimes(e, q, qd) + ca.jtimes(e, qd, qdd)
+
+
+def piston_frictions(ct: CrankTrain, sides: list, P: Mapping[str, Expr]) -> list:
+    """Axial friction (N, +v on the piston) of each piston for side forces ``sides``."""
+    return [piston_friction(c.s_dot, n, P["friction.piston_hydrodynamic"],
+                            P["friction.ring_dry_force"], P["friction.piston_dry_coefficient"],
+                            P["model.friction_smoothing"])
+            for c, n in zip(ct.cyls, sides, strict=True)]
+
+
+def internal_forces(ct: CrankTrain, qd: Expr, P: Mapping[str, Expr]) -> Expr:
+    """Generalised force on theta (N m) of everything between block and crank train
+    except the piston friction: gas, big-end and main-bearing friction (as the planar
+    consistent formulation, docs/model.md section 5.2)."""
+    Q = -P["friction.main_bearings"] * qd[0]
+    for c in ct.cyls:
+        rel = qd[0] + c.beta_dot  # crank relative to conrod
+        Q += -c.gas_force * c.ds - P["friction.big_end_bearing"] * rel * (1 + c.dbeta)
+    return Q
+
+
+def side_force(c: Cylinder, spec: CylinderSpec, a_p: Expr, axes: tuple[Expr, Expr],
+               rod_acc: Expr, friction: Expr, big_end: Expr, w: Expr) -> Expr:
+    """Liner's normal force on the piston along +u (N), by Newton-Euler for piston and
+    rod in the cylinder's plane (docs/model.md section 5.4, the planar formula).
+
+    ``a_p`` absolute piston acceleration, ``axes`` = (e_u, e_v) absolute, ``rod_acc``
+    the rod's angular acceleration about the crank-axis direction, ``w`` the crank's
+    rate relative to the rod, ``big_end`` = C_km.
+    """
+    e_u, e_v = axes
+    f_perp = (big_end * w - spec.I_B * rod_acc) / spec.l
+    f_rod = (spec.m_p * ca.dot(a_p, e_v) + c.gas_force - friction - f_perp * ca.sin(c.beta)
+             ) / ca.cos(c.beta)
+    return spec.m_p * ca.dot(a_p, e_u) - f_rod * ca.sin(c.beta) + f_perp * ca.cos(c.beta)
