@@ -389,9 +389,9 @@ def test_unconverged_point_is_a_row_with_empty_metrics(tmp_path):
     header, row = out.read_text().splitlines()
     cells = dict(zip(header.split(","), row.split(","), strict=True))
     assert cells["converged"] == "False" and cells["message"] not in ("", "converged")
-    assert all(cells[m] == "" for m in metric_columns()), "metrics must be empty cells"
+    assert all(cells[m] == "" for m in metric_columns(load_engine())), "metrics must be empty cells"
     df = read_table(out)
-    assert not df["converged"].iloc[0] and df[metric_columns()].isna().all(axis=None)
+    assert not df["converged"].iloc[0] and df[metric_columns(load_engine())].isna().all(axis=None)
 
 
 def test_retry_failed_solves_recorded_failures_again(tmp_path, reference):
@@ -403,7 +403,7 @@ def test_retry_failed_solves_recorded_failures_again(tmp_path, reference):
     header = text[0].split(",")
     cells = text[5].split(",")  # point 4, in the middle of chunk [3, 4, 5]
     for i, col in enumerate(header):
-        if col in metric_columns():
+        if col in metric_columns(load_engine()):
             cells[i] = ""
     cells[header.index("converged")] = "False"
     cells[header.index("message")] = "solver error: KeyboardInterrupt"
@@ -444,7 +444,7 @@ def test_sweep_metrics_equal_a_direct_periodic_solve(reference):
     sol = solve_periodic(None, speed_rpm=3000, overrides={
         "mounts.k": float(row["mounts.k"]), "mounts.c": float(row["mounts.c"])})
     direct = compute_metrics(sol.require_converged(), spectra=False)
-    for key in metric_columns():
+    for key in metric_columns(load_engine()):
         scale = max(abs(direct[key]), 1e-9 * max(abs(direct["mean_power_W"]), 1))
         assert abs(row[key] - direct[key]) <= 1e-6 * scale + 1e-12, key
 

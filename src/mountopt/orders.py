@@ -32,29 +32,40 @@ from .periodic.continuation import continuation
 from .progress import progress_bar
 
 
-def _spectrum_signals(lateral: bool) -> dict[str, Signal]:
+def quantities(signals: list[Signal]) -> dict[str, str]:
+    """Quantities an order map can take for a model with these signals: the signals it
+    publishes with ``spectrum`` (stem -> unit suffix of its columns)."""
+    return {s.stem: s.column[len(s.stem) + 1:] for s in signals if s.spectrum}
+
+
+def _planar(lateral: bool) -> list[Signal]:
     states, outputs, _ = planar_signals(lateral)
-    return {s.stem: s for s in [*outputs, *states] if s.spectrum}
+    return [*outputs, *states]
 
 
-#: Quantities of an order map of the planar model (signal stem -> unit suffix): the
-#: signals the model publishes with ``spectrum`` (:mod:`mountopt.model.signals`).
-QUANTITIES = {stem: s.column[len(stem) + 1:] for stem, s in _spectrum_signals(True).items()}
+#: Quantities of the planar model's order maps (with lateral motion); other models'
+#: come from their own signals (:func:`quantities`).
+QUANTITIES = quantities(_planar(True))
 #: quantities that need the lateral degree of freedom
-LATERAL_QUANTITIES = tuple(q for q in QUANTITIES if q not in _spectrum_signals(False))
+LATERAL_QUANTITIES = tuple(q for q in QUANTITIES if q not in quantities(_planar(False)))
 DEFAULT_QUANTITY = "transmitted_force"
 
 
-def check_quantity(quantity: str) -> str:
-    if quantity not in QUANTITIES:
+def check_quantity(quantity: str, signals: list[Signal] | None = None) -> str:
+    """``quantity`` if the model (``signals``; default the planar model) has it."""
+    allowed = QUANTITIES if signals is None else quantities(signals)
+    if quantity not in allowed:
+        hint = (" (--set model.lateral=true)" if signals is not None
+                and quantity in LATERAL_QUANTITIES else "")
         raise MountoptInputError(f"quantity = {quantity!r}: must be one of "
-                                 + ", ".join(QUANTITIES))
+                                 + ", ".join(allowed) + hint)
     return quantity
 
 
-def columns(quantity: str) -> dict[str, str]:
+def columns(quantity: str, signals: list[Signal] | None = None) -> dict[str, str]:
     """Names of the overall-level columns: ``{"rms": ..., "amplitude": ...}``."""
-    unit = QUANTITIES[check_quantity(quantity)]
+    allowed = QUANTITIES if signals is None else quantities(signals)
+    unit = allowed[check_quantity(quantity, signals)]
     return {"rms": f"{quantity}_rms_{unit}", "amplitude": f"{quantity}_amplitude_{unit}"}
 
 
@@ -67,7 +78,7 @@ def order_columns(quantity: str) -> list[str]:
 def order_row(sol: PeriodicSolution, quantity: str) -> dict:
     """Overall level and order amplitudes of ``quantity`` in one periodic solution
     (the registry's RMS, amplitude and order reductions of its signal)."""
-    cols = columns(quantity)
+    cols = columns(quantity, sol.signals)
     signal = next(s for s in sol.signals if s.stem == quantity and s.spectrum)
     ctx = NumericCycle(sol)
     row = {cols["rms"]: float(RMS(signal.column).value(ctx)),
@@ -106,13 +117,12 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
     not converge has ``converged`` False and NaN values (empty in a CSV).
     ``attrs``: ``quantity``, ``unit``, ``orders``.
     """
-    check_quantity(quantity)
-    if quantity in LATERAL_QUANTITIES and not solver.model.lateral:
-        raise MountoptInputError(f"quantity = {quantity!r}: needs lateral block motion "
-                                 "(--set model.lateral=true)")
+    signals = getattr(getattr(solver, "model", None), "signals", None)
+    check_quantity(quantity, signals)
     speeds = [float(s) for s in speeds_rpm]
     ops = [OperatingPoint.from_rpm(s) for s in speeds]
-    value_cols = ["load_torque_Nm", *columns(quantity).values(), *order_columns(quantity)]
+    value_cols = ["load_torque_Nm", *columns(quantity, signals).values(),
+                  *order_columns(quantity)]
     rows = []
     bar = progress_bar(len(speeds), "orders", enabled=progress, unit="speed")
     for rpm, sol in zip(speeds, continuation(solver, ops, params=params), strict=True):
@@ -129,17 +139,25 @@ def order_map(solver, speeds_rpm: Iterable[float], quantity: str = DEFAULT_QUANT
         rows.append(row)
     bar.close()
     table = pd.DataFrame(rows, columns=["speed_rpm", "converged", *value_cols, "message"])
-    table.attrs.update(quantity=quantity, unit=QUANTITIES[quantity], orders=ORDERS.copy())
+    table.attrs.update(quantity=quantity, unit=quantities(signals)[quantity],
+                       orders=ORDERS.copy())
     return table
 
 
 def block_modes(model) -> list[tuple[str, float]]:
     """Undamped natural frequencies (Hz) of the block on its mounts, named by mode.
 
-    From :func:`mountopt.model.modal.named_modes` (crank locked to the block): each
-    mode is named "roll", "bounce" (or "lateral", with ``model.lateral``) after the
-    coordinate with the largest share of its kinetic energy.
+    Crank locked to the block. The planar model's modes are named "roll", "bounce" (or
+    "lateral") after the coordinate with the largest share of their kinetic energy
+    (:func:`mountopt.model.modal.named_modes`); a spatial model's after their dominant
+    direction (x, y, z, rx, ry, rz; :func:`mountopt.model.spatial.modes.engine_modes`).
     """
+    if model.engine.model.dof == "spatial":
+        from .model.spatial.modes import engine_modes
+
+        modes = engine_modes(model.engine, model=model)
+        return [(d["direction"], float(f)) for d, f in
+                zip(modes.dominant(), modes.frequencies_hz, strict=True)]
     from .model.modal import named_modes
     from .model.params import Params
 

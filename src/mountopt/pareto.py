@@ -281,7 +281,7 @@ def table_spec(engine: Engine, names: list[str], spec: OptimizationSpec, points:
     columns = ["point", "role", *[f"epsilon_{n}" for n in names[1:]], "converged",
                "status", "iterations", *[f"objective_{n}" for n in names],
                *[v.key for v in variables], *[f"baseline_objective_{n}" for n in names]]
-    columns += [m for m in metric_columns(False, engine.model.lateral) if m not in columns]
+    columns += [m for m in metric_columns(engine) if m not in columns]
     columns += ["dominated", "pareto_rank"]
     parts = {"engine": engine_to_toml(engine), "objectives": names,
              "spec": {**asdict(spec), "free": spec.free_names},

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import MountoptInputError, NotConvergedError
-from .model import STATE_COLUMNS, EngineModel
+from .model import EngineModel
 from .progress import progress_bar
 
 
@@ -169,7 +169,7 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     chunk = 0.05  # s per integrator call, so a progress bar can move
     iterator = _progress(segments, t_end - t_s, progress)
     x = x_s
-    speed = [STATE_COLUMNS[n] for n in model.state_names].index("crank_speed_rad_s")
+    speed = model.n_q  # the crank speed (the model contract)
     stalled_at = None
     for t0, t1, m_q in segments:
         t = t0
@@ -196,8 +196,9 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
     Y = np.vstack([sim.outputs(X[:n_up - 1], p, np.array([0.0, ms])),
                    _outputs_blocks(sim, X[n_up - 1:], p, M_q[n_up - 1:])])
     table = pd.DataFrame({"time_s": time})
-    for i, name in enumerate(model.state_names):
-        table[STATE_COLUMNS[name]] = X[:, i]
+    table["crank_angle_rad"] = X[:, 0]
+    for i, column in enumerate(model.state_columns):
+        table[column] = X[:, i + 1]
     table["load_torque_Nm"] = M_q
     for j, name in enumerate(model.output_names):
         table[name] = Y[:, j]

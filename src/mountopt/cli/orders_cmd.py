@@ -14,14 +14,14 @@ import numpy as np
 
 from ..api import make_solver
 from ..errors import MountoptInputError
-from ..model import build_model
+from ..model import build_model, engine_signals
 from ..orders import (
     DEFAULT_QUANTITY,
     LATERAL_QUANTITIES,
-    QUANTITIES,
     block_modes,
     columns,
     order_map,
+    quantities,
 )
 from ..pressure import warn_outside_traces
 from ..progress import compiling_notice
@@ -43,8 +43,10 @@ DEFAULT_SPEEDS = "800:5000:43"
 @main.command()
 @click.option("--speed-rpm", default=DEFAULT_SPEEDS, show_default=True,
               metavar="A:B:N|A,B,...", help="Mean crank speeds, r/min (solved in order).")
-@click.option("--quantity", type=Choice(list(QUANTITIES)), default=DEFAULT_QUANTITY,
-              show_default=True, help="Output whose orders are mapped.")
+@click.option("--quantity", default=DEFAULT_QUANTITY, metavar="NAME",
+              show_default=True, help="Output whose orders are mapped: a force, moment or "
+              "motion of the model (transmitted_force, mount_a_force, roll, ...; a spatial "
+              "engine's: transmitted_force_z, mount_<name>_force_x, block_rx, ...).")
 @click.option("--out", type=OutputFile(), default=None, metavar="FILE.csv",
               help="CSV with one row per speed.")
 @click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
@@ -65,9 +67,13 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
     """Order map: engine-order amplitudes of an output against crank speed."""
     engine = resolve_engine(engine_source, assignments)
     speeds = speeds_option(speed_rpm, engine)
-    if quantity in LATERAL_QUANTITIES and not engine.model.lateral:
-        raise MountoptInputError(f"--quantity = {quantity}: needs lateral block motion "
-                                 "(--set model.lateral=true)")
+    signals, _ = engine_signals(engine)
+    if quantity not in quantities(signals):
+        hint = (" (with --set model.lateral=true)" if quantity in LATERAL_QUANTITIES
+                and engine.model.dof == "planar" else "")
+        raise MountoptInputError(f"--quantity = {quantity}: not an order-map quantity of "
+                                 f"this engine{hint}; allowed: "
+                                 + ", ".join(quantities(signals)))
     warn_outside_traces(engine, speeds)
     options = {k: v for k, v in (("n_intervals", intervals), ("degree", degree))
                if v is not None}
@@ -83,7 +89,7 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
         from ..plotting.orders import plot_order_map
 
         plot_order_map(table, plot, quantity, natural_hz=modes)
-    _summary(table, quantity, modes)
+    _summary(table, quantity, modes, model.signals)
     if out:
         click.echo(f"wrote {out}")
     if plot:
@@ -95,10 +101,10 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
                                        for r in failed.itertuples()))
 
 
-def _summary(table, quantity: str, modes) -> None:
+def _summary(table, quantity: str, modes, signals) -> None:
     """A short readable account: range, the largest level, the block's modes."""
-    cols = columns(quantity)
-    unit = QUANTITIES[quantity]
+    cols = columns(quantity, signals)
+    unit = table.attrs["unit"]
     ok = table[table["converged"]]
     click.echo(f"order map of {quantity} ({unit}) at {len(table)} speeds "
                f"{table['speed_rpm'].min():.6g}..{table['speed_rpm'].max():.6g} r/min, "

@@ -22,7 +22,7 @@ from ..jitcache import jit_compiler
 from . import consistent, paper
 from .cylinders import cylinders
 from .gas import GasTable
-from .modal import static_deflection
+from .modal import mode_matrices, static_deflection
 from .params import Params, parameter_keys, parameter_values
 from .signals import Signal, Vector, planar_signals
 
@@ -97,6 +97,18 @@ class EngineModel:
     vectors: list[Vector] = field(default_factory=list)
     static_state: ca.Function | None = None
     state_scale: np.ndarray | None = None
+    #: ``held(theta, p) -> (M, C, K)``: mass, damping and stiffness matrices of the block
+    #: coordinates q[1:] about rest, crank held to the block at ``theta`` (modes,
+    #: isolation and damping-ratio constraints).
+    held: ca.Function | None = None
+    #: Which state column plays which role for the practitioners' constraints and
+    #: reports: ``roll`` (about the crank axis), ``bounce`` (vertical), ``lateral``, ...
+    roles: dict[str, str] = field(default_factory=dict)
+
+    def role_index(self, role: str) -> int | None:
+        """Index in q of the coordinate playing ``role`` (None if the model has none)."""
+        column = self.roles.get(role)
+        return None if column is None else 1 + self.state_columns.index(column)
 
     @property
     def state_columns(self) -> list[str]:
@@ -273,7 +285,19 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
                        output_names=list(out), state_names=names,
                        signals=[*state_signals, *output_signals], vectors=vectors,
                        static_state=_planar_static(keys, n_q),
+                       held=_planar_held(keys, engine.model.formulation, lateral),
+                       roles={"roll": "roll_rad", "bounce": "bounce_m",
+                              **({"lateral": "lateral_m"} if lateral else {})},
                        state_scale=_planar_scale(lateral))
+
+
+def _planar_held(keys: list[str], formulation: str, lateral: bool) -> ca.Function:
+    """``held(theta, p) -> (M, C, K)`` in (phi, y[, x]) from the closed forms of
+    :func:`mountopt.model.modal.mode_matrices` (crank at TDC; theta unused)."""
+    p, theta = ca.SX.sym("p", len(keys)), ca.SX.sym("theta")
+    mats = [ca.vertcat(*[ca.horzcat(*row) for row in A])
+            for A in mode_matrices(Params(keys, p), formulation, lateral)]
+    return ca.Function("held", [theta, p], mats, ["theta", "p"], ["M", "C", "K"])
 
 
 def _planar_static(keys: list[str], n_q: int) -> ca.Function:

@@ -19,6 +19,7 @@ import math
 import sys
 import time as _time
 from dataclasses import dataclass, field
+from itertools import combinations
 
 import casadi as ca
 import numpy as np
@@ -28,13 +29,7 @@ from ..errors import MountoptInputError
 from ..metrics import FORCE_METRICS, Metric, compute_metrics, lookup, model_metrics
 from ..metrics.reductions import RMS, Order, VectorRMS
 from ..model import build_model
-from ..model.modal import (
-    damping_ratios,
-    isolation_minors,
-    lateral_damping_ratio,
-    static_deflection,
-)
-from ..model.params import Params
+from ..model.excitation import lowest_excitation_order
 from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from ..periodic.continuation import continuation
 from .design import DesignVariable, resolve_free
@@ -262,18 +257,6 @@ def squared_term(metric: Metric, n_terms: int) -> bool:
         isinstance(metric.reduction, RMS | VectorRMS) and n_terms == 1)
 
 
-def lowest_excitation_order(engine: Engine) -> float:
-    """Lowest engine order excited: 1 for identical cylinders firing 2 pi apart, else 0.5.
-
-    With both pins in phase and firing every revolution, every cylinder force repeats
-    each revolution, so the half orders cancel (the paper's engine).
-    """
-    g = engine.geometry
-    same_pin = abs(math.remainder(g.crank_pin_angle, 2 * math.pi)) < 1e-9
-    even = abs(math.remainder(g.firing_interval - 2 * math.pi, 4 * math.pi)) < 1e-9
-    return 1.0 if same_pin and even else 0.5
-
-
 class DesignProblem:
     """The design NLP, built once; solved for one or many constraint values.
 
@@ -327,7 +310,7 @@ class DesignProblem:
         p = ca.MX(ca.DM(model.p0))
         for i, var in enumerate(self.variables):
             p[model.param_index(var.key)] = var.from_unit(s[i])
-        self.P = Params(model.param_keys, p)
+        self.p = p
         self.eps = ca.MX.sym("constraint_values", len(spec.constraints))
         self.constraint_values = np.array([v for _, _, v in spec.constraints], float)
         extras = Extras()
@@ -419,13 +402,16 @@ class DesignProblem:
                            (fl - limit) / limit, "fluctuation")]
 
     def _static(self, cycle: SymbolicCycle, op: OperatingPoint) -> list[Constraint]:
-        phi_s, y_s = static_deflection(self.P, cycle.load_torque)
+        """|static roll| and |static bounce| under the load's reaction below their limits
+        (the model's ``static_state``; its ``roles`` say which coordinates they are)."""
+        q = self.model.static_state(self.p, cycle.load_torque)
         out = []
-        for lim, val, what, unit in ((self.spec.max_static_roll, phi_s, "roll", "rad"),
-                                     (self.spec.max_static_bounce, y_s, "bounce", "m")):
-            if lim is not None:
-                out.append(Constraint(f"|static {what}| <= {lim:g} {unit} @ {op.label()}",
-                                      (val**2 - lim**2) / lim**2, "static"))
+        for lim, role, unit in ((self.spec.max_static_roll, "roll", "rad"),
+                                (self.spec.max_static_bounce, "bounce", "m")):
+            i = self.model.role_index(role)
+            if lim is not None and i is not None:
+                out.append(Constraint(f"|static {role}| <= {lim:g} {unit} @ {op.label()}",
+                                      (q[i] ** 2 - lim**2) / lim**2, "static"))
         return out
 
     def _user(self, cycle: SymbolicCycle, op: OperatingPoint, base: dict
@@ -440,33 +426,50 @@ class DesignProblem:
                                   user=(c, name, sense)))
         return out
 
+    def _coordinate_names(self) -> list[str]:
+        """Names of the block coordinates q[1:] (their roles, else their columns)."""
+        by_column = {c: r for r, c in self.model.roles.items()}
+        return [by_column.get(c, c) for c in self.model.state_columns[:self.model.n_q - 1]]
+
     def _isolation(self) -> list[Constraint]:
-        """Every block mode below the lowest excitation / sqrt 2: principal minors of
-        omega_max^2 M - K >= 0 (roll, bounce and, with model.lateral, lateral)."""
+        """Every block mode below the lowest excitation / sqrt 2: omega_max^2 M - K
+        positive semidefinite (crank held; the model's ``held`` matrices), written as
+        principal minors >= 0: all of them up to three coordinates (the exact test of
+        semidefiniteness), the leading ones beyond (definiteness: the spatial model's
+        six coordinates would need 63)."""
         if not self.spec.isolation:
             return []
-        order = lowest_excitation_order(self.engine)
+        order = lowest_excitation_order(self.engine, self.model)
         slowest = min(self.spec.speeds_rpm)
         omega_max = 2 * np.pi * order * slowest / 60.0 / math.sqrt(2)
-        model = self.model
-        minors = isolation_minors(self.P, self.engine.model.formulation, model.lateral,
-                                  omega_max, Params(model.param_keys, model.p0))
+        M, _, K = self.model.held(0.0, self.p)
+        _, _, K0 = (np.array(a) for a in self.model.held(0.0, self.model.p0))
+        A = omega_max**2 * M - K
+        names = self._coordinate_names()
+        n = len(names)
+        subsets = ([idx for size in range(1, n + 1) for idx in combinations(range(n), size)]
+                   if n <= 3 else [tuple(range(size)) for size in range(1, n + 1)])
         lab = (f"natural frequencies <= {omega_max / 2 / np.pi:.4g} Hz (order {order:g} "
                f"at {slowest:g} r/min / sqrt 2)")
-        return [Constraint(f"{lab} [{name}]", g, "isolation") for name, g in minors]
+        out = []
+        for idx in subsets:
+            sub = A[list(idx), list(idx)]
+            minor = ca.det(sub) if len(idx) > 1 else sub
+            scale = float(np.prod([max(abs(K0[i, i]), 1e-12) for i in idx]))
+            name = "-".join(names[i] for i in idx) if len(idx) < n else "coupled"
+            out.append(Constraint(f"{lab} [{name}]", -minor / scale, "isolation"))
+        return out
 
     def _damping(self) -> list[Constraint]:
+        """Each block coordinate's damping ratio c_ii / (2 sqrt(k_ii m_ii)) (crank held,
+        the model's ``held`` matrices) within the bounds."""
         if self.spec.damping_ratio is None:
             return []
         lo, hi = self.spec.damping_ratio
-        formulation = self.engine.model.formulation
-        zetas = [*damping_ratios(self.P, formulation)]
-        labels = ["roll", "bounce"]
-        if self.model.lateral:
-            zetas.append(lateral_damping_ratio(self.P, formulation))
-            labels.append("lateral")
+        M, C, K = self.model.held(0.0, self.p)
         out = []
-        for z, label in zip(zetas, labels, strict=True):
+        for i, label in enumerate(self._coordinate_names()):
+            z = C[i, i] / (2 * ca.sqrt(K[i, i] * M[i, i]))
             out += [Constraint(f"damping ratio {label} >= {lo:g}", (lo - z) / max(hi, 1e-3),
                                "damping"),
                     Constraint(f"damping ratio {label} <= {hi:g}", (z - hi) / max(hi, 1e-3),

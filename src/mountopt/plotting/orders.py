@@ -23,7 +23,7 @@ import pandas as pd
 from . import legend_beside
 
 #: Display scale and unit of each quantity's SI unit.
-DISPLAY = {"N": (1.0, "N"), "rad": (1e3, "mrad"), "m": (1e3, "mm")}
+DISPLAY = {"N": (1.0, "N"), "Nm": (1.0, "N m"), "rad": (1e3, "mrad"), "m": (1e3, "mm")}
 #: Colour range of the logarithmic colour scales: this fraction of the largest amplitude.
 DYNAMIC_RANGE = 1e-3
 
@@ -41,10 +41,10 @@ def plot_order_map(table: pd.DataFrame, path: str | Path, quantity: str | None =
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
-    from ..orders import QUANTITIES, columns, order_columns
+    from ..orders import order_columns
 
     quantity = quantity or table.attrs.get("quantity") or _infer_quantity(table)
-    unit = QUANTITIES[quantity]
+    unit = table.attrs.get("unit") or _unit_of(table, quantity)
     scale, shown = DISPLAY[unit]
     ocols = order_columns(quantity)
     orders = np.array([float(c.rsplit("_", 1)[1]) for c in ocols])
@@ -110,7 +110,7 @@ def plot_order_map(table: pd.DataFrame, path: str | Path, quantity: str | None =
     ax_o.set_title("order view", fontsize=9)
 
     # Overall level.
-    cols = columns(quantity)
+    cols = {"rms": f"{quantity}_rms_{unit}", "amplitude": f"{quantity}_amplitude_{unit}"}
     ax_l.plot(speed, table[cols["rms"]].to_numpy(float) * scale, "o-", ms=3,
               label="RMS of the alternating part")
     ax_l.plot(speed, table[cols["amplitude"]].to_numpy(float) * scale, "s-", ms=3,
@@ -143,9 +143,15 @@ def plot_order_map(table: pd.DataFrame, path: str | Path, quantity: str | None =
 
 
 def _infer_quantity(table: pd.DataFrame) -> str:
-    from ..orders import QUANTITIES
-
-    for q in QUANTITIES:
-        if f"{q}_order_0.5" in table.columns:
-            return q
+    for c in table.columns:
+        if c.endswith("_order_0.5"):
+            return c.removesuffix("_order_0.5")
     raise ValueError("order map table: no '<quantity>_order_0.5' column")
+
+
+def _unit_of(table: pd.DataFrame, quantity: str) -> str:
+    """The unit suffix of a quantity's ``<quantity>_rms_<unit>`` column."""
+    for c in table.columns:
+        if c.startswith(f"{quantity}_rms_"):
+            return c.removeprefix(f"{quantity}_rms_")
+    raise ValueError(f"order map table: no '{quantity}_rms_<unit>' column")

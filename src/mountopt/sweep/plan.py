@@ -114,7 +114,7 @@ class SweepPlan:
     def columns(self) -> list[str]:
         """Every column of the table, in order."""
         return ["point", *self.input_columns, *STATUS_COLUMNS,
-                *metric_columns(self.spectra, self.engine.model.lateral)]
+                *metric_columns(self.engine, self.spectra)]
 
     def inputs(self, point: int) -> dict[str, float]:
         """``{engine key: value, "speed_rpm": value}`` of one point."""
@@ -464,12 +464,12 @@ def _nearest_neighbour_path(unit: np.ndarray) -> list[int]:
 # -- metric columns ------------------------------------------------------------------------
 
 
-def metric_columns(spectra: bool = False, lateral: bool = False) -> list[str]:
-    """Names of the metric columns: the registry's metrics of the planar model
-    (``lateral``: with lateral block motion), spectra included if asked for, in the
+def metric_columns(engine: Engine, spectra: bool = False) -> list[str]:
+    """Names of the metric columns of ``engine``'s model: the registry's metrics of its
+    signals (known without building it), spectra included if asked for, in the
     registry's order (:func:`mountopt.metrics.metrics_for`)."""
     from ..metrics import metrics_for
-    from ..model.signals import planar_signals
+    from ..model import engine_signals
 
-    states, outputs, vectors = planar_signals(lateral)
-    return list(metrics_for([*states, *outputs], vectors, spectra=spectra))
+    signals, vectors = engine_signals(engine)
+    return list(metrics_for(signals, vectors, spectra=spectra))

@@ -175,7 +175,7 @@ def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
 
 def _solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
     model, solver = cached_solver(task.engine, task.engine_toml, task.jit)
-    columns = metric_columns(task.spectra, model.lateral)
+    columns = metric_columns(task.engine, task.spectra)
     prev: PeriodicSolution | None = None
     for point, values, rpm in zip(task.points, task.values, task.speeds_rpm, strict=True):
         inputs = dict(zip(task.keys, values, strict=True))

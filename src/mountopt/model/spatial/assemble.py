@@ -47,7 +47,6 @@ class SpatialEngineModel(EngineModel):
     (N m) on the block held still, the crank turning at constant speed.
     """
 
-    held: ca.Function | None = None
     free_loads: ca.Function | None = None
     mount_names: tuple[str, ...] = ()
     cylinder_names: tuple[str, ...] = ()
@@ -157,7 +156,9 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
         state_names=STATE_NAMES, held=held, free_loads=free,
         mount_names=tuple(m.name for m in mts), cylinder_names=tuple(s.name for s in specs),
         signals=states + output_signals, vectors=vectors, static_state=static_state,
-        state_scale=STATE_SCALE.copy())
+        state_scale=STATE_SCALE.copy(),
+        roles={"fore_aft": "block_x_m", "lateral": "block_y_m", "bounce": "block_z_m",
+               "roll": "block_rx_rad", "pitch": "block_ry_rad", "yaw": "block_rz_rad"})
 
 
 def _mechanism(engine: Engine, P: dict, q, qd, qdd) -> tuple:

@@ -73,12 +73,12 @@ def spatial_signals(mounts: list[str], cylinders: list[str]
     for c in cylinders:
         for a in "xyz":
             outputs.append(Signal(f"point_top_{c}_{a}_m", "m", f"cylinder {c} top, {a}",
-                                  "point_motion", f"point_top_{c}_{a}", True, "top"))
+                                  "point_motion", f"point_top_{c}_{a}", True, f"top_{c}"))
     for m in mounts:
         for a in "xyz":
             outputs.append(Signal(f"point_mount_{m}_{a}_m", "m", f"mount {m} point, {a}",
                                   "point_motion", f"point_mount_{m}_{a}", True,
-                                  "mount_point"))
+                                  f"mount_point_{m}"))
     outputs.append(Signal("theta_ddot", "rad/s^2", "crank angular acceleration"))
     for a in ("x", "y", "z", "rx", "ry", "rz"):
         unit = "m/s^2" if len(a) == 1 else "rad/s^2"
