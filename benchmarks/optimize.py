@@ -51,9 +51,9 @@ import pandas as pd
 
 from mountopt.compiled import cache_dir
 from mountopt.engine import load_engine
-from mountopt.metrics import compute_metrics
+from mountopt.metrics import compute_metrics, force_metric_name
 from mountopt.model import build_model
-from mountopt.optimize.problem import FORCE_METRICS, DesignProblem, OptimizationSpec
+from mountopt.optimize.problem import DesignProblem, OptimizationSpec
 from mountopt.periodic import CollocationSolver, OperatingPoint
 from mountopt.periodic.continuation import continuation
 
@@ -131,7 +131,7 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
     hess = st.get("t_wall_nlp_hess_l", float("nan"))
     jac = st.get("t_wall_nlp_jac_g", float("nan"))
     evals = sum(st.get(k, 0.0) for k in st if k.startswith("t_wall_nlp_"))
-    metric = FORCE_METRICS[spec.force_metric]
+    metric = force_metric_name(spec.force_metric)
     row = {
         "case": case, "label": label, "method": "IPOPT",
         "free": ",".join(spec.free), "speeds_rpm": ",".join(f"{v:g}" for v in spec.speeds_rpm),
@@ -202,7 +202,7 @@ def nelder_mead(engine, spec, f_ipopt, row_ipopt):
         solver = CollocationSolver(model)
         op = OperatingPoint.from_rpm(spec.speeds_rpm[0])
         base_sol = solver.solve(op).require_converged()
-        metric = FORCE_METRICS[spec.force_metric]
+        metric = force_metric_name(spec.force_metric)
         base = compute_metrics(base_sol, spectra=False)[metric]
     state = {"warm": base_sol, "n": 0, "failed": 0, "best": np.inf, "hit": None,
              "best_x": None}
@@ -330,7 +330,7 @@ def main(argv=None) -> int:
             lines.append("MISS: (d) IPOPT did not converge on the constraint-free problem; "
                          "no comparison")
         else:
-            metric = FORCE_METRICS[spec.force_metric]
+            metric = force_metric_name(spec.force_metric)
             f_check = result.metrics_optimum[0][metric] / result.metrics_baseline[0][metric]
             print(f"  objective check: IPOPT {run['f']:.8g}, re-solved "
                   f"{f_check:.8g} (relative difference {abs(f_check / run['f'] - 1):.1e})")

@@ -64,7 +64,11 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     if points < len(objectives):
         raise MountoptInputError(f"--points {points}: must be >= {len(objectives)} (one point per "
                          "single-objective optimum at least)")
-    names = [objective_metric(o, spec.force_metric) for o in objectives]
+    from .metrics import metrics_for
+    from .model import engine_signals
+
+    available = metrics_for(*engine_signals(engine))
+    names = [objective_metric(o, spec.force_metric, available) for o in objectives]
     if len(set(names)) != len(names):
         raise MountoptInputError(f"--objectives {','.join(objectives)}: name the same metric twice")
     recorder = _open_recorder(out, engine, names, spec, points, n_intervals, retry_failed)

@@ -346,7 +346,7 @@ def _show(value: Any) -> str:
 def optimization_options(f: Callable) -> Callable:
     """The options ``optimize`` and ``pareto`` share, with the engine options; their
     defaults are :class:`~mountopt.optimize.OptimizationSpec`'s (not restated)."""
-    from ..optimize.problem import FORCE_METRICS
+    from ..metrics import FORCE_METRICS
 
     d = _spec_default
     opts = [
@@ -546,7 +546,7 @@ def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
     values["jit"] = values["jit"] == "on" or (values["jit"] == "auto" and n_runs > 1)
     spec = OptimizationSpec(**values, **extra)
     with input_errors():  # pure checks of the library, no solve
-        objective_terms(spec)
+        objective_terms(spec, engine_metrics(engine))
         resolve_free(spec.free_names, engine, spec.bounds)
     return spec
 

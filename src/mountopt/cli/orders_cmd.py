@@ -71,9 +71,8 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
     if quantity not in quantities(signals):
         hint = (" (with --set model.lateral=true)" if quantity in LATERAL_QUANTITIES
                 and engine.model.dof == "planar" else "")
-        raise MountoptInputError(f"--quantity = {quantity}: not an order-map quantity of "
-                                 f"this engine{hint}; allowed: "
-                                 + ", ".join(quantities(signals)))
+        raise MountoptInputError(f"--quantity = {quantity}: one of "
+                                 + ", ".join(quantities(signals)) + hint)
     warn_outside_traces(engine, speeds)
     options = {k: v for k, v in (("n_intervals", intervals), ("degree", degree))
                if v is not None}

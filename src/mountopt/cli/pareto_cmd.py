@@ -83,7 +83,7 @@ def check_objectives(text: str, points: int, force_metric: str, allowed: list[st
     for name in names:
         if name not in OBJECTIVE_NAMES:
             check_metric(name, allowed + list(OBJECTIVE_NAMES), "--objectives", text)
-    metrics = [objective_metric(n, force_metric) for n in names]
+    metrics = [objective_metric(n, force_metric, allowed) for n in names]
     if len(set(metrics)) != len(metrics):
         raise MountoptInputError(f"--objectives {text}: names the same metric twice; give "
                                  "two or three different metrics")

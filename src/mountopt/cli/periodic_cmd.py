@@ -10,7 +10,7 @@ import pandas as pd
 
 from ..api import make_solver
 from ..errors import MountoptInputError
-from ..metrics import compute_metrics
+from ..metrics import compute_metrics, model_metrics
 from ..model import build_model
 from ..periodic import METHODS, OperatingPoint
 from ..periodic.continuation import continuation
@@ -61,13 +61,32 @@ COMPACT = {"load_torque_Nm", "speed_fluctuation", "roll_mean_rad", "roll_amplitu
            "transmitted_force_amplitude_N", "transmitted_force_rms_N"}
 
 
-def format_metrics(metrics: dict) -> str:
-    """A readable two-column table of the main metrics."""
-    width = max(len(label) for _, label, _, _ in SUMMARY)
-    lines = []
-    for key, label, scale, unit in SUMMARY:
-        if key not in metrics:
+def summary_rows(metrics: dict, available: dict | None = None
+                 ) -> list[tuple[str, str, float, str]]:
+    """The readable table's rows for these metrics: :data:`SUMMARY`'s that exist, then
+    a spatial model's vector amplitudes (each mount's force, the transmitted force and
+    moment) and block-motion amplitudes, labelled from the metric registry
+    (``available``: the model's metrics)."""
+    rows = [r for r in SUMMARY if r[0] in metrics]
+    have = {r[0] for r in rows}
+    for k, metric in (available or {}).items():
+        if k in have or k not in metrics:
             continue
+        vector = type(metric.reduction).__name__ == "VectorAmplitude"
+        motion = k.startswith("block_") and type(metric.reduction).__name__ == "Amplitude"
+        if vector or motion:
+            unit = {"m": "mm", "rad": "mrad"}.get(metric.unit, metric.unit)
+            scale = 1e3 if unit in ("mm", "mrad") else 1
+            rows.append((k, metric.label, scale, unit))
+    return rows
+
+
+def format_metrics(metrics: dict, available: dict | None = None) -> str:
+    """A readable two-column table of the main metrics."""
+    rows = summary_rows(metrics, available)
+    width = max(len(label) for _, label, _, _ in rows)
+    lines = []
+    for key, label, scale, unit in rows:
         lines.append(f"{label:<{width}}  {metrics[key] * scale:12.5g} {unit}")
     return "\n".join(lines)
 
@@ -136,7 +155,7 @@ def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_js
         else:
             click.echo(f"periodic steady state ({method}, {sol.iterations} Newton "
                        f"iterations, {sol.solve_time * 1e3:.0f} ms)")
-            click.echo(format_metrics(m))
+            click.echo(format_metrics(m, model_metrics(solver.model, spectra=False)))
     else:
         if as_json:
             echo_json({"points": [_jsonable(m) for m in metrics]})

@@ -17,6 +17,7 @@ from .registry import (
     ORDERS,
     Metric,
     family,
+    force_metric_name,
     lookup,
     metrics_for,
     model_metrics,
@@ -26,6 +27,7 @@ from .registry import (
 )
 
 __all__ = ["FORCE_METRICS", "MAX_ORDER", "OBJECTIVE_ALIASES", "ORDERS", "STATUS_FIELDS",
-           "Metric", "NumericCycle", "amplitude", "compute_metrics", "family", "lookup",
+           "Metric", "NumericCycle", "amplitude", "compute_metrics", "family",
+           "force_metric_name", "lookup",
            "metrics_for", "model_metrics", "objective_metric", "order_spectrum", "register",
            "unregister"]

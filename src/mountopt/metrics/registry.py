@@ -271,28 +271,44 @@ def _spectra(signals: list[Signal], vectors: list[Vector]) -> list[Metric]:
 
 
 # -- aliases: the names the CLI offers for common metrics -------------------------------
-#: ``--force-metric`` choices -> metric of the transmitted force.
+#: ``--force-metric`` choices -> the transmitted-force metric: the first of the
+#: candidates the model has (the planar model's vertical F_A + F_B; a spatial model's
+#: transmitted force vector).
 FORCE_METRICS = {
-    "amplitude": "transmitted_force_amplitude_N",
-    "rms": "transmitted_force_rms_N",
-    "peak": "transmitted_force_peak_N",
-    "max-mount": "max_mount_force_amplitude_N",
+    "amplitude": ("transmitted_force_amplitude_N", "transmitted_force_vector_amplitude_N"),
+    "rms": ("transmitted_force_rms_N", "transmitted_force_vector_rms_N"),
+    "peak": ("transmitted_force_peak_N", "transmitted_force_z_peak_N"),
+    "max-mount": ("max_mount_force_amplitude_N",),
 }
 #: Objective names of ``optimize --weights`` and ``pareto --objectives`` (``mount-force``
-#: is the ``--force-metric`` choice).
+#: is the ``--force-metric`` choice); candidates as for :data:`FORCE_METRICS`.
 OBJECTIVE_ALIASES = {
-    "block-amplitude": "top_displacement_amplitude_m",
-    "speed-fluctuation": "speed_fluctuation",
-    "static-roll": "static_roll_rad",
+    "block-amplitude": ("top_displacement_amplitude_m",),
+    "speed-fluctuation": ("speed_fluctuation",),
+    "static-roll": ("static_roll_rad", "static_block_rx_rad"),
 }
 
 
-def objective_metric(name: str, force_metric: str = "amplitude") -> str:
-    """Metric name of an objective alias (``mount-force``, ``block-amplitude``, ...)
-    or of a metric name itself."""
+def _first(candidates: tuple[str, ...], available) -> str:
+    if available is None:
+        return candidates[0]
+    return next((c for c in candidates if c in available), candidates[0])
+
+
+def force_metric_name(force_metric: str = "amplitude", available=None) -> str:
+    """The metric of ``--force-metric`` for a model with these metric names."""
     if force_metric not in FORCE_METRICS:
         raise MountoptInputError(f"--force-metric {force_metric}: must be one of "
                                  + ", ".join(FORCE_METRICS))
+    return _first(FORCE_METRICS[force_metric], available)
+
+
+def objective_metric(name: str, force_metric: str = "amplitude", available=None) -> str:
+    """Metric name of an objective alias (``mount-force``, ``block-amplitude``, ...)
+    or of a metric name itself; ``available`` (metric names of the model) picks among
+    an alias's candidates."""
     if name == "mount-force":
-        return FORCE_METRICS[force_metric]
-    return OBJECTIVE_ALIASES.get(name, name)
+        return force_metric_name(force_metric, available)
+    if name in OBJECTIVE_ALIASES:
+        return _first(OBJECTIVE_ALIASES[name], available)
+    return name

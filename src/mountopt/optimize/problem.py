@@ -26,7 +26,14 @@ import numpy as np
 
 from ..engine import Engine
 from ..errors import MountoptInputError
-from ..metrics import FORCE_METRICS, Metric, compute_metrics, lookup, model_metrics
+from ..metrics import (
+    Metric,
+    compute_metrics,
+    force_metric_name,
+    lookup,
+    model_metrics,
+    objective_metric,
+)
 from ..metrics.reductions import RMS, Order, VectorRMS
 from ..model import build_model
 from ..model.excitation import lowest_excitation_order
@@ -42,8 +49,8 @@ DEFAULT_FREE = {"min-speed-fluctuation": ["flywheel"]}
 DEFAULT_FREE_OTHER = ["k", "c"]
 #: Default fluctuation limit relative to the baseline's own value.
 BASELINE_MARGIN = 1.001
-WEIGHT_TERMS = {"force": None, "block": "top_displacement_amplitude_m",
-                "fluctuation": "speed_fluctuation"}
+WEIGHT_TERMS = {"force": None, "block": "block-amplitude",
+                "fluctuation": "speed-fluctuation"}
 
 
 @dataclass
@@ -219,16 +226,16 @@ class OptimizationResult:
         }
 
 
-def objective_terms(spec: OptimizationSpec) -> list[tuple[str, float]]:
-    """(metric, weight) terms of the target; weights apply to baseline-normalised values."""
-    if spec.force_metric not in FORCE_METRICS:
-        raise MountoptInputError(f"--force-metric {spec.force_metric}: must be one of "
-                                 + ", ".join(FORCE_METRICS))
-    force = FORCE_METRICS[spec.force_metric]
+def objective_terms(spec: OptimizationSpec, available=None) -> list[tuple[str, float]]:
+    """(metric, weight) terms of the target; weights apply to baseline-normalised values.
+
+    ``available``: the model's metric names (picks the force metric of a spatial model).
+    """
+    force = force_metric_name(spec.force_metric, available)
     if spec.target == "min-mount-force":
         return [(force, 1.0)]
     if spec.target == "min-block-amplitude":
-        return [("top_displacement_amplitude_m", 1.0)]
+        return [(objective_metric("block-amplitude", available=available), 1.0)]
     if spec.target == "min-speed-fluctuation":
         return [("speed_fluctuation", 1.0)]
     if spec.target == "weighted":
@@ -240,7 +247,9 @@ def objective_terms(spec: OptimizationSpec) -> list[tuple[str, float]]:
                                          + ", ".join(WEIGHT_TERMS))
             if not (math.isfinite(w) and w >= 0):
                 raise MountoptInputError(f"--weights {name}={w}: must be a finite number >= 0")
-            terms.append((WEIGHT_TERMS[name] or force, float(w)))
+            term = WEIGHT_TERMS[name]
+            terms.append((objective_metric(term, available=available) if term else force,
+                          float(w)))
         if not any(w > 0 for _, w in terms):
             raise MountoptInputError("--weights: at least one weight must be > 0")
         return terms
@@ -280,7 +289,6 @@ class DesignProblem:
         _check_spec(spec)
         self.t_start = _time.perf_counter()
         self.spec = spec
-        self.terms = objective_terms(spec)
         self.variables, engine = resolve_free(spec.free_names, engine, spec.bounds)
         self.engine = engine
         self.model = model = build_model(engine)
@@ -294,6 +302,7 @@ class DesignProblem:
                 f"baseline design: periodic solve at {bad[0].operating_point.label()} did "
                 f"not converge ({bad[0].message})")
         self.available = model_metrics(model)
+        self.terms = objective_terms(spec, self.available)
         self.objective = [(lookup(n, self.available, "--target"), w) for n, w in self.terms]
         self.user_metrics = [lookup(n, self.available, "--constraint")
                              for n, _, _ in spec.constraints]
