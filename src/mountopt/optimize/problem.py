@@ -378,6 +378,7 @@ class DesignProblem:
             opts.update(self._structured(x, nlp, blocks, n_res))
         self.nlpsol = ca.nlpsol("design", "ipopt", nlp, opts)
         self.objective_fn = ca.Function("objective", [x, self.eps], [objective])
+        self.constraint_fn = ca.Function("constraints", [x, self.eps], [nlp["g"]])
         self.base_objective = float(self.objective_fn(self.x0, self.constraint_values))
 
     # -- objective and constraint families --------------------------------------------
@@ -579,13 +580,26 @@ class DesignProblem:
 
     def report(self, run: RunResult) -> list[dict]:
         """Each reported constraint's scaled value at a run (<= 0 satisfied)."""
+        return self._report(run.g, run.constraint_values)
+
+    def _report(self, g: np.ndarray, values: np.ndarray) -> list[dict]:
         out = []
         for c, row in self._report_rows:
-            val = float(run.g[self.n_eq + row])
-            out.append({"constraint": c.describe(run.constraint_values),
+            val = float(g[self.n_eq + row])
+            out.append({"constraint": c.describe(values),
                         "family": c.family, "scaled_value": val,
                         "active": bool(abs(val) < 1e-5), "satisfied": bool(val <= 1e-6)})
         return out
+
+    def violations(self, x: np.ndarray | None = None, values: np.ndarray | None = None
+                   ) -> list[dict]:
+        """The reported constraints violated at ``x`` (default the baseline), worst
+        first: what makes a request infeasible."""
+        x = self.x0 if x is None else x
+        values = self.constraint_values if values is None else values
+        g = np.array(self.constraint_fn(x, values)).ravel()
+        bad = [r for r in self._report(g, values) if not r["satisfied"]]
+        return sorted(bad, key=lambda r: -r["scaled_value"])
 
     def result(self, best: RunResult, runs: list[RunResult] | None = None
                ) -> OptimizationResult:
@@ -594,6 +608,11 @@ class DesignProblem:
         design = self.design_of(best)
         message = "optimal" if best.success else f"IPOPT: {best.status}"
         if not best.success:
+            bad = self.violations(best.x, best.constraint_values)
+            if bad:
+                message += ("; not met at the last iterate: "
+                            + "; ".join(r["constraint"] for r in bad[:3])
+                            + (f" (and {len(bad) - 3} more)" if len(bad) > 3 else ""))
             message += self._sensitivity_note()
         result = OptimizationResult(
             converged=bool(best.success), status=best.status, message=message,
