@@ -11,6 +11,11 @@ Function), later runs only the code generation and the load (milliseconds).
 Compiled code evaluates the same operations as CasADi's virtual machine; results agree
 to rounding (the C compiler may contract or reorder floating-point operations at -O1
 only where IEEE semantics allow, so in practice bit for bit or within a few ulps).
+
+:class:`Bound` evaluates a Function (compiled or not) in place on numpy arrays through
+CasADi's buffer interface: no conversion of inputs or outputs (converting a
+1800-entry vector to a ``DM`` and back costs ~0.3 ms, more than the compiled
+collocation residual itself), about 10 us per call.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from .jitcache import cache_dir
 
@@ -32,8 +38,6 @@ FLAGS = ("-O1", "-fPIC", "-shared")
 
 class CompileError(RuntimeError):
     """No compiler, or the compiler failed (the caller falls back to interpreted code)."""
-
-
 
 
 def find_compiler() -> str | None:
@@ -66,6 +70,18 @@ def _compile(code: str, lib: Path, cc: str) -> None:
         os.replace(out, lib)  # atomic: concurrent runs never load a partial library
 
 
+def maybe_compiled(functions: list[ca.Function], jit: bool
+                   ) -> tuple[list[ca.Function], str | None]:
+    """``functions`` compiled if ``jit`` (else as given) and a notice why not, if the
+    compile failed (the interpreted Functions are then returned)."""
+    if not jit:
+        return functions, None
+    try:
+        return compile_functions(functions)[0], None
+    except CompileError as err:
+        return functions, str(err)
+
+
 def compile_functions(functions: list[ca.Function]) -> tuple[list[ca.Function], int]:
     """The Functions as compiled externals (same names and signatures) and how many of
     them had to be compiled now (0: all from the cache). Raises :class:`CompileError`.
@@ -90,3 +106,39 @@ def compile_functions(functions: list[ca.Function]) -> tuple[list[ca.Function], 
         except RuntimeError as err:
             raise CompileError(f"cannot load {lib}: {err}") from None
     return out, len(todo)
+
+
+class Bound:
+    """A Function evaluated in place: inputs and outputs are numpy arrays bound once.
+
+    ``Bound(fn)`` allocates one float array per output (``out[i]``, the output's
+    nonzeros, column-major); :meth:`bind` attaches an input array (kept referenced:
+    write into it in place, e.g. ``b.arg[0][:] = w``); calling evaluates and returns
+    ``out``. The arrays are reused by every call: copy what must outlive the next one.
+    """
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self._buf, self._call = fn.buffer()
+        self.arg: list[np.ndarray | None] = [None] * fn.n_in()
+        self.out = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        for i, o in enumerate(self.out):
+            self._buf.set_res(i, memoryview(o))
+
+    def bind(self, i: int, array: np.ndarray) -> np.ndarray:
+        """Attach ``array`` (float64, C-contiguous, ``nnz_in(i)`` entries) as input i."""
+        if not (isinstance(array, np.ndarray) and array.dtype == np.float64
+                and array.flags.c_contiguous and array.size == self.fn.nnz_in(i)):
+            raise ValueError(f"bug: input {i} of {self.fn.name()}: needs a C-contiguous "
+                             f"float64 array of {self.fn.nnz_in(i)} entries")
+        self.arg[i] = array
+        self._buf.set_arg(i, memoryview(array.reshape(-1)))
+        return array
+
+    def __call__(self) -> list[np.ndarray]:
+        if any(a is None for a in self.arg):
+            raise RuntimeError(f"bug: {self.fn.name()} called with unbound inputs")
+        self._call()
+        if self._buf.ret():
+            raise RuntimeError(f"{self.fn.name()}: evaluation failed")
+        return self.out

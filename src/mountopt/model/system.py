@@ -9,16 +9,13 @@ order.
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
+from ..compiled import find_compiler
 from ..engine import Engine
-from ..jitcache import jit_compiler
 from . import consistent, paper
 from .cylinders import cylinders
 from .modal import static_deflection
@@ -96,6 +93,9 @@ class EngineModel:
     vectors: list[Vector] = field(default_factory=list)
     static_state: ca.Function | None = None
     state_scale: np.ndarray | None = None
+    #: Solvers compile the small Functions they evaluate (per collocation point, per
+    #: output sample) to C (``build_model(engine, jit=True)``, :mod:`mountopt.compiled`).
+    jit: bool = False
 
     @property
     def state_columns(self) -> list[str]:
@@ -152,25 +152,20 @@ class EngineModel:
 def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     """Build the CasADi model of ``engine`` (formulation from ``model.formulation``).
 
-    ``jit=True`` compiles the dynamics (and the derivatives solvers ask for) to machine
-    code with the system C compiler: about ten times faster evaluation for a compile of
-    5-15 s the first time; the objects are cached on disk (:mod:`mountopt.jitcache`),
-    so later builds of the same model cost about a second.
+    ``jit=True`` marks the model for compiled evaluation: the solvers built on it
+    compile the small Functions they evaluate (the collocation residual and Jacobian
+    blocks of one point mapped over the mesh, the outputs of one sample mapped over the
+    samples) to C with the system compiler, about 1 s on a first run on 2 cores,
+    cached on disk by content (:mod:`mountopt.compiled`), later runs milliseconds. The
+    model's own Functions stay interpreted (an SX Function called on symbols is
+    inlined, so nothing evaluates them numerically in a solve).
     """
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if jit and cc is None:
-        raise ValueError("jit = True: needs a C compiler (gcc or cc) on PATH; none found")
+    if jit and find_compiler() is None:
+        raise ValueError("jit = True: needs a C compiler ($CC, gcc, cc or clang) on PATH; "
+                         "none found")
     # Common-subexpression elimination: the side-force loop repeats the kinematics, and
     # CSE shrinks the dynamics 2-4x (2443 -> 1134 instructions, paper formulation).
     fopts: dict = {"cse": True}
-    if jit:
-        # Compiler files go to a private temporary folder, not the working directory.
-        tmp = tempfile.mkdtemp(prefix="mountopt-jit-")
-        # The compiler runs through mountopt.jitcache: objects are kept on disk keyed
-        # by their source, so only the first build of a model pays the compiler.
-        fopts.update({"jit": True, "compiler": "shell", "jit_temp_suffix": True,
-                      "jit_options": {"flags": ["-O1"], "directory": tmp + os.sep,
-                                      "compiler": jit_compiler(cc)}})
     keys = parameter_keys(engine)
     lateral = engine.model.lateral
     names = LATERAL_STATE_NAMES if lateral else STATE_NAMES
@@ -250,7 +245,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
                        output_names=list(out), state_names=names,
                        signals=[*state_signals, *output_signals], vectors=vectors,
                        static_state=_planar_static(keys, n_q),
-                       state_scale=_planar_scale(lateral))
+                       state_scale=_planar_scale(lateral), jit=bool(jit))
 
 
 def _planar_static(keys: list[str], n_q: int) -> ca.Function:

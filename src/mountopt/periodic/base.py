@@ -35,15 +35,18 @@ message).
 from __future__ import annotations
 
 import numpy as np
-import pandas as pd
 
+from ..errors import MountoptInputError
 from ..model import EngineModel
+from .outputs import OutputEvaluator
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
 #: Typical cycle time (s) used to scale the time unknowns (3000 r/min).
 TIME_SCALE = 0.04
 #: Crank speed (rad/s) assumed by the initial guess of a load-given solve.
 GUESS_SPEED = 300.0
+#: Equally spaced crank angles over the cycle at which the load guess averages.
+GUESS_SAMPLES = 720
 
 #: Why a periodic solve ended: status -> message template (filled from ``details``).
 MESSAGES = {
@@ -77,7 +80,10 @@ class PeriodicSolver:
             raise TypeError("model lacks signals/state_scale/static_state (the model "
                             "contract, mountopt.model.EngineModel)")
         self.model = model
-        self._outputs_maps: dict[int, object] = {}
+        #: Compile the per-point and output Functions (:mod:`mountopt.compiled`):
+        #: ``model.jit`` unless a method's ``jit`` option says otherwise.
+        self.jit = bool(getattr(model, "jit", False))
+        self._outputs: OutputEvaluator | None = None
 
     # -- layout shared by the crank-angle formulations ---------------------------------
     @property
@@ -112,15 +118,11 @@ class PeriodicSolver:
     def load_guess(self, p: np.ndarray, omega: float) -> float:
         """Mean gas torque minus mean friction torque at constant speed ``omega`` (N m),
         with the block at rest: the load that holds that speed, to first order."""
-        th = np.linspace(0, CYCLE, 721)[:-1]
-        X = np.zeros((self.model.n_x, th.size))
-        X[0], X[self.model.n_q] = th, omega
-        nu = self.model.outputs.size1_in(2)
-        Y = np.array(self.model.outputs.map(th.size)(X, p, np.zeros((nu, th.size))))
-        names = self.model.output_names
-        gas = Y[names.index("gas_torque_Nm")].mean()
-        friction = Y[names.index("friction_power_W")].mean() / omega
-        return float(gas - friction)
+        th = np.linspace(0, CYCLE, GUESS_SAMPLES + 1)[:-1]
+        X = np.zeros((th.size, self.model.n_x))
+        X[:, 0], X[:, self.model.n_q] = th, omega
+        Y = self.output_evaluator(("gas_torque_Nm", "friction_power_W"), X, p, 0.0)
+        return float(Y[:, 0].mean() - Y[:, 1].mean() / omega)
 
     def guess(self, op: OperatingPoint, p: np.ndarray) -> tuple[np.ndarray, float, float]:
         """``(z0, load, omega)``: z at theta = 0 (block at its static position under the
@@ -135,30 +137,35 @@ class PeriodicSolver:
         return z, float(load), float(omega)
 
     # -- packaging ----------------------------------------------------------------------
-    def outputs_at(self, states: np.ndarray, p: np.ndarray, load: float) -> np.ndarray:
-        """Model outputs (n, n_outputs) at sample states (n, n_x) under ``load``."""
-        n = states.shape[0]
-        fmap = self._outputs_maps.get(n)
-        if fmap is None:
-            fmap = self._outputs_maps[n] = self.model.outputs.map(n)
-        nu = self.model.outputs.size1_in(2)
-        U = np.zeros((nu, n))
-        U[0] = load
-        return np.array(fmap(states.T, p, U)).T
+    @property
+    def output_evaluator(self) -> OutputEvaluator:
+        """Evaluates model outputs at sample states (:mod:`.outputs`), compiled when the
+        solver's JIT is on."""
+        if self._outputs is None:
+            self._outputs = OutputEvaluator(self.model, self.jit)
+        return self._outputs
+
+    def outputs_at(self, states: np.ndarray, p: np.ndarray, load: float,
+                   names: list[str] | None = None) -> np.ndarray:
+        """Model outputs (n, len(names)) at sample states (n, n_x) under ``load``
+        (default: every output, in ``model.output_names`` order)."""
+        return self.output_evaluator(tuple(names or self.model.output_names), states, p,
+                                     load)
 
     def package(self, op: OperatingPoint, p: np.ndarray, *, status: str, details: dict,
                 theta: np.ndarray, weights: np.ndarray, states: np.ndarray,
                 time: np.ndarray, period: float, load: float, raw: np.ndarray | None,
                 iterations: int, residual: float, elapsed: float,
-                node_speeds: np.ndarray | None = None) -> PeriodicSolution:
+                node_speeds: np.ndarray | None = None,
+                outputs: list[str] | None = None) -> PeriodicSolution:
         """A :class:`PeriodicSolution` from a method's result, with the checks that make
         ``converged`` honest: the crank speed positive at every node (``node_speeds``)
-        and sample, every state, time and output finite."""
+        and sample, every state and the time finite. The outputs are evaluated on first
+        use (``outputs``: the names evaluated together then; default all), and a
+        non-finite one turns the solution to not converged then (:class:`PeriodicSolution`)."""
         with np.errstate(all="ignore"):
             finite = bool(np.all(np.isfinite(states)) and np.all(np.isfinite(time))
                           and np.isfinite(period) and np.isfinite(load))
-            outs = (self.outputs_at(states, p, load) if finite else
-                    np.full((len(theta), len(self.model.output_names)), np.nan))
         if status == "converged":
             speeds = states[:, self.model.n_q]
             if node_speeds is not None:
@@ -167,16 +174,27 @@ class PeriodicSolver:
                 status, details = "non_finite", {"detail": "states or time"}
             elif np.min(speeds) <= 0:
                 status, details = "reversed", {"omega_min": float(np.min(speeds))}
-            elif not np.all(np.isfinite(outs)):
-                bad = [n for n, col in zip(self.model.output_names, outs.T, strict=True)
-                       if not np.all(np.isfinite(col))]
-                status, details = "non_finite", {"detail": "outputs " + ", ".join(bad[:3])}
+        evaluator = None
+        if finite:
+            evaluate, lazy_states, lazy_p, lazy_load = self.outputs_at, states, p, load
+
+            def evaluator(names: list[str]) -> np.ndarray:
+                return evaluate(lazy_states, lazy_p, lazy_load, names)
+
+        names = list(self.model.output_names)
+        request = None
+        if outputs is not None:
+            unknown = [n for n in outputs if n not in names]
+            if unknown:
+                raise MountoptInputError(f"outputs = {unknown[0]!r}: not an output; "
+                                         "outputs: " + ", ".join(names))
+            request = tuple(outputs)
         return PeriodicSolution(
             converged=status == "converged", status=status,
             message=status_message(status, **details), method=self.method,
             operating_point=op, theta=theta, weights=weights, states=states,
-            outputs=pd.DataFrame(outs, columns=self.model.output_names), time=time,
-            period=float(period), load_torque=float(load), params=p,
+            time=time, period=float(period), load_torque=float(load), params=p,
             iterations=int(iterations), residual=float(residual), solve_time=elapsed,
             raw=raw, settings=self.settings, signals=self.model.signals,
-            vectors=self.model.vectors, static_state=self.model.static_state)
+            vectors=self.model.vectors, static_state=self.model.static_state,
+            output_names=names, output_evaluator=evaluator, output_request=request)

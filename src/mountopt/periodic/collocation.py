@@ -16,23 +16,35 @@ The equations have a public structure (:meth:`CollocationSolver.point_residual`,
 an affine part (collocation differences, continuity, periodicity, the time
 conditions) plus, at each collocation point i, the scaled dynamics
 ``phi = -h [xdot(x_i, p, u)[1:]; 1] / (omega_i s)``, which depends on that point's
-unknowns only (and the load); E_i places its rows. Newton's method (CasADi
-rootfinder, sparse LU) solves R = 0; the design NLP differentiates it point by point
+unknowns only (and the load); E_i places its rows. Newton's method solves R = 0
+(:mod:`.newton`: simplified Newton while it contracts) with the Jacobian from the
+per-point blocks of :mod:`.pointwise` (one small Function of a point mapped over the
+mesh, compiled when JIT is on) and the structured factorisation of :mod:`.linalg`
+(interval condensing, then a folded banded LU with a border); the design NLP
+differentiates R through the same per-point blocks
 (:mod:`mountopt.optimize.structured`). Built once per model and mesh, reused for any
-parameter values and warm starts.
+parameter values and warm starts; CasADi's generic rootfinder on the whole residual
+(:meth:`CollocationSolver.mode`) remains for implicit differentiation through a solve
+(:mod:`mountopt.optimize.sensitivity`).
 """
 
 from __future__ import annotations
 
 import time as _time
+import weakref
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
+import scipy.sparse as sps
 
+from ..compiled import Bound, maybe_compiled
 from ..errors import MountoptInputError
 from ..model import EngineModel
 from .base import PeriodicSolver
+from .linalg import Blocks, Factorisation, StructuredSolver
+from .newton import newton
+from .pointwise import point_derivatives, scatter
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_INTERVALS = 60
@@ -120,6 +132,10 @@ class CollocationSolver(PeriodicSolver):
         at the interval's nodes (start and collocation points). Max/min metrics are
         taken over these points and means integrated with their Gauss weights, here
         and in the optimiser alike.
+    jit
+        Compile the per-point residual and Jacobian (mapped over the mesh) and the
+        outputs to C (:mod:`mountopt.compiled`, cached on disk); default
+        ``model.jit``. The results agree with the interpreted ones to rounding.
     """
 
     method = "collocation"
@@ -127,7 +143,8 @@ class CollocationSolver(PeriodicSolver):
     def __init__(self, model: EngineModel, n_intervals: int = DEFAULT_INTERVALS,
                  degree: int = DEFAULT_DEGREE, scheme: str = DEFAULT_SCHEME,
                  tol: float = 1e-10, max_iter: int = 50,
-                 samples_per_interval: int = DEFAULT_SAMPLES_PER_INTERVAL):
+                 samples_per_interval: int = DEFAULT_SAMPLES_PER_INTERVAL,
+                 jit: bool | None = None):
         if not (isinstance(n_intervals, int | np.integer) and n_intervals >= 4):
             raise MountoptInputError(f"n_intervals = {n_intervals}: an integer >= 4")
         if not (isinstance(degree, int | np.integer) and 1 <= degree <= 9):
@@ -142,7 +159,11 @@ class CollocationSolver(PeriodicSolver):
             raise MountoptInputError(f"tol = {tol}: a finite number > 0")
         if not (isinstance(max_iter, int | np.integer) and max_iter >= 1):
             raise MountoptInputError(f"max_iter = {max_iter}: an integer >= 1")
+        if jit is not None and not isinstance(jit, bool):
+            raise MountoptInputError(f"jit = {jit!r}: True, False or None (the model's)")
         super().__init__(model)
+        if jit is not None:
+            self.jit = jit
         self.N, self.d, self.scheme = int(n_intervals), int(degree), scheme
         self.tol, self.max_iter = float(tol), int(max_iter)
         self.samples_per_interval = int(samples_per_interval)
@@ -158,14 +179,13 @@ class CollocationSolver(PeriodicSolver):
         self.theta_nodes, self.col_idx = theta_nodes, col_idx
         self.n_w = self.layout.n_w
         self.residual_scale = self.z_scale / RESIDUAL_SCALE
-        self._point_residual = self._build_point_residual()
+        self._point_residual, self._point = self._build_point_functions()
         self._affine = {mode: self._build_affine(mode) for mode in ("speed", "load")}
         self._w = ca.MX.sym("w", self.n_w)
         self._p = ca.MX.sym("p", len(model.p0))
         self._target = ca.MX.sym("target")  # speed mode: cycle time T; load mode: M_Q
-        self._g = {mode: self.residual_expression(mode, self._w, self._p, self._target)
-                   for mode in ("speed", "load")}
         self._modes: dict[str, tuple[ca.Function, ca.Function]] = {}
+        self._residuals: dict[str, ca.Function] = {}
         self._build_sampling()
         Z = ca.reshape(self._w[:-1], nz, self.layout.n_nodes)
         # Node states as functions of the unknowns (for NLPs using this transcription).
@@ -173,6 +193,15 @@ class CollocationSolver(PeriodicSolver):
             "nodes", [self._w], [ca.vertcat(ca.DM(theta_nodes).T, Z[:self.time_row, :]),
                                  Z[self.time_row, :], self._w[-1]],
             ["w"], ["x", "t", "last"])
+        self.structured = StructuredSolver(N, d, nz, self.time_row)
+        self._newton: dict[str, _NewtonSystem] = {}
+        self._jac: Bound | None = None
+        self.jit_notice: str | None = None
+        #: The factorisation of the last converged solve, with that solution (a warm
+        #: start from it begins with this Jacobian: simplified Newton across solves).
+        self._reuse: tuple[weakref.ref, str, Factorisation] | None = None
+        #: Work counts and times of the last solve (benchmarks/periodic.py).
+        self.last_stats: dict = {}
 
     @property
     def settings(self) -> dict:
@@ -180,7 +209,7 @@ class CollocationSolver(PeriodicSolver):
                 "tol": self.tol, "samples_per_interval": self.samples_per_interval}
 
     # -- the equations: public structure ----------------------------------------------
-    def _build_point_residual(self) -> ca.Function:
+    def _build_point_functions(self):
         model, nz = self.model, self.nz
         z = ca.SX.sym("z", nz)
         theta = ca.SX.sym("theta")
@@ -192,8 +221,10 @@ class CollocationSolver(PeriodicSolver):
         # Time is the last row of z (dt/dtheta = 1/omega): keeps the Jacobian banded.
         coef = ca.DM(self.h / self.residual_scale)
         phi = -coef * ca.vertcat(xdot[1:], 1) / z[self.speed_row]
-        return ca.Function("point_residual", [z, theta, load, p], [phi],
-                           ["z", "theta", "load", "p"], ["phi"], {"cse": True})
+        args, names = [z, theta, load, p], ["z", "theta", "load", "p"]
+        f = ca.Function("point_residual", args, [phi], names, ["phi"], {"cse": True})
+        # Newton's per-point blocks: d phi / d (z, load).
+        return f, point_derivatives(phi, ca.vertcat(z, load), args, names, "colloc")
 
     def point_residual(self) -> ca.Function:
         """``phi(z, theta, load, p)``: the nonlinear rows of one collocation point.
@@ -241,16 +272,21 @@ class CollocationSolver(PeriodicSolver):
         ``A w + c target`` in ``mode`` ("speed": target = T; "load": target = M_Q)."""
         return self._affine[mode]
 
+    def _point_args(self, w, load, p):
+        """(Z at the points (nz x n), theta (1 x n), load, p) for a mapped point Function."""
+        lay = self.layout
+        Zc = ca.reshape(w[lay.point_unknowns().ravel().tolist()], self.nz, lay.n_points)
+        theta_c = ca.DM(self.theta_nodes[self.col_idx]).T
+        return Zc, theta_c, load, p
+
     def residual_expression(self, mode: str, w, p, target):
         """The residual ``R(w; p, target)`` as an expression of the given symbols."""
         A, c = self._affine[mode]
-        lay = self.layout
-        Zc = ca.reshape(w[lay.point_unknowns().ravel().tolist()], self.nz, lay.n_points)
+        n = self.layout.n_points
         load = w[-1] if mode == "speed" else target
-        n = lay.n_points
-        fmap = self._point_residual.map(n, "serial")
-        theta_c = ca.DM(self.theta_nodes[self.col_idx]).T
-        phi = fmap(Zc, theta_c, ca.repmat(load, 1, n), ca.repmat(p, 1, n))
+        # load and p are the same at every point: not repeated (map's reduce_in).
+        fmap = self._point_residual.map("point_residual_map", "serial", n, [2, 3], [])
+        phi = fmap(*self._point_args(w, load, p))
         rows = ca.vertcat(ca.vec(phi), ca.DM.zeros(self.n_w - n * self.nz, 1))
         return ca.mtimes(A, w) + c * target + rows
 
@@ -259,19 +295,66 @@ class CollocationSolver(PeriodicSolver):
 
         ``target`` is the cycle time T (speed mode) or the load torque (load mode).
         """
-        return self.mode(mode)[1]
+        if mode not in self._residuals:
+            w, p, target = self._w, self._p, self._target
+            self._residuals[mode] = ca.Function(
+                f"colloc_res_{mode}", [w, p, target],
+                [ca.densify(self.residual_expression(mode, w, p, target))],
+                ["w", "p", "target"], ["g"])
+        return self._residuals[mode]
+
+    def jacobian_function(self) -> ca.Function:
+        """``(w, load, p) -> J``: the nonzeros of every point's block ``d phi / d (z,
+        load)`` (``nnz x n_points``, in :attr:`point_sparsity` order), the per-point
+        Function mapped over the mesh."""
+        w, p, load = self._w, self._p, ca.MX.sym("load")
+        n = self.layout.n_points
+        fmap = self._point.jac.map("colloc_jac_map", "serial", n, [2, 3], [])
+        return ca.Function("colloc_jac", [w, load, p],
+                           [ca.densify(fmap(*self._point_args(w, load, p)))],
+                           ["w", "load", "p"], ["jac"])
+
+    @property
+    def point_sparsity(self) -> ca.Sparsity:
+        """Sparsity of a point's block ``d phi / d (z, load)`` (nz x (nz + 1))."""
+        return self._point.jac_sparsity
+
+    def jacobian_matrix(self, mode: str, w: np.ndarray, p: np.ndarray,
+                        target: float) -> sps.csc_matrix:
+        """The Jacobian ``dR/dw`` at ``w``, assembled from the per-point blocks
+        (:mod:`.pointwise`) and the affine part: what Newton factorises, as a sparse
+        matrix (for checks; Newton itself goes to the blocks of :mod:`.linalg`)."""
+        lay = self.layout
+        w = np.asarray(w, float)
+        load = w[-1] if mode == "speed" else float(target)
+        J = np.array(self.jacobian_function()(w, load, p)).T  # (n_points, nnz)
+        br, bc = self._point.jac_triplets()
+        last = np.full((lay.n_points, 1), lay.last)
+        cols = np.hstack([lay.point_unknowns(), last])
+        rows, cols = scatter(lay.point_rows(), cols, br, bc)
+        vals = J.ravel()
+        if mode == "load":  # the load is the target, not an unknown
+            keep = bc[None, :].repeat(lay.n_points, 0).ravel() < self.nz
+            rows, cols, vals = rows[keep], cols[keep], vals[keep]
+        A = _to_scipy(self._affine[mode][0])
+        return (A + sps.csc_matrix((vals, (rows, cols)), shape=A.shape)).tocsc()
 
     def mode(self, mode: str) -> tuple[ca.Function, ca.Function]:
-        """(Newton rootfinder, residual Function) of a mode, built on first use."""
+        """(CasADi Newton rootfinder, residual Function) of a mode, built on first use.
+
+        :meth:`solve` does not use the rootfinder; it is the solve as a CasADi
+        Function, which CasADi differentiates by the implicit function theorem
+        (:mod:`mountopt.optimize.sensitivity`). Its answers agree with :meth:`solve`
+        to the tolerance."""
         if mode not in self._modes:
             w, p, target = self._w, self._p, self._target
-            g = self._g[mode]
+            g = self.residual_expression(mode, w, p, target)
             rf = ca.rootfinder(f"periodic_{mode}", "newton",
                                {"x": w, "p": ca.vertcat(p, target), "g": g},
                                {"linear_solver": "csparse", "abstol": self.tol,
                                 "max_iter": self.max_iter, "error_on_fail": False,
                                 "print_iteration": False})
-            self._modes[mode] = (rf, ca.Function(f"residual_{mode}", [w, p, target], [g]))
+            self._modes[mode] = (rf, self.residual(mode))
         return self._modes[mode]
 
     def variable_scale(self) -> np.ndarray:
@@ -301,16 +384,14 @@ class CollocationSolver(PeriodicSolver):
                     cols.append(k * m + j)
                     vals.append(L[r, j])
         self.interp = _triplet(rows, cols, vals, (d + 1) * N, m * N)
-        self._interp_np = np.array(ca.densify(self.interp)) if (d + 1) * N * m * N < 4e7 \
-            else None
+        # samples x nodes, sparse: each sample depends on the d + 1 nodes of its interval.
+        self._interp_T = sps.csr_matrix((vals, (cols, rows)), shape=(m * N, (d + 1) * N))
         self.sample_theta = np.concatenate([self.h * (k + tau_s) for k in range(N)])
         self.sample_weights = np.tile(w_s * self.h, N)
 
     def to_samples(self, node_values: np.ndarray) -> np.ndarray:
         """Values at the reporting samples from values at the nodes (rows = nodes)."""
-        if self._interp_np is not None:
-            return self._interp_np.T @ node_values
-        return np.array(ca.mtimes(self.interp.T, ca.DM(node_values)))
+        return np.asarray(self._interp_T @ np.asarray(node_values, float))
 
     # -- guesses ---------------------------------------------------------------------
     def initial_guess(self, op: OperatingPoint, p: np.ndarray) -> np.ndarray:
@@ -320,14 +401,41 @@ class CollocationSolver(PeriodicSolver):
         w[self.time_row::self.nz] = self.theta_nodes / omega
         return np.concatenate([w, [load if op.is_speed else CYCLE / omega]])
 
+    # -- Newton ----------------------------------------------------------------------
+    def _system(self, mode: str) -> _NewtonSystem:
+        """The Newton system of a mode: its residual and Jacobian evaluators (compiled
+        on first use when JIT is on) and the constant blocks of its Jacobian."""
+        if mode not in self._newton:
+            fns = [self.residual(mode)]
+            if self._jac is None:
+                fns.append(self.jacobian_function())
+            fns, notice = maybe_compiled(fns, self.jit)
+            self.jit_notice = self.jit_notice or notice
+            if self._jac is None:
+                self._jac = Bound(fns[1])
+                self._jac.bind(0, np.zeros(self.n_w))
+                self._jac.bind(1, np.zeros(1))
+                self._jac.bind(2, np.zeros(len(self.model.p0)))
+            res = Bound(fns[0])
+            res.bind(0, np.zeros(self.n_w))
+            res.bind(1, np.zeros(len(self.model.p0)))
+            res.bind(2, np.zeros(1))
+            const = self.structured.blocks_from_matrix(_to_scipy(self._affine[mode][0]))
+            self._newton[mode] = _NewtonSystem(self, mode, res, self._jac, const)
+        return self._newton[mode]
+
     # -- solve -----------------------------------------------------------------------
     def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
-              warm: PeriodicSolution | np.ndarray | None = None) -> PeriodicSolution:
-        """Periodic steady state at ``op``; warm-started from ``warm`` if given."""
+              warm: PeriodicSolution | np.ndarray | None = None,
+              outputs: list[str] | None = None) -> PeriodicSolution:
+        """Periodic steady state at ``op``; warm-started from ``warm`` if given.
+
+        ``outputs``: the model outputs that will be read (evaluated together on first
+        use; default all of them)."""
         p = self.model.p0 if params is None else np.asarray(params, float)
         mode = "speed" if op.is_speed else "load"
-        rf, resf = self.mode(mode)
         target = CYCLE / op.speed_rad_s if op.is_speed else op.load_torque_Nm
+        factor = None
         if warm is None:
             w0 = self.initial_guess(op, p)
         else:
@@ -337,42 +445,109 @@ class CollocationSolver(PeriodicSolver):
             if isinstance(warm, PeriodicSolution) and warm.operating_point.is_speed != (
                     op.is_speed):
                 w0[-1] = warm.period if not op.is_speed else warm.load_torque
+            reuse = self._reuse
+            if reuse is not None and reuse[0]() is warm and reuse[1] == mode:
+                factor = reuse[2]
+        system = self._system(mode)
         t0 = _time.perf_counter()
-        w = np.array(rf(w0, np.concatenate([p, [target]]))).ravel()
+        system.set_parameters(p, target)
+        result = newton(system.residual, system.factorise, w0, self.tol, self.max_iter,
+                        factor)
         elapsed = _time.perf_counter() - t0
-        stats = rf.stats()
-        with np.errstate(all="ignore"):
-            res = float(np.max(np.abs(np.array(resf(w, p, target)))))
-        iters = int(stats.get("iter_count", -1))
+        w, res, iters = result.w, result.residual, result.iterations
         details = {"residual": res, "tol": self.tol, "max_iter": self.max_iter}
-        if bool(stats.get("success", False)) and np.isfinite(res) and res < 1e3 * self.tol:
-            status = "converged"
-        elif not np.all(np.isfinite(w)):
-            status, details = "non_finite", {"detail": "Newton iterate"}
-        elif stats.get("return_status"):
-            status, details["detail"] = "newton_failed", stats["return_status"]
-        else:
-            # CasADi's Newton also stops early, with an empty status, once its step is
-            # below abstolStep (1e-12): the iteration stalled, max_iter was not reached.
-            status = "max_iter" if iters >= self.max_iter else "stalled"
-        return self._package(w, p, op, status, details, iters, res, elapsed)
+        status = result.status
+        if status == "non_finite":
+            details = {"detail": "Newton iterate" if not np.all(np.isfinite(w))
+                       else "residual"}
+        elif status == "newton_failed":
+            details["detail"] = result.detail
+        self.last_stats = {"mode": mode, "reused_factorisation": factor is not None,
+                           "iterations": iters, **result.counts,
+                           **{f"t_{k}": v for k, v in result.times.items()},
+                           "t_total": elapsed}
+        sol = self._package(w, p, op, status, details, iters, res, elapsed, outputs)
+        self._reuse = ((weakref.ref(sol), mode, result.factor)
+                       if sol.converged and result.factor is not None else None)
+        return sol
 
-    def _package(self, w, p, op, status, details, iters, res, elapsed) -> PeriodicSolution:
+    def _package(self, w, p, op, status, details, iters, res, elapsed,
+                 outputs=None) -> PeriodicSolution:
         Z = self.layout.node_values(w)  # rows: all nodes (starts and collocation points)
-        node_states = np.column_stack([self.theta_nodes, Z[:, :self.time_row]])
+        node_states = np.column_stack([self.theta_nodes, Z])
         if op.is_speed:
             load, period = w[-1], CYCLE / op.speed_rad_s
         else:
             load, period = op.load_torque_Nm, w[-1]
         with np.errstate(all="ignore"):
-            states = self.to_samples(node_states)
-            states[:, 0] = self.sample_theta
-            t = self.to_samples(Z[:, -1:])[:, 0]
+            sampled = self.to_samples(node_states)
+        states = np.ascontiguousarray(sampled[:, :-1])
+        states[:, 0] = self.sample_theta
+        t = sampled[:, -1].copy()
         return self.package(
             op, p, status=status, details=details, theta=self.sample_theta,
             weights=self.sample_weights, states=states, time=t, period=period, load=load,
             raw=w, iterations=iters, residual=res, elapsed=elapsed,
-            node_speeds=Z[:, self.speed_row])
+            node_speeds=Z[:, self.speed_row], outputs=outputs)
+
+
+class _NewtonSystem:
+    """Residual and factorised Jacobian of one mode at given parameters, for
+    :func:`~.newton.newton`: evaluators bound to preallocated arrays."""
+
+    def __init__(self, solver: CollocationSolver, mode: str, res: Bound, jac: Bound,
+                 const: Blocks):
+        self.solver, self.mode, self.res, self.jac, self.const = solver, mode, res, jac, const
+        lay = solver.layout
+        N, d, nz, m = lay.n_intervals, lay.degree, lay.nz, lay.degree * lay.nz
+        br, bc = solver._point.jac_triplets()
+        # Within its interval, point j's rows and columns start at j nz: scatter the
+        # block entries into the stage matrices M (N, m, m) and the load column G (N, m).
+        j_of = np.arange(lay.n_points) % d
+        k_of = np.arange(lay.n_points) // d
+        local = (j_of * nz)[:, None] + np.arange(nz)[None, :]          # (n_points, nz)
+        rows, cols = scatter(local, np.hstack([local, np.full((lay.n_points, 1), -1)]),
+                             br, bc)
+        kk = np.repeat(k_of, br.size)
+        on_z = np.tile(bc < nz, lay.n_points)
+        self._sel_z, self._sel_load = on_z, ~on_z
+        self._idx_m = kk[on_z] * m * m + rows[on_z] * m + cols[on_z]
+        self._idx_g = kk[~on_z] * m + rows[~on_z]
+        self.nnz = br.size
+        self.N, self.m = N, m
+
+    def set_parameters(self, p: np.ndarray, target: float) -> None:
+        self.res.arg[1][:] = p
+        self.res.arg[2][0] = target
+        self.jac.arg[2][:] = p
+        self.target = float(target)
+
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        self.res.arg[0][:] = w
+        return self.res()[0]
+
+    def blocks(self, w: np.ndarray) -> Blocks:
+        """The Jacobian's blocks at ``w`` (constant part plus the per-point blocks)."""
+        self.jac.arg[0][:] = w
+        self.jac.arg[1][0] = w[-1] if self.mode == "speed" else self.target
+        vals = self.jac()[0]  # point-major: nnz entries per point
+        c = self.const
+        M = c.M.copy()
+        M.reshape(-1)[self._idx_m] += vals[self._sel_z]
+        G = c.G.copy()
+        if self.mode == "speed":  # the load is an unknown only with the speed given
+            G.reshape(-1)[self._idx_g] += vals[self._sel_load]
+        return Blocks(M, c.L, G, c.E0, c.E, c.F, c.H, c.anchor, c.anchor_last)
+
+    def factorise(self, w: np.ndarray) -> Factorisation:
+        return self.solver.structured.factor(self.blocks(w))
+
+
+def _to_scipy(A: ca.DM) -> sps.csc_matrix:
+    """A CasADi sparse DM as a scipy CSC matrix (same structural nonzeros)."""
+    sp = A.sparsity()
+    return sps.csc_matrix((np.array(A.nonzeros(), float), np.array(sp.row()),
+                           np.array(sp.colind())), shape=A.shape)
 
 
 def _triplet(rows: list, cols: list, vals: list, n_rows: int, n_cols: int) -> ca.DM:

@@ -7,6 +7,7 @@ time means and engine-order spectra are computed the same way for every method.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -67,7 +68,10 @@ class PeriodicSolution:
         (n, 2 n_q) states at the samples in the model's order (``x`` of the model
         contract: crank angle first, crank speed at column n_q).
     outputs
-        DataFrame of the model outputs at the samples (columns as model.OUTPUTS).
+        DataFrame of the model outputs at the samples (columns ``output_names``),
+        evaluated on first use (:meth:`output` evaluates only what is read). A
+        non-finite output found then turns the solution to not converged
+        (``status`` "non_finite") before any value is returned.
     time
         Time (s) at the samples, t = 0 at theta = 0.
     period
@@ -83,7 +87,6 @@ class PeriodicSolution:
     theta: np.ndarray
     weights: np.ndarray
     states: np.ndarray
-    outputs: pd.DataFrame
     time: np.ndarray
     period: float
     load_torque: float
@@ -101,6 +104,16 @@ class PeriodicSolution:
     vectors: list = field(default_factory=list, repr=False)
     #: The model's ``static_state`` Function ``(p, load) -> q`` (static metrics).
     static_state: object = field(default=None, repr=False)
+    #: Names of the model outputs (columns of :attr:`outputs`).
+    output_names: list[str] = field(default_factory=list, repr=False)
+    #: ``names -> (n, len(names))`` values of those outputs at the samples: how the
+    #: outputs are evaluated on first use (given by the solver).
+    output_evaluator: Callable[[list[str]], np.ndarray] | None = field(
+        default=None, repr=False, compare=False)
+    #: Outputs evaluated together when any of them is first read (default: all).
+    output_request: tuple[str, ...] | None = field(default=None, repr=False)
+    _output_values: dict = field(default_factory=dict, init=False, repr=False,
+                                 compare=False)
 
     @property
     def state_columns(self) -> list[str]:
@@ -125,6 +138,40 @@ class PeriodicSolution:
     def time_mean(self, values: np.ndarray) -> float:
         return float(np.sum(self.dt_weights * values) / self.period)
 
+    # -- outputs, evaluated on first use ------------------------------------------------
+    def _evaluate(self, names: list[str]) -> None:
+        todo = [n for n in names if n not in self._output_values]
+        if not todo:
+            return
+        if self.output_evaluator is None:
+            values = np.full((len(self.theta), len(todo)), np.nan)
+        else:
+            values = np.asarray(self.output_evaluator(todo), float)
+        bad = [n for n, col in zip(todo, values.T, strict=True) if not np.all(np.isfinite(col))]
+        for n, col in zip(todo, values.T, strict=True):
+            self._output_values[n] = col
+        if bad and self.converged:
+            from .base import status_message  # base imports this module
+
+            self.converged, self.status = False, "non_finite"
+            self.message = status_message("non_finite", detail="outputs " + ", ".join(bad[:3]))
+
+    def output(self, name: str) -> np.ndarray:
+        """One model output at the samples (with the outputs requested with it)."""
+        if name not in self.output_names:
+            raise KeyError(f"{name}: not an output; outputs: " + ", ".join(self.output_names))
+        if name not in self._output_values:
+            group = list(self.output_request or self.output_names)
+            self._evaluate(group if name in group else [name])
+        return self._output_values[name]
+
+    @property
+    def outputs(self) -> pd.DataFrame:
+        """All model outputs at the samples (columns ``output_names``)."""
+        self._evaluate(self.output_names)
+        return pd.DataFrame({n: self._output_values[n] for n in self.output_names},
+                            columns=self.output_names)
+
     def samples(self) -> pd.DataFrame:
         """One row per sample: the ``--out`` table of ``mountopt periodic``."""
         if self._samples is None:
@@ -135,8 +182,18 @@ class PeriodicSolution:
         return self._samples
 
     def column(self, name: str) -> np.ndarray:
-        """One sampled signal (a state or an output) by its table column."""
-        return self.samples()[name].to_numpy()
+        """One sampled signal (a state, the time or an output) by its table column."""
+        if name == "crank_angle_rad":
+            return self.theta
+        if name == "time_s":
+            return self.time
+        states = self.state_columns
+        if name in states:
+            return self.states[:, states.index(name) + 1]
+        if name in self.output_names:
+            return self.output(name)
+        raise KeyError(f"{name}: not a column of this solution; columns: "
+                       + ", ".join(["crank_angle_rad", "time_s", *states, *self.output_names]))
 
     _samples: pd.DataFrame | None = field(default=None, init=False, repr=False,
                                           compare=False)
