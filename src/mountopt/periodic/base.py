@@ -53,8 +53,8 @@ MESSAGES = {
     "converged": "converged",
     "max_iter": ("Newton did not converge within {max_iter} iterations (scaled residual "
                  "{residual:.2e} > tolerance {tol:.0e})"),
-    "stalled": ("Newton stalled: its step fell below 1e-12 with scaled residual "
-                "{residual:.2e} > tolerance {tol:.0e}"),
+    "stalled": ("Newton stalled ({detail}) with scaled residual {residual:.2e} > "
+                "tolerance {tol:.0e}"),
     "newton_failed": ("Newton stopped ({detail}) with scaled residual {residual:.2e} > "
                       "tolerance {tol:.0e}"),
     "integration_failed": "the integrator failed: {detail}",

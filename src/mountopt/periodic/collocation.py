@@ -460,7 +460,7 @@ class CollocationSolver(PeriodicSolver):
         if status == "non_finite":
             details = {"detail": "Newton iterate" if not np.all(np.isfinite(w))
                        else "residual"}
-        elif status == "newton_failed":
+        elif status in ("newton_failed", "stalled"):
             details["detail"] = result.detail
         self.last_stats = {"mode": mode, "reused_factorisation": factor is not None,
                            "iterations": iters, **result.counts,

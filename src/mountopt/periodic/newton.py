@@ -12,8 +12,10 @@ factorisation of the Jacobian; a new one is computed only
 * when a step with an old factorisation did not reduce the residual at all: that
   step is discarded and redone with the Jacobian at the current iterate.
 
-With a fresh Jacobian at every step this is exactly the plain Newton iteration of
-CasADi's ``rootfinder("newton")`` (full steps, no line search). Near the solution
+A step with a fresh Jacobian that does not reduce the max-norm of the residual is
+halved until it does (backtracking), as in CasADi's ``rootfinder("newton")``, which
+this replaces; a damped step is always followed by a new Jacobian. With a fresh
+Jacobian at every step this is CasADi's iteration. Near the solution
 the frozen iteration converges linearly with a rate of about the distance travelled
 since the Jacobian was taken, so a warm start takes several cheap steps (a residual
 evaluation and a back-substitution) instead of one or two full ones (a Jacobian
@@ -35,6 +37,8 @@ KEEP_RATIO = 0.1
 #: A step below this (max-norm of the unknowns) ends the iteration: CasADi's
 #: ``abstolStep`` default.
 STEP_TOL = 1e-12
+#: Backtracking halves the step down to this fraction before giving up.
+MIN_ALPHA = 2.0 ** -30
 
 
 @dataclass
@@ -66,7 +70,7 @@ def newton(residual: Callable[[np.ndarray], np.ndarray],
     an object with ``solve(r) -> J(w)^-1 r`` (raising :class:`SingularJacobian`);
     ``factor`` an earlier factorisation to start with (optional).
     """
-    counts = {"residuals": 0, "jacobians": 0, "rejected": 0}
+    counts = {"residuals": 0, "jacobians": 0, "rejected": 0, "backtracks": 0}
     times = {"residual": 0.0, "factorise": 0.0, "solve": 0.0}
     clock = time.perf_counter
 
@@ -120,18 +124,31 @@ def newton(residual: Callable[[np.ndarray], np.ndarray],
             return done("newton_failed", "non-finite Newton step")
         trial = w - step
         R_new, r_new = evaluate(trial)
-        if not fresh and not r_new < r:
-            # The old Jacobian no longer gives a descent step: redo it with a new one.
-            counts["rejected"] += 1
-            refresh = True
-            continue
+        alpha = 1.0
+        if not r_new < r:
+            if not fresh:
+                # The old Jacobian no longer gives a descent step: redo it with a new one.
+                counts["rejected"] += 1
+                refresh = True
+                continue
+            if size <= STEP_TOL:
+                return done("stalled", f"its step fell below {STEP_TOL:.0e}")
+            # Backtracking on the fresh Newton direction, as CasADi's Newton does.
+            while not r_new < r and alpha > MIN_ALPHA:
+                alpha *= 0.5
+                trial = w - alpha * step
+                R_new, r_new = evaluate(trial)
+            counts["backtracks"] += 1
+            if not r_new < r:
+                return done("stalled", "no step along its direction reduced the residual")
         ratio = r_new / r
         w, R, r = trial, R_new, r_new
         iterations += 1
-        if size <= STEP_TOL and r > tol:
+        if alpha * size <= STEP_TOL and r > tol:
             if fresh:
-                return done("stalled")
+                return done("stalled", f"its step fell below {STEP_TOL:.0e}")
             refresh = True
             continue
         fresh = False
-        refresh = not ratio <= KEEP_RATIO
+        # A damped step, or a slow contraction: the next step needs a new Jacobian.
+        refresh = alpha < 1.0 or not ratio <= KEEP_RATIO

@@ -126,8 +126,10 @@ class ShootingSolver(PeriodicSolver):
                 status = "converged"
             elif stats.get("return_status"):
                 status, details["detail"] = "newton_failed", stats["return_status"]
+            elif iters >= self.max_iter:
+                status = "max_iter"
             else:
-                status = "max_iter" if iters >= self.max_iter else "stalled"
+                status, details["detail"] = "stalled", "its step fell below 1e-12"
         except RuntimeError as err:  # the integrator itself failed
             w, res, iters = w0 * np.nan, np.inf, -1
             status, details = "integration_failed", {"detail": str(err).splitlines()[-1]}
