@@ -193,7 +193,7 @@ class CollocationSolver(PeriodicSolver):
             "nodes", [self._w], [ca.vertcat(ca.DM(theta_nodes).T, Z[:self.time_row, :]),
                                  Z[self.time_row, :], self._w[-1]],
             ["w"], ["x", "t", "last"])
-        self.structured = StructuredSolver(N, d, nz, self.time_row)
+        self.structured = StructuredSolver(N, d, nz)
         self._newton: dict[str, _NewtonSystem] = {}
         self._jac: Bound | None = None
         self.jit_notice: str | None = None

@@ -84,102 +84,128 @@ class Blocks:
 
 class StructuredSolver:
     """Factorisations of collocation Jacobians of one mesh (``N`` intervals, ``d``
-    points per interval, ``nz`` unknowns per node), with the border row taken from row
-    ``border_row`` (the time row) of the last continuity block.
+    points per interval, ``nz`` unknowns per node).
 
     Everything that depends on the structure only (the folded ordering, the band
     positions of every block entry) is computed here, once.
     """
 
-    def __init__(self, n_intervals: int, degree: int, nz: int, border_row: int):
+    def __init__(self, n_intervals: int, degree: int, nz: int):
         N, d = int(n_intervals), int(degree)
         self.N, self.d, self.nz, self.m = N, d, nz, d * nz
         self.n_w = nz * (d + 1) * N + 1
-        self.border_row = int(border_row)
         half = (N + 1) // 2
         pos = np.empty(N, dtype=np.int64)  # folded position of block k
         for k in range(N):
             pos[k] = 2 * k if k < half else 2 * (N - 1 - k) + 1
         self.pos = pos
-        n = nz * N
-        self.n = n
-        self.kl = self.ku = 3 * nz - 1
+        b = nz + 1  # band block: y_k, then the copy xi_k of the last unknown
+        self.n = n = b * N
+        self.kl = self.ku = 3 * b - 1
         self.ldab = 2 * self.kl + self.ku + 1
         r = np.arange(nz)
-        # Band rows of continuity block k = rows pos(k) nz + r; the border row (block
-        # N-1, row border_row) is replaced by the anchor in the band.
-        rows = pos[:, None] * nz + r[None, :]  # (N, nz)
-        cols_k = pos[:, None] * nz + r[None, :]
-        cols_next = np.roll(pos, -1)[:, None] * nz + r[None, :]
-        self._rows = rows
-        self._cols_k, self._cols_next = cols_k, cols_next
-        keep = np.ones((N, nz), bool)
-        keep[N - 1, self.border_row] = False
-        self._keep = keep
+        nxt = np.roll(pos, -1)
+        rows = pos[:, None] * b + r[None, :]         # continuity rows of block k
+        cols_y = pos[:, None] * b + r[None, :]       # y_k
+        cols_next = nxt[:, None] * b + r[None, :]    # y_{k+1}
+        col_xi = pos * b + nz                        # xi_k
+        row_extra = pos * b + nz                     # copy row k (k < N-1), anchor (N-1)
 
         def band_index(ri, ci):
             # LAPACK band storage: AB[kl + ku + i - j, j] = A[i, j] (row-major flat).
-            off = self.kl + self.ku + ri - ci
+            ri, ci = np.broadcast_arrays(ri, ci)
             if np.any(np.abs(ri - ci) > self.kl):
                 raise RuntimeError("bug: a block falls outside the folded band")
-            return off * n + ci
+            return (self.kl + self.ku + ri - ci) * n + ci
 
-        # (N, nz, nz) flat band indices of Phi_k (rows of block k x cols of y_k) and
-        # of F_k (x cols of y_{k+1}); entries of the border row map to -1.
         RI = rows[:, :, None]
-        self._idx_phi = band_index(RI, cols_k[:, None, :])
-        self._idx_f = band_index(RI, cols_next[:, None, :])
-        self._idx_phi[~keep] = -1
-        self._idx_f[~keep] = -1
-        self._anchor_row = int(rows[N - 1, self.border_row])
-        self._idx_anchor = band_index(np.full(nz, self._anchor_row), cols_k[0])
-        # Where the band's solution entries go: y_k = x[pos(k) nz + r].
-        self._y_from_band = cols_k.ravel()  # band index of y_k[r], (N nz,) in k-major
-        self._f_to_band = rows.ravel()      # band row of continuity row (k, r)
+        self._idx_phi = band_index(RI, cols_y[:, None, :])       # (N, nz, nz)
+        self._idx_f = band_index(RI, cols_next[:, None, :])      # (N, nz, nz)
+        self._idx_psi = band_index(rows, col_xi[:, None])        # (N, nz)
+        # Copies xi_{k+1} - xi_k = 0 (k < N - 1): constant entries.
+        k = np.arange(N - 1)
+        self._idx_copy = np.concatenate([band_index(row_extra[k], col_xi[k]),
+                                         band_index(row_extra[k], col_xi[k + 1])])
+        self._val_copy = np.concatenate([-np.ones(N - 1), np.ones(N - 1)])
+        self._idx_anchor = band_index(np.full(nz, row_extra[N - 1]), cols_y[0])
+        self._idx_anchor_last = int(band_index(row_extra[N - 1], col_xi[N - 1]))
+        self._rows = rows.ravel()                    # band row of continuity row (k, r)
+        self._y = cols_y.ravel()                     # band index of y_k[r]
+        self._xi = col_xi                            # band index of xi_k
+        self._anchor_row = int(row_extra[N - 1])
+        self._copy_rows = row_extra[k]
 
     # -- blocks from a matrix (tests, generic callers) --------------------------------
     def blocks_from_matrix(self, J) -> Blocks:
         """The :class:`Blocks` of a matrix (dense or scipy sparse) with this structure;
         raises ``ValueError`` if it has a nonzero outside the structure."""
         N, d, nz, m = self.N, self.d, self.nz, self.m
-        J = sp.csr_matrix(J)
+        J = sp.coo_matrix(J)
         if J.shape != (self.n_w, self.n_w):
             raise ValueError(f"matrix of shape {J.shape}: expected {(self.n_w,) * 2}")
+        i, j, v = J.row, J.col, J.data
+        keep = v != 0
+        i, j, v = i[keep], j[keep], v[keep]
         stride = (d + 1) * nz
-        D = np.asarray(J.todense())
-        seen = np.zeros(D.shape, bool)
-        M = np.empty((N, m, m))
-        L = np.empty((N, m, nz))
-        G = np.empty((N, m))
-        E0 = np.empty((N, nz, nz))
-        E = np.empty((N, nz, m))
-        F = np.empty((N, nz, nz))
-        H = np.empty((N, nz))
         last = self.n_w - 1
-        for k in range(N):
-            rc = slice(k * m, (k + 1) * m)
-            rd = slice(N * m + k * nz, N * m + (k + 1) * nz)
-            c0 = slice(k * stride, k * stride + nz)
-            cx = slice(k * stride + nz, (k + 1) * stride)
-            k1 = (k + 1) % N
-            cn = slice(k1 * stride, k1 * stride + nz)
-            M[k], L[k], G[k] = D[rc, cx], D[rc, c0], D[rc, last]
-            E0[k], E[k], F[k], H[k] = D[rd, c0], D[rd, cx], D[rd, cn], D[rd, last]
-            for rs in (rc, rd):
-                for cs in (c0, cx):
-                    seen[rs, cs] = True
-                seen[rs, last] = True
-            seen[rd, cn] = True
-        anchor = D[-1, :nz].copy()
-        seen[-1, :nz] = seen[-1, last] = True
-        if np.any(D[~seen] != 0):
+        M = np.zeros((N, m, m))
+        L = np.zeros((N, m, nz))
+        G = np.zeros((N, m))
+        E0 = np.zeros((N, nz, nz))
+        E = np.zeros((N, nz, m))
+        F = np.zeros((N, nz, nz))
+        H = np.zeros((N, nz))
+        anchor = np.zeros(nz)
+        anchor_last = 0.0
+        placed = np.zeros(i.size, bool)
+        # Column classes: the last unknown, or (interval, start or point, offset).
+        is_last = j == last
+        ci = np.where(is_last, -1, j // stride)
+        within = np.where(is_last, -1, j % stride)
+        start = ~is_last & (within < nz)
+        point = ~is_last & (within >= nz)
+        # Collocation rows of interval k.
+        colloc = i < N * m
+        k, a = i // m, i % m
+        sel = colloc & point & (ci == k)
+        M[k[sel], a[sel], within[sel] - nz] = v[sel]
+        placed |= sel
+        sel = colloc & start & (ci == k)
+        L[k[sel], a[sel], within[sel]] = v[sel]
+        placed |= sel
+        sel = colloc & is_last
+        G[k[sel], a[sel]] = v[sel]
+        placed |= sel
+        # Continuity rows of interval k.
+        cont = ~colloc & (i < N * m + N * nz)
+        k, a = (i - N * m) // nz, (i - N * m) % nz
+        sel = cont & point & (ci == k)
+        E[k[sel], a[sel], within[sel] - nz] = v[sel]
+        placed |= sel
+        own = cont & start & (ci == k)
+        nxt = cont & start & (ci == (k + 1) % N) & ~own  # (N > 1: never both)
+        E0[k[own], a[own], within[own]] = v[own]
+        F[k[nxt], a[nxt], within[nxt]] = v[nxt]
+        placed |= own | nxt
+        sel = cont & is_last
+        H[k[sel], a[sel]] = v[sel]
+        placed |= sel
+        # The anchor (last row): on y_0 and the last unknown.
+        row_a = i == self.n_w - 1
+        sel = row_a & start & (ci == 0)
+        anchor[within[sel]] = v[sel]
+        placed |= sel
+        sel = row_a & is_last
+        if np.any(sel):
+            anchor_last = float(v[sel].sum())
+        placed |= sel
+        if not np.all(placed):
             raise ValueError("matrix has nonzeros outside the collocation structure")
-        return Blocks(M, L, G, E0, E, F, H, anchor, float(D[-1, last]))
+        return Blocks(M, L, G, E0, E, F, H, anchor, anchor_last)
 
     # -- factorisation ----------------------------------------------------------------
     def factor(self, b: Blocks) -> Factorisation:
         """Factorise the matrix of ``b``; raises :class:`SingularJacobian`."""
-        N, nz = self.N, self.nz
         with np.errstate(all="ignore"):
             try:
                 Minv = np.linalg.inv(b.M)
@@ -193,41 +219,25 @@ class StructuredSolver:
             raise SingularJacobian("non-finite condensed blocks")
         ab = np.zeros((self.ldab, self.n))
         flat = ab.reshape(-1)
-        keep = self._keep
-        flat[self._idx_phi[keep]] = Phi[keep]
-        flat[self._idx_f[keep]] = b.F[keep]
+        flat[self._idx_phi] = Phi
+        flat[self._idx_f] = b.F
+        flat[self._idx_psi] = psi
+        flat[self._idx_copy] = self._val_copy
         flat[self._idx_anchor] = b.anchor
+        flat[self._idx_anchor_last] = b.anchor_last
         lu, piv, info = lapack.dgbtrf(ab, self.kl, self.ku, overwrite_ab=True)
         if info != 0:
             raise SingularJacobian(f"singular reduced band (dgbtrf info {info})")
-        # Border column (coefficients of xi in the band rows) and border row.
-        col = np.empty(self.n)
-        col[self._f_to_band] = psi.ravel()
-        col[self._anchor_row] = b.anchor_last
-        br = self.border_row
-        row_k = Phi[N - 1, br]       # on y_{N-1}
-        row_next = b.F[N - 1, br]    # on y_0
-        corner = float(psi[N - 1, br])
-        xb, info = lapack.dgbtrs(lu, self.kl, self.ku, col, piv)
-        if info != 0:
-            raise SingularJacobian(f"dgbtrs info {info}")
-        yb = xb[self._y_from_band].reshape(N, nz)
-        schur = corner - row_k @ yb[N - 1] - row_next @ yb[0]
-        scale = abs(corner) + np.abs(row_k) @ np.abs(yb[N - 1]) + np.abs(row_next) @ np.abs(yb[0])
-        if not np.isfinite(schur) or abs(schur) <= 1e-14 * max(scale, 1e-300):
-            raise SingularJacobian("singular border (Schur complement)")
-        return Factorisation(self, b, Minv, P, q, lu, piv, yb, row_k, row_next, schur)
+        return Factorisation(self, b, Minv, P, q, lu, piv)
 
 
 class Factorisation:
     """A factorised collocation Jacobian: :meth:`solve` gives ``J^-1 r``."""
 
-    def __init__(self, s: StructuredSolver, b: Blocks, Minv, P, q, lu, piv, yb, row_k,
-                 row_next, schur):
+    def __init__(self, s: StructuredSolver, b: Blocks, Minv, P, q, lu, piv):
         self.s, self.b = s, b
         self.Minv, self.P, self.q = Minv, P, q
-        self.lu, self.piv, self.yb = lu, piv, yb
-        self.row_k, self.row_next, self.schur = row_k, row_next, schur
+        self.lu, self.piv = lu, piv
 
     def solve(self, r: np.ndarray) -> np.ndarray:
         """``x`` with ``J x = r`` (``r`` of length ``n_w``)."""
@@ -236,24 +246,19 @@ class Factorisation:
         r = np.asarray(r, float)
         rc = r[:N * m].reshape(N, m)
         rd = r[N * m:N * m + N * nz].reshape(N, nz)
-        ra = r[-1]
         a = np.einsum("kij,kj->ki", self.Minv, rc)            # M^-1 rc
-        f = rd - np.einsum("kij,kj->ki", b.E, a)              # reduced right-hand side
-        rhs = np.empty(s.n)
-        rhs[s._f_to_band] = f.ravel()
-        br = s.border_row
-        g = f[N - 1, br]
-        rhs[s._anchor_row] = ra
-        xf, info = lapack.dgbtrs(self.lu, s.kl, s.ku, rhs, self.piv)
+        rhs = np.zeros(s.n)
+        rhs[s._rows] = (rd - np.einsum("kij,kj->ki", b.E, a)).ravel()
+        rhs[s._anchor_row] = r[-1]
+        x, info = lapack.dgbtrs(self.lu, s.kl, s.ku, rhs, self.piv)
         if info != 0:
             raise SingularJacobian(f"dgbtrs info {info}")
-        yf = xf[s._y_from_band].reshape(N, nz)
-        xi = (g - self.row_k @ yf[N - 1] - self.row_next @ yf[0]) / self.schur
-        y = yf - xi * self.yb
-        X = a + np.einsum("kij,kj->ki", self.P, y) + self.q * xi
+        y = x[s._y].reshape(N, nz)
+        xi = x[s._xi]                                         # the copies, equal
+        X = a + np.einsum("kij,kj->ki", self.P, y) + self.q * xi[:, None]
         out = np.empty(s.n_w)
         body = out[:-1].reshape(N, (s.d + 1) * nz)
         body[:, :nz] = y
         body[:, nz:] = X
-        out[-1] = xi
+        out[-1] = xi[0]
         return out

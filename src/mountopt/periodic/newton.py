@@ -6,9 +6,12 @@ factorisation of the Jacobian; a new one is computed only
 
 * at the first step, unless a factorisation is handed in (a warm start from the
   solution it belongs to, :class:`~.collocation.CollocationSolver`),
-* after a step that reduced the residual by less than a factor ``1 / KEEP_RATIO``
-  (then the Jacobian has drifted too far from the current iterate for the frozen
-  iteration to be cheaper than a new Jacobian), and
+* after a step that reduced the residual by less than a factor ``1 / KEEP_RATIO``, or
+  whose rate would need more than ``MAX_FROZEN`` further steps to reach the
+  tolerance (then the Jacobian has drifted too far from the current iterate for the
+  frozen iteration to be cheaper than a new Jacobian; the two constants were chosen
+  by the total cost of cold, warm and continuation solves, which is flat around
+  them), and
 * when a step with an old factorisation did not reduce the residual at all: that
   step is discarded and redone with the Jacobian at the current iterate.
 
@@ -32,8 +35,10 @@ import numpy as np
 
 from .linalg import SingularJacobian
 
-#: Keep the factorisation while every step reduces the residual at least 10 times.
-KEEP_RATIO = 0.1
+#: Keep the factorisation while every step reduces the residual at least 30 times
+#: and, at the last step's rate, at most MAX_FROZEN more steps reach the tolerance.
+KEEP_RATIO = 0.03
+MAX_FROZEN = 6.0
 #: A step below this (max-norm of the unknowns) ends the iteration: CasADi's
 #: ``abstolStep`` default.
 STEP_TOL = 1e-12
@@ -152,3 +157,6 @@ def newton(residual: Callable[[np.ndarray], np.ndarray],
         fresh = False
         # A damped step, or a slow contraction: the next step needs a new Jacobian.
         refresh = alpha < 1.0 or not ratio <= KEEP_RATIO
+        if not refresh and ratio > 0:
+            # Frozen steps still needed at this rate: more than MAX_FROZEN -> refresh.
+            refresh = np.log(tol / r) / np.log(ratio) > MAX_FROZEN
