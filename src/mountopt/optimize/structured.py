@@ -11,7 +11,10 @@ point's unknowns, the load torque and the design variables. So
   (``sum_r lambda_ir d2 phi_ir``),
 
 each block from a per-point SX Function mapped over the points and scattered with a
-known sparsity (:meth:`CollocationLayout.point_unknowns`, ``point_rows``). CasADi's
+known sparsity (:meth:`CollocationLayout.point_unknowns`, ``point_rows``): the same
+per-point derivative code as the periodic Newton solver's
+(:mod:`mountopt.periodic.pointwise`), here with respect to the NLP's scaled unknowns
+and the design variables. CasADi's
 generic MX derivatives of the whole NLP colour the full matrices instead and push
 every colour through every point (about 4x the work per point, 8 or more colours).
 The rest of the NLP (metric epigraphs, means, static and modal constraints: cheap)
@@ -26,6 +29,7 @@ import numpy as np
 
 from ..compiled import CompileError, compile_functions
 from ..periodic import CollocationSolver
+from ..periodic.pointwise import point_derivatives, scatter
 from .design import DesignVariable
 
 #: How the per-point derivative Functions are mapped ("thread", (2,) halves their wall
@@ -51,24 +55,14 @@ def point_functions(solver: CollocationSolver, variables: list[DesignVariable],
     theta = ca.SX.sym("theta")
     lt = ca.SX.sym("lt")
     s = ca.SX.sym("s", nv)
-    lam = ca.SX.sym("lam", nz)
     entries = [ca.SX(float(v)) for v in p0]
     for i, var in enumerate(variables):
         entries[model.param_index(var.key)] = var.from_unit(s[i])
     phi = solver.point_residual()(zt * ca.DM(zscale), theta, lt * lscale,
                                   ca.vertcat(*entries))
-    v = ca.vertcat(zt, lt, s)
-    J = ca.jacobian(phi, v)
-    H = ca.tril(ca.hessian(ca.dot(lam, phi), v)[0])
-    opts = {"cse": True}
-    f_phi = ca.Function("colloc_phi", [zt, theta, lt, s], [phi],
-                        ["zt", "theta", "lt", "s"], ["phi"], opts)
-    f_jac = ca.Function("colloc_jac", [zt, theta, lt, s], [ca.vertcat(*J.nonzeros())],
-                        ["zt", "theta", "lt", "s"], ["jac"], opts)
-    f_hess = ca.Function("colloc_hess", [zt, theta, lt, s, lam],
-                         [ca.vertcat(*H.nonzeros())],
-                         ["zt", "theta", "lt", "s", "lam"], ["hess"], opts)
-    return f_phi, f_jac, f_hess, J.sparsity(), H.sparsity()
+    pd = point_derivatives(phi, ca.vertcat(zt, lt, s), [zt, theta, lt, s],
+                           ["zt", "theta", "lt", "s"], "colloc", hessian=True)
+    return pd.phi, pd.jac, pd.hess, pd.jac_sparsity, pd.hess_sparsity
 
 
 class CollocationDerivatives:
@@ -121,7 +115,7 @@ class CollocationDerivatives:
         args = (ZT, theta, LT, S)
         # -- Jacobian: per-point blocks, a permutation of their nonzeros ---------------
         jr, jc = (np.array(a, dtype=np.int64) for a in sp_j.get_triplet())
-        rows, cols = r_idx[:, jr].ravel(), v_idx[:, jc].ravel()  # point-major
+        rows, cols = scatter(r_idx, v_idx, jr, jc)  # point-major
         order = np.lexsort((rows, cols))  # column-major (CCS) order
         sp_pt = ca.Sparsity.triplet(n_rows, n_x, rows[order].tolist(), cols[order].tolist())
         if sp_pt.nnz() != rows.size:
@@ -130,7 +124,7 @@ class CollocationDerivatives:
         J_pt = ca.MX(sp_pt, jvals[order.tolist()])
         # -- Hessian: lower-triangle blocks -> upper triangle, duplicates summed -------
         hr, hc = (np.array(a, dtype=np.int64) for a in sp_h.get_triplet())
-        gi, gj = v_idx[:, hr].ravel(), v_idx[:, hc].ravel()
+        gi, gj = scatter(v_idx, v_idx, hr, hc)
         ui, uj = np.minimum(gi, gj), np.maximum(gi, gj)
         keys = uj * n_x + ui  # column-major order of the upper triangle
         uniq, inverse = np.unique(keys, return_inverse=True)

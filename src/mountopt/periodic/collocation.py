@@ -224,7 +224,7 @@ class CollocationSolver(PeriodicSolver):
         args, names = [z, theta, load, p], ["z", "theta", "load", "p"]
         f = ca.Function("point_residual", args, [phi], names, ["phi"], {"cse": True})
         # Newton's per-point blocks: d phi / d (z, load).
-        return f, point_derivatives(phi, ca.vertcat(z, load), args, names, "colloc")
+        return f, point_derivatives(phi, ca.vertcat(z, load), args, names, "newton_point")
 
     def point_residual(self) -> ca.Function:
         """``phi(z, theta, load, p)``: the nonlinear rows of one collocation point.
@@ -234,8 +234,9 @@ class CollocationSolver(PeriodicSolver):
         """
         return self._point_residual
 
-    def _build_affine(self, mode: str) -> tuple[ca.DM, ca.DM]:
-        """(A, c) of the affine part ``A w + c target`` of the residual in ``mode``."""
+    def _build_affine(self, mode: str) -> tuple[ca.DM, ca.DM, ca.Function]:
+        """(A, c, f) of the affine part ``A w + c target`` of the residual in ``mode``;
+        ``f(w, target)`` evaluates it from differences (below)."""
         N, d, nz = self.N, self.d, self.nz
         C, D, _ = (np.array(m) for m in ca.collocation_coeff(list(self.tau)))
         rows_c, cols_c, vals_c, rows_d, cols_d, vals_d = [], [], [], [], [], []
@@ -248,29 +249,34 @@ class CollocationSolver(PeriodicSolver):
                 rows_d.append(k * (d + 1) + r)
                 cols_d.append(k)
                 vals_d.append(D[r, 0])
-            rows_d.append(((k + 1) % N) * (d + 1))
-            cols_d.append(k)
-            vals_d.append(-1.0)
         Mc = _triplet(rows_c, cols_c, vals_c, (d + 1) * N, d * N)
         Md = _triplet(rows_d, cols_d, vals_d, (d + 1) * N, N)
         w = ca.SX.sym("w", self.n_w)
         target = ca.SX.sym("target")
         Z = ca.reshape(w[:-1], nz, (d + 1) * N)
+        Z0 = Z[:, list(range(0, (d + 1) * N, d + 1))]  # interval starts
+        # Differences to the interval's start, exact in floating point for nearby
+        # values: the collocation sums then add small numbers (sum_r C_rj = 0,
+        # sum_r D_r = 1), so the residual's rounding error does not grow with the
+        # size of the states (the time reaches 1.2 s at 100 r/min, its scale is 0.04 s).
+        Zrel = Z - Z0[:, [k for k in range(N) for _ in range(d + 1)]]
         inv = ca.DM(1.0 / self.residual_scale)
-        col = (Z @ Mc) * ca.repmat(inv, 1, N * d)
+        col = (Zrel @ Mc) * ca.repmat(inv, 1, N * d)
         period = target if mode == "speed" else w[-1]
         wrap = ca.DM.zeros(nz, N)
         wrap[self.time_row, N - 1] = 1.0
-        cont = (Z @ Md - period * wrap) * ca.repmat(inv, 1, N)
+        ends = Zrel @ Md + Z0 - Z0[:, [(k + 1) % N for k in range(N)]]
+        cont = (ends - period * wrap) * ca.repmat(inv, 1, N)
         g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[self.time_row, 0] / self.residual_scale[-1])
-        f = ca.Function("affine", [w, target], [ca.jacobian(g, w), ca.jacobian(g, target)])
-        A, c = f(0, 0)
-        return ca.sparsify(A), ca.sparsify(c)
+        f = ca.Function(f"affine_{mode}", [w, target], [g], ["w", "target"], ["g"])
+        jac = ca.Function("affine_jac", [w, target], [ca.jacobian(g, w), ca.jacobian(g, target)])
+        A, c = jac(0, 0)
+        return ca.sparsify(A), ca.sparsify(c), f
 
     def affine(self, mode: str = "speed") -> tuple[ca.DM, ca.DM]:
         """``(A, c)``: constant sparse matrix and column of the residual's affine part
         ``A w + c target`` in ``mode`` ("speed": target = T; "load": target = M_Q)."""
-        return self._affine[mode]
+        return self._affine[mode][:2]
 
     def _point_args(self, w, load, p):
         """(Z at the points (nz x n), theta (1 x n), load, p) for a mapped point Function."""
@@ -281,14 +287,13 @@ class CollocationSolver(PeriodicSolver):
 
     def residual_expression(self, mode: str, w, p, target):
         """The residual ``R(w; p, target)`` as an expression of the given symbols."""
-        A, c = self._affine[mode]
         n = self.layout.n_points
         load = w[-1] if mode == "speed" else target
         # load and p are the same at every point: not repeated (map's reduce_in).
         fmap = self._point_residual.map("point_residual_map", "serial", n, [2, 3], [])
         phi = fmap(*self._point_args(w, load, p))
         rows = ca.vertcat(ca.vec(phi), ca.DM.zeros(self.n_w - n * self.nz, 1))
-        return ca.mtimes(A, w) + c * target + rows
+        return self._affine[mode][2](w, target) + rows
 
     def residual(self, mode: str = "speed") -> ca.Function:
         """``g(w, p, target)``: the scaled collocation equations (zero at a solution).
@@ -298,7 +303,7 @@ class CollocationSolver(PeriodicSolver):
         if mode not in self._residuals:
             w, p, target = self._w, self._p, self._target
             self._residuals[mode] = ca.Function(
-                f"colloc_res_{mode}", [w, p, target],
+                f"newton_res_{mode}", [w, p, target],
                 [ca.densify(self.residual_expression(mode, w, p, target))],
                 ["w", "p", "target"], ["g"])
         return self._residuals[mode]
@@ -309,8 +314,8 @@ class CollocationSolver(PeriodicSolver):
         Function mapped over the mesh."""
         w, p, load = self._w, self._p, ca.MX.sym("load")
         n = self.layout.n_points
-        fmap = self._point.jac.map("colloc_jac_map", "serial", n, [2, 3], [])
-        return ca.Function("colloc_jac", [w, load, p],
+        fmap = self._point.jac.map("newton_jac_map", "serial", n, [2, 3], [])
+        return ca.Function("newton_jac", [w, load, p],
                            [ca.densify(fmap(*self._point_args(w, load, p)))],
                            ["w", "load", "p"], ["jac"])
 

@@ -18,33 +18,33 @@ two stages, both with partial pivoting, both reusing a fixed symbolic structure:
    method, ``I (x) C - h J``, well conditioned for any dissipative model and mesh
    step). This is the local parameter elimination of COLNEW-type collocation solvers.
 2. **The reduced cyclic system** in ``(y_0 .. y_{N-1}, xi)``, ``nz N + 1`` unknowns:
-   ``Phi_k y_k + F_k y_{k+1} + psi_k xi = f_k``. Its corner (``y_{N-1}`` to ``y_0``) is
-   removed by a *folded* ordering of the blocks (0, N-1, 1, N-2, ...): every block row
-   then couples block columns at most two positions away, so the matrix is banded
-   with ``kl = ku = 3 nz - 1`` and is factorised by LAPACK's banded LU with partial
-   pivoting (``dgbtrf``). The one dense column (the load torque appears in every
-   collocation row) is a border, eliminated by block elimination with a scalar Schur
-   complement. The border row is the time wrap ``t(4 pi) = t(0) + T`` (row
-   ``time_row`` of the last continuity block) and the time anchor takes its place in
-   the band: with the last unknown held fixed, the remaining equations are the
-   periodic mechanical state under a given load plus the forward time integration,
-   which is regular wherever the load-given problem is. (Taking the anchor as the
-   border row instead would leave a singular band: time shifted by a constant
-   satisfies every other equation.)
+   ``Phi_k y_k + F_k y_{k+1} + psi_k xi = f_k`` plus the anchor. Two things keep it
+   from being banded: the corner (``y_{N-1}`` to ``y_0``) and the last unknown, a
+   dense column when the speed is given (the load torque appears in every
+   collocation row). The corner goes by a *folded* ordering of the blocks (0, N-1, 1,
+   N-2, ...): every block row then couples block columns at most two positions
+   away. The dense column goes by giving every block its own copy ``xi_k`` of the
+   last unknown, tied by ``xi_{k+1} - xi_k = 0`` (the classic treatment of unknown
+   parameters in boundary-value solvers: a constant carried as a state); the anchor
+   takes the place of the missing last tie. The result is one banded matrix of order
+   ``(nz + 1) N`` with ``kl = ku = 3 (nz + 1) - 1``, factorised by LAPACK's banded LU
+   with partial pivoting (``dgbtrf``); no bordering, no Schur complement, no row
+   chosen by hand.
 
 Cost per factorisation: one batched ``m x m`` inversion over N intervals, a few batched
-small products and one banded LU of order ``nz N`` with bandwidth ``3 nz - 1``: for the
-default mesh (N = 60, d = 4, nz = 6) about 1.5 Mflop, against CSparse's general sparse
-LU of the 1801-unknown system. A factorisation is reused for further right-hand sides
-(simplified Newton): :meth:`Factorisation.solve` costs only batched mat-vecs and one
-banded back-substitution.
+small products and one banded LU of order ``(nz + 1) N``: for the default mesh (N = 60,
+d = 4, nz = 6) about 2.5 Mflop, a millisecond, against CSparse's general sparse LU of
+the 1801-unknown system (5 ms). A factorisation is reused for further right-hand sides
+(simplified Newton): :meth:`Factorisation.solve` costs batched mat-vecs and one banded
+back-substitution (0.1 ms).
 
-Stability: stage 1 inverts the well-conditioned stage matrices; stage 2 is Gaussian
-elimination with partial pivoting on a banded matrix (no recursion over the cycle, so
-no growth like the product of transfer matrices in condensing to single shooting);
-the bordering is stable when the band part is well conditioned, which holds away from
-turning points of the load-speed curve. tests/test_periodic_linalg.py checks the
-solves against dense LU on random systems with the solver's sparsity.
+Stability: stage 1 inverts the small stage matrices (well conditioned; an explicit
+inverse there costs a factor cond(M_k), about 1e2-1e4, in the backward error of the
+step, far below what Newton needs); stage 2 is Gaussian elimination with partial
+pivoting on the whole reduced system (no recursion over the cycle, so no growth like
+the product of transfer matrices in condensing to single shooting).
+tests/test_periodic_linalg.py checks the backward error against dense LU on random
+systems with the solver's sparsity and on the solver's own Jacobians.
 """
 
 from __future__ import annotations
@@ -57,7 +57,7 @@ from scipy.linalg import lapack
 
 
 class SingularJacobian(ArithmeticError):
-    """The structured factorisation met a singular block, band or Schur complement."""
+    """The structured factorisation met a singular stage matrix or reduced band."""
 
 
 @dataclass
