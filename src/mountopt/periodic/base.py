@@ -47,6 +47,8 @@ TIME_SCALE = 0.04
 GUESS_SPEED = 300.0
 #: Equally spaced crank angles over the cycle at which the load guess averages.
 GUESS_SAMPLES = 720
+#: The outputs the load guess averages.
+GUESS_OUTPUTS = ("gas_torque_Nm", "friction_power_W")
 
 #: Why a periodic solve ended: status -> message template (filled from ``details``).
 MESSAGES = {
@@ -121,7 +123,7 @@ class PeriodicSolver:
         th = np.linspace(0, CYCLE, GUESS_SAMPLES + 1)[:-1]
         X = np.zeros((th.size, self.model.n_x))
         X[:, 0], X[:, self.model.n_q] = th, omega
-        Y = self.output_evaluator(("gas_torque_Nm", "friction_power_W"), X, p, 0.0)
+        Y = self.output_evaluator(GUESS_OUTPUTS, X, p, 0.0)
         return float(Y[:, 0].mean() - Y[:, 1].mean() / omega)
 
     def guess(self, op: OperatingPoint, p: np.ndarray) -> tuple[np.ndarray, float, float]:

@@ -41,7 +41,7 @@ import scipy.sparse as sps
 from ..compiled import Bound, maybe_compiled
 from ..errors import MountoptInputError
 from ..model import EngineModel
-from .base import PeriodicSolver
+from .base import GUESS_OUTPUTS, GUESS_SAMPLES, PeriodicSolver
 from .linalg import Blocks, Factorisation, StructuredSolver
 from .newton import newton
 from .pointwise import point_derivatives, scatter
@@ -251,22 +251,28 @@ class CollocationSolver(PeriodicSolver):
                 vals_d.append(D[r, 0])
         Mc = _triplet(rows_c, cols_c, vals_c, (d + 1) * N, d * N)
         Md = _triplet(rows_d, cols_d, vals_d, (d + 1) * N, N)
-        w = ca.SX.sym("w", self.n_w)
-        target = ca.SX.sym("target")
-        Z = ca.reshape(w[:-1], nz, (d + 1) * N)
-        Z0 = Z[:, list(range(0, (d + 1) * N, d + 1))]  # interval starts
         # Differences to the interval's start, exact in floating point for nearby
         # values: the collocation sums then add small numbers (sum_r C_rj = 0,
         # sum_r D_r = 1), so the residual's rounding error does not grow with the
         # size of the states (the time reaches 1.2 s at 100 r/min, its scale is 0.04 s).
-        Zrel = Z - Z0[:, [k for k in range(N) for _ in range(d + 1)]]
+        # Sparse constant matrices (MX): compact generated code, quick to compile.
+        starts = _triplet(list(range(0, (d + 1) * N, d + 1)), list(range(N)), [1.0] * N,
+                          (d + 1) * N, N)
+        spread = _triplet([k for k in range(N) for _ in range(d + 1)],
+                          list(range((d + 1) * N)), [1.0] * ((d + 1) * N), N, (d + 1) * N)
+        step = _triplet(list(range(N)) + [(k + 1) % N for k in range(N)],
+                        list(range(N)) * 2, [1.0] * N + [-1.0] * N, N, N)
+        w = ca.MX.sym("w", self.n_w)
+        target = ca.MX.sym("target")
+        Z = ca.reshape(w[:-1], nz, (d + 1) * N)
+        Z0 = Z @ starts                                   # interval starts (nz x N)
+        Zrel = Z - Z0 @ spread
         inv = ca.DM(1.0 / self.residual_scale)
         col = (Zrel @ Mc) * ca.repmat(inv, 1, N * d)
         period = target if mode == "speed" else w[-1]
         wrap = ca.DM.zeros(nz, N)
         wrap[self.time_row, N - 1] = 1.0
-        ends = Zrel @ Md + Z0 - Z0[:, [(k + 1) % N for k in range(N)]]
-        cont = (ends - period * wrap) * ca.repmat(inv, 1, N)
+        cont = (Zrel @ Md + Z0 @ step - period * wrap) * ca.repmat(inv, 1, N)
         g = ca.vertcat(ca.vec(col), ca.vec(cont), Z[self.time_row, 0] / self.residual_scale[-1])
         f = ca.Function(f"affine_{mode}", [w, target], [g], ["w", "target"], ["g"])
         jac = ca.Function("affine_jac", [w, target], [ca.jacobian(g, w), ca.jacobian(g, target)])
@@ -414,8 +420,14 @@ class CollocationSolver(PeriodicSolver):
             fns = [self.residual(mode)]
             if self._jac is None:
                 fns.append(self.jacobian_function())
+            # The cold guess's outputs compile with them (the compiles run in parallel).
+            evaluator, guess = self.output_evaluator, (GUESS_OUTPUTS, GUESS_SAMPLES)
+            if not evaluator.has(*guess):
+                fns.append(evaluator.function(*guess))
             fns, notice = maybe_compiled(fns, self.jit)
             self.jit_notice = self.jit_notice or notice
+            if not evaluator.has(*guess):
+                evaluator.install(*guess, fns.pop())
             if self._jac is None:
                 self._jac = Bound(fns[1])
                 self._jac.bind(0, np.zeros(self.n_w))
@@ -440,6 +452,7 @@ class CollocationSolver(PeriodicSolver):
         p = self.model.p0 if params is None else np.asarray(params, float)
         mode = "speed" if op.is_speed else "load"
         target = CYCLE / op.speed_rad_s if op.is_speed else op.load_torque_Nm
+        system = self._system(mode)  # built (compiled) on first use, with the guess's
         factor = None
         if warm is None:
             w0 = self.initial_guess(op, p)
@@ -453,7 +466,6 @@ class CollocationSolver(PeriodicSolver):
             reuse = self._reuse
             if reuse is not None and reuse[0]() is warm and reuse[1] == mode:
                 factor = reuse[2]
-        system = self._system(mode)
         t0 = _time.perf_counter()
         system.set_parameters(p, target)
         result = newton(system.residual, system.factorise, w0, self.tol, self.max_iter,

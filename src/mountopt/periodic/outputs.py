@@ -42,17 +42,23 @@ class OutputEvaluator:
         tag = "_".join(str(i) for i in idx) if len(idx) < 6 else f"{len(idx)}of{y.shape[0]}"
         return one.map(f"outputs_{tag}_{n}", "serial", n, [1, 2], [])
 
+    def has(self, names: tuple[str, ...], n: int) -> bool:
+        return (tuple(names), n) in self._bound
+
+    def install(self, names: tuple[str, ...], n: int, fn: ca.Function) -> None:
+        """Use ``fn`` (:meth:`function` of these names, compiled by the caller, e.g.
+        together with other Functions) for these names and samples."""
+        b = self._bound[(tuple(names), n)] = Bound(fn)
+        b.bind(0, np.zeros((n, self.model.n_x)))
+        b.bind(1, np.zeros(len(self.model.p0)))
+        b.bind(2, np.zeros(self.model.outputs.size1_in(2)))
+
     def _get(self, names: tuple[str, ...], n: int) -> Bound:
-        key = (names, n)
-        b = self._bound.get(key)
-        if b is None:
+        if (names, n) not in self._bound:
             (fn,), notice = maybe_compiled([self.function(names, n)], self.jit)
             self.notice = self.notice or notice
-            b = self._bound[key] = Bound(fn)
-            b.bind(0, np.zeros((n, self.model.n_x)))
-            b.bind(1, np.zeros(len(self.model.p0)))
-            b.bind(2, np.zeros(self.model.outputs.size1_in(2)))
-        return b
+            self.install(names, n, fn)
+        return self._bound[(names, n)]
 
     def __call__(self, names, states: np.ndarray, p: np.ndarray, load: float) -> np.ndarray:
         names = tuple(names)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..engine import Engine
-from ..metrics import compute_metrics
+from ..metrics import compute_metrics, model_metrics
 from ..model import EngineModel, build_model
 from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from .plan import SOLVER_SETTINGS, SweepPlan, metric_columns
@@ -138,14 +138,17 @@ def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
     """Solve a chunk in order, yielding one table row per point as it finishes."""
     model, solver = cached_solver(task.engine, task.engine_toml, task.jit)
     columns = metric_columns(task.spectra, model.lateral)
+    # Only the model outputs these columns read are evaluated (together, once a point).
+    used = {s for name in columns for s in model_metrics(model)[name].signals}
+    outputs = [n for n in model.output_names if n in used]
     prev: PeriodicSolution | None = None
     for point, values, rpm in zip(task.points, task.values, task.speeds_rpm, strict=True):
         inputs = dict(zip(task.keys, values, strict=True))
         p = model.params(inputs, validate=False)  # the plan validated every point
         op = OperatingPoint.from_rpm(rpm)
-        sol, iters, seconds, message = _attempt(solver, op, p, prev)
+        sol, iters, seconds, message = _attempt(solver, op, p, prev, outputs)
         if not (sol is not None and sol.converged) and prev is not None:
-            cold, i2, s2, m2 = _attempt(solver, op, p, None)  # retry from a cold guess
+            cold, i2, s2, m2 = _attempt(solver, op, p, None, outputs)  # retry, cold guess
             iters, seconds = iters + i2, seconds + s2
             if cold is not None and (cold.converged or sol is None):
                 sol, message = cold, m2
@@ -164,7 +167,7 @@ def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
         yield row
 
 
-def _attempt(solver: CollocationSolver, op: OperatingPoint, p, warm
+def _attempt(solver: CollocationSolver, op: OperatingPoint, p, warm, outputs=None
              ) -> tuple[PeriodicSolution | None, int, float, str]:
     """One solve: (solution or None, Newton iterations, seconds, one-line message).
 
@@ -172,7 +175,7 @@ def _attempt(solver: CollocationSolver, op: OperatingPoint, p, warm
     point is a row saying why, not the end of the sweep.
     """
     try:
-        sol = solver.solve(op, params=p, warm=warm)
+        sol = solver.solve(op, params=p, warm=warm, outputs=outputs)
     except (RuntimeError, ValueError, ArithmeticError) as err:
         return None, 0, 0.0, "solver error: " + " ".join(str(err).split())[:200]
     return sol, max(int(sol.iterations), 0), float(sol.solve_time), sol.message
