@@ -284,7 +284,8 @@ def run(mesh: dict, out: Path, transient: bool) -> int:
         res["warm"] = solve_series(solver, op, sol, reps)
         sol_n = solver.solve(op_n, warm=sol).require_converged()
         res["neighbour"] = solve_series(
-            solver, op, None, reps, before=lambda: solver.solve(op_n, warm=sol))
+            solver, op, None, reps,
+            before=lambda solver=solver, sol=sol: solver.solve(op_n, warm=sol))
         res["neighbour, fresh J"] = solve_series(solver, op, sol_n, reps)
         pt = parts(solver, sol, op)
         for key, r in res.items():

@@ -1,23 +1,23 @@
 """Benchmark of ``mountopt sweep``: mounts.k x mounts.c grids at 3000 r/min.
 
-Run as ``python benchmarks/sweep.py`` (10-20 minutes on 2 cores; ``--quick`` skips
-the serial 400-point and the 1600-point runs). Writes
-``results/benchmarks/sweep.csv`` (one row per run, appended as each run finishes)
-and prints a summary. Measured:
+Run as ``python benchmarks/sweep.py`` (3-5 minutes on 2 cores; ``--quick`` skips the
+10 000-point run). Writes ``results/benchmarks/sweep.csv`` (one row per run, written
+as each run finishes, each with the 1-minute load average at its start) and prints a
+summary. Every run goes through :func:`mountopt.sweep.sweep` as the CLI does (plan,
+workers started fresh, table written), mounts.k 1e5..1e6 log-spaced x mounts.c
+500..5000:
 
-* the one-off cost per worker: model + CollocationSolver build, jit off and on (with
-  jit the C compile happens in the solver build);
-* 10 x 10, 20 x 20 and 40 x 40 sweeps (100, 400, 1600 points; mounts.k
-  1e5..1e6 log-spaced, mounts.c 500..5000) serial and with ``jobs=2``, jit off and on:
-  wall time (plan to finished table, as the CLI does it, each run starting with cold
-  workers), points per second, and the cost per point from a linear fit
-  ``t = a + b n`` over the sizes run (``a``: start-up and compile, ``b``: per point);
-* runs projected to take more than ``MAX_RUN_S`` are not run; their time is the
-  projection from the fit of the smaller sizes (``projected`` = True).
+* 400 points, ``jobs=2``, JIT on, first run: an empty compile cache (every worker
+  compiles or waits for the other's compile);
+* 100, 400, 1600 and 10 000 points, ``jobs=2``, JIT on, cache filled; 100 and 400
+  serial; 400 with ``jobs=2`` and JIT off, for reference;
+* wall time, points per second, median Newton time and iterations per point, the
+  peak resident memory of the largest process (workers included, sampled from
+  ``/proc``) and a linear fit ``t = a + b n`` of the ``jobs=2`` JIT runs (start-up
+  and cost per point; the cost is linear if the fit's residuals are small).
 
-Targets: the 400-point sweep in <= 10 s with ``jobs=2``; cost linear in the number
-of points. Timings on a shared machine are noisy; the load average at the start of
-each run is recorded.
+Targets (issue 12): 400 points with ``jobs=2`` <= 3 s (cache filled) and <= 8 s on a
+first run; 10 000 points <= 60 s; cost linear in the points; memory flat.
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import resource
 import tempfile
+import threading
 import time
 from datetime import date
 from pathlib import Path
@@ -34,151 +34,155 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
 from mountopt.sweep import runner as sweep_runner
 from mountopt.sweep import sweep
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "sweep.csv"
 RPM = 3000.0
-MAX_RUN_S = 300.0
-TARGET_400_JOBS2_S = 10.0
+TARGET_400_S, TARGET_400_FIRST_S, TARGET_10K_S = 3.0, 8.0, 60.0
 
 
-def grid(n_side: int) -> dict[str, np.ndarray]:
-    return {"mounts.k": np.geomspace(1e5, 1e6, n_side),
-            "mounts.c": np.linspace(500.0, 5000.0, n_side)}
+def grid(n: int) -> dict[str, np.ndarray]:
+    side = int(round(np.sqrt(n)))
+    return {"mounts.k": np.geomspace(1e5, 1e6, side),
+            "mounts.c": np.linspace(500.0, 5000.0, side)}
 
 
-def cpu_seconds() -> float:
-    """CPU time of this process and its waited-for children (the C compiler), s."""
-    own = resource.getrusage(resource.RUSAGE_SELF)
-    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+class PeakMemory:
+    """Peak resident memory (VmHWM) of this process and every descendant, sampled."""
+
+    def __init__(self):
+        self.peak: dict[int, int] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def _descendants(self) -> list[int]:
+        parents = {}
+        for d in os.listdir("/proc"):
+            if d.isdigit():
+                try:
+                    with open(f"/proc/{d}/stat") as f:
+                        parents[int(d)] = int(f.read().rsplit(")", 1)[1].split()[1])
+                except (OSError, IndexError, ValueError):
+                    pass
+        mine, todo = {os.getpid()}, [os.getpid()]
+        while todo:
+            p = todo.pop()
+            for c, pp in parents.items():
+                if pp == p and c not in mine:
+                    mine.add(c)
+                    todo.append(c)
+        return sorted(mine)
+
+    def _sample(self) -> None:
+        for pid in self._descendants():
+            try:
+                with open(f"/proc/{pid}/status") as f:
+                    for line in f:
+                        if line.startswith("VmHWM:"):
+                            kb = int(line.split()[1])
+                            self.peak[pid] = max(self.peak.get(pid, 0), kb)
+            except OSError:
+                pass
+
+    def _run(self) -> None:
+        while not self._stop.wait(0.25):
+            self._sample()
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._sample()
+        self._stop.set()
+        self._thread.join()
+
+    @property
+    def largest_mb(self) -> float:
+        return max(self.peak.values(), default=0) / 1024
 
 
-def build_cost(jit: bool) -> tuple[float, float]:
-    """(wall, CPU) seconds to build the model and the collocation solver, fresh cache."""
-    sweep_runner._SOLVERS.clear()
-    engine = load_engine()
-    from mountopt.engine import engine_to_toml
-
-    t0, c0 = time.perf_counter(), cpu_seconds()
-    sweep_runner.cached_solver(engine, engine_to_toml(engine) + "#bench", jit)
-    seconds, cpu = time.perf_counter() - t0, cpu_seconds() - c0
-    sweep_runner._SOLVERS.clear()
-    return seconds, cpu
-
-
-def run(n_side: int, jobs: int, jit: bool) -> dict:
+def run(n: int, jobs: int, jit: bool, case: str) -> dict:
     sweep_runner._SOLVERS.clear()  # every run starts cold, like a new CLI process
     load = os.getloadavg()[0]
-    with tempfile.TemporaryDirectory() as tmp:
-        t0, c0 = time.perf_counter(), cpu_seconds()
-        df = sweep(None, grid(n_side), speeds_rpm=[RPM], jobs=jobs, jit=jit,
+    with tempfile.TemporaryDirectory() as tmp, PeakMemory() as mem:
+        t0 = time.perf_counter()
+        df = sweep(None, grid(n), speeds_rpm=[RPM], jobs=jobs, jit=jit,
                    out=Path(tmp) / "sweep.csv")
-        wall, cpu = time.perf_counter() - t0, cpu_seconds() - c0
+        wall = time.perf_counter() - t0
+    sweep_runner._SOLVERS.clear()
     stats = df.attrs["sweep"]
-    n = n_side * n_side
-    return {"points": n, "jobs": jobs, "jit": jit, "wall_s": wall, "points_per_s": n / wall,
-            "solved": stats["solved"], "failed": stats["failed"],
-            "median_solve_s": float(df["solve_time_s"].median()),
+    return {"case": case, "points": len(df), "jobs": jobs, "jit": jit, "wall_s": wall,
+            "points_per_s": len(df) / wall, "solved": stats["solved"],
+            "failed": stats["failed"], "median_solve_s": float(df["solve_time_s"].median()),
             "median_iterations": float(df["iterations"].median()),
-            "projected": False, "load_avg_1min": load,
-            # worker processes' CPU is not visible here: only serial runs have it
-            "cpu_s": cpu if jobs == 1 else float("nan")}
-
-
-def fit(rows: list[dict]) -> tuple[float, float] | None:
-    """(a, b) of t = a + b n over measured rows, or None with fewer than two sizes."""
-    meas = [r for r in rows if not r["projected"]]
-    if len({r["points"] for r in meas}) < 2:
-        return None
-    n = np.array([r["points"] for r in meas], float)
-    t = np.array([r["wall_s"] for r in meas])
-    b, a = np.polyfit(n, t, 1)
-    return float(a), float(b)
+            "peak_rss_mb": mem.largest_mb, "load_avg_1min": load}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true",
-                        help="skip the serial 400-point and all 1600-point runs")
+    parser.add_argument("--quick", action="store_true", help="skip the 10 000-point run")
     args = parser.parse_args()
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    results: list[dict] = []
     common = {"date": str(date.today()), "machine": platform.machine(),
               "cpus": os.cpu_count()}
+    rows: list[dict] = []
 
-    def save() -> None:
-        pd.DataFrame([{**common, **r} for r in results]).to_csv(OUT, index=False)
-
-    build_cpu = {}
-    for jit in (False, True):
-        load = os.getloadavg()[0]
-        cost, cpu = build_cost(jit)
-        build_cpu[jit] = cpu
-        results.append({"case": "build model + solver (one worker)", "points": 0,
-                        "jobs": 1, "jit": jit, "wall_s": cost, "cpu_s": cpu,
-                        "projected": False, "load_avg_1min": load})
-        print(f"build, jit {'on ' if jit else 'off'}: {cost:6.1f} s ({cpu:.1f} s CPU)",
+    def record(row: dict) -> None:
+        rows.append(row)
+        pd.DataFrame([{**common, **r} for r in rows]).to_csv(OUT, index=False)
+        print(f"{row['case']:34s} {row['points']:6d} pts: {row['wall_s']:7.2f} s "
+              f"({row['points_per_s']:6.0f}/s, median Newton "
+              f"{row['median_solve_s'] * 1e3:.1f} ms, {row['median_iterations']:.0f} it., "
+              f"peak RSS {row['peak_rss_mb']:.0f} MB, load {row['load_avg_1min']:.2f})",
               flush=True)
-        save()
-    sides = [10, 20, 40]
-    configs = [(1, False), (2, False), (2, True), (1, True)]
-    for jobs, jit in configs:
-        series: list[dict] = []
-        for side in sides:
-            n = side * side
-            skip = args.quick and (n > 400 or (jobs == 1 and n > 100 and not jit))
-            line = fit(series)
-            guess = line[0] + line[1] * n if line else None
-            case = f"{side}x{side} sweep, {'serial' if jobs == 1 else f'jobs={jobs}'}"
-            if skip or (guess is not None and guess > MAX_RUN_S):
-                if line is None:
-                    continue
-                row = {"points": n, "jobs": jobs, "jit": jit, "wall_s": guess,
-                       "points_per_s": n / guess, "projected": True}
-                print(f"{case:26s} jit {'on ' if jit else 'off'}: projected "
-                      f"{guess:7.1f} s ({n / guess:5.1f} points/s)", flush=True)
+
+    old = os.environ.get("MOUNTOPT_CACHE")
+    with tempfile.TemporaryDirectory(prefix="mountopt_cache_") as cache:
+        os.environ["MOUNTOPT_CACHE"] = cache  # empty: the first run compiles
+        try:
+            record(run(400, 2, True, "first run (empty cache), jobs=2"))
+            sizes = [100, 400, 1600] + ([] if args.quick else [10_000])
+            for n in sizes:
+                record(run(n, 2, True, "jobs=2, jit"))
+            for n in (100, 400):
+                record(run(n, 1, True, "serial, jit"))
+            record(run(400, 2, False, "jobs=2, no jit"))
+        finally:
+            if old is None:
+                os.environ.pop("MOUNTOPT_CACHE", None)
             else:
-                row = run(side, jobs, jit)
-                print(f"{case:26s} jit {'on ' if jit else 'off'}: {row['wall_s']:7.1f} s "
-                      f"({row['points_per_s']:5.1f} points/s, median solve "
-                      f"{row['median_solve_s'] * 1e3:.0f} ms, load {row['load_avg_1min']:.1f})",
-                      flush=True)
-            row["case"] = case
-            series.append(row)
-            results.append(row)
-            save()
-        line = fit(series)
-        if line:
-            for row in series:
-                row["fit_startup_s"], row["fit_per_point_s"] = line
-            print(f"    linear fit: {line[0]:.1f} s + {line[1] * 1e3:.1f} ms per point",
-                  flush=True)
-            save()
-    # On a shared machine the wall times mix in other users' load. From the serial
-    # runs' CPU time: per-point CPU cost b (fit of cpu_s against points) and the
-    # estimate for an idle machine with J free cores: build CPU + n b / J.
-    for jit in (False, True):
-        serial = [r for r in results if r["jobs"] == 1 and r["jit"] == jit
-                  and r["points"] > 0 and not r["projected"]]
-        if len({r["points"] for r in serial}) < 2:
-            continue
-        b, _ = np.polyfit([r["points"] for r in serial], [r["cpu_s"] for r in serial], 1)
-        for r in results:
-            if r["jit"] == jit and r["points"] > 0:
-                r["cpu_per_point_s"] = float(b)
-                r["idle_estimate_s"] = build_cpu[jit] + r["points"] * b / r["jobs"]
-        print(f"CPU per point, jit {'on ' if jit else 'off'}: {b * 1e3:.0f} ms; idle "
-              f"2-core estimate for 400 points, jobs=2: "
-              f"{build_cpu[jit] + 400 * b / 2:.1f} s", flush=True)
-    save()
-    best = [r for r in results if r["points"] == 400 and r["jobs"] == 2]
-    for r in best:
-        verdict = "meets" if r["wall_s"] <= TARGET_400_JOBS2_S else "misses"
-        print(f"400 points, jobs=2, jit {'on' if r['jit'] else 'off'}: {r['wall_s']:.1f} s "
-              f"({verdict} the {TARGET_400_JOBS2_S:.0f} s target)")
+                os.environ["MOUNTOPT_CACHE"] = old
+    series = [r for r in rows if r["case"] == "jobs=2, jit"]
+    n = np.array([r["points"] for r in series], float)
+    t = np.array([r["wall_s"] for r in series])
+    b, a = np.polyfit(n, t, 1)
+    worst = float(np.max(np.abs(t - (a + b * n)) / t))
+    print(f"linear fit (jobs=2, jit): {a:.2f} s + {b * 1e3:.2f} ms per point; largest "
+          f"relative deviation {worst:.2f}")
+    for r in rows:
+        r["fit_startup_s"], r["fit_per_point_s"], r["fit_worst_rel"] = a, b, worst
+    verdicts = []
+
+    def verdict(label, value, target):
+        ok = value <= target
+        verdicts.append({"case": f"target: {label} <= {target:g} s", "points": 0,
+                         "wall_s": value, "note": f"{'PASS' if ok else 'MISS'}, factor "
+                         f"{value / target:.2f}", "load_avg_1min": os.getloadavg()[0]})
+        print(f"{'PASS' if ok else 'MISS'}: {label}: {value:.2f} s vs {target:g} s "
+              f"(factor {value / target:.2f})")
+
+    def wall(case, points):
+        return next(r["wall_s"] for r in rows if r["case"] == case and r["points"] == points)
+
+    verdict("400 points, jobs=2, cache filled", wall("jobs=2, jit", 400), TARGET_400_S)
+    verdict("400 points, jobs=2, first run", wall("first run (empty cache), jobs=2", 400),
+            TARGET_400_FIRST_S)
+    if not args.quick:
+        verdict("10 000 points, jobs=2", wall("jobs=2, jit", 10_000), TARGET_10K_S)
+    rows.extend(verdicts)
+    pd.DataFrame([{**common, **r} for r in rows]).to_csv(OUT, index=False)
     print(f"wrote {OUT}")
 
 

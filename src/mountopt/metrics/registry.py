@@ -109,22 +109,29 @@ Family = Callable[[list[Signal], list[Vector]], list[Metric]]
 
 _EXPLICIT: dict[str, Metric] = {}
 _FAMILIES: list[Family] = []
+#: metrics_for results by (registry version, signals, vectors, flags): building the
+#: table costs ~2 ms, and sweeps ask for it for every point and row.
+_CACHE: dict[tuple, dict[str, Metric]] = {}
+_VERSION = [0]  # bumped by every change of the registry (invalidates _CACHE)
 
 
 def register(metric: Metric) -> Metric:
     """Declare a metric (available for every model with the signals it reads)."""
     _EXPLICIT[metric.name] = metric
+    _VERSION[0] += 1
     return metric
 
 
 def unregister(name: str) -> None:
     """Remove an explicitly registered metric (tests that register their own)."""
     _EXPLICIT.pop(name, None)
+    _VERSION[0] += 1
 
 
 def family(fn: Family) -> Family:
     """Declare a family of metrics derived from a model's signals."""
     _FAMILIES.append(fn)
+    _VERSION[0] += 1
     return fn
 
 
@@ -136,6 +143,17 @@ def metrics_for(signals: Iterable[Signal], vectors: Iterable[Vector] = (),
     metrics (which need ``model.static_state``, e.g. not for a bare solution).
     """
     signals, vectors = list(signals), list(vectors)
+    key = (_VERSION[0], tuple(signals), tuple(vectors), bool(spectra), bool(statics))
+    hit = _CACHE.get(key)
+    if hit is None:
+        if len(_CACHE) > 64:
+            _CACHE.clear()
+        hit = _CACHE[key] = _metrics_for(signals, vectors, spectra, statics)
+    return dict(hit)
+
+
+def _metrics_for(signals: list[Signal], vectors: list[Vector], spectra: bool,
+                 statics: bool) -> dict[str, Metric]:
     have = {s.column for s in signals}
     coords = {s.column for s in signals if s.kind == "block_motion"}
     out: dict[str, Metric] = {}

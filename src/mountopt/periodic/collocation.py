@@ -44,7 +44,7 @@ from ..model import EngineModel
 from .base import GUESS_OUTPUTS, GUESS_SAMPLES, PeriodicSolver
 from .linalg import Blocks, Factorisation, StructuredSolver
 from .newton import newton
-from .pointwise import point_derivatives, scatter
+from .pointwise import point_derivatives, scatter, split_fixed
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_INTERVALS = 60
@@ -179,7 +179,7 @@ class CollocationSolver(PeriodicSolver):
         self.theta_nodes, self.col_idx = theta_nodes, col_idx
         self.n_w = self.layout.n_w
         self.residual_scale = self.z_scale / RESIDUAL_SCALE
-        self._point_residual, self._point = self._build_point_functions()
+        self._point_residual, self._point, self._hoisted = self._build_point_functions()
         self._affine = {mode: self._build_affine(mode) for mode in ("speed", "load")}
         self._w = ca.MX.sym("w", self.n_w)
         self._p = ca.MX.sym("p", len(model.p0))
@@ -196,6 +196,7 @@ class CollocationSolver(PeriodicSolver):
         self.structured = StructuredSolver(N, d, nz)
         self._newton: dict[str, _NewtonSystem] = {}
         self._jac: Bound | None = None
+        self._fixed: Bound | None = None
         self.jit_notice: str | None = None
         #: The factorisation of the last converged solve, with that solution (a warm
         #: start from it begins with this Jacobian: simplified Newton across solves).
@@ -223,8 +224,19 @@ class CollocationSolver(PeriodicSolver):
         phi = -coef * ca.vertcat(xdot[1:], 1) / z[self.speed_row]
         args, names = [z, theta, load, p], ["z", "theta", "load", "p"]
         f = ca.Function("point_residual", args, [phi], names, ["phi"], {"cse": True})
-        # Newton's per-point blocks: d phi / d (z, load).
-        return f, point_derivatives(phi, ca.vertcat(z, load), args, names, "newton_point")
+        # The per-point blocks d phi / d (z, load) (jacobian_matrix).
+        plain = point_derivatives(phi, ca.vertcat(z, load), args, names, "colloc_point")
+        # Newton's: what depends only on the point's crank angle and the parameters
+        # (the kinematics and gas forces, ~90 % of the transcendental operations) once
+        # per solve, the rest per residual and Jacobian (pointwise.split_fixed).
+        fixed = split_fixed(phi, [z, load], [theta, p])
+        pre = ca.Function("newton_fixed", [theta, p], [fixed.pre], ["theta", "p"],
+                          ["fixed"], {"cse": True})
+        post = point_derivatives(fixed.post, ca.vertcat(z, load), [z, load, fixed.symbols],
+                                 ["z", "load", "fixed"], "newton_point")
+        if post.jac_sparsity != plain.jac_sparsity:
+            raise RuntimeError("bug: hoisting changed the point Jacobian's sparsity")
+        return f, plain, (pre, post)
 
     def point_residual(self) -> ca.Function:
         """``phi(z, theta, load, p)``: the nonlinear rows of one collocation point.
@@ -320,10 +332,33 @@ class CollocationSolver(PeriodicSolver):
         Function mapped over the mesh."""
         w, p, load = self._w, self._p, ca.MX.sym("load")
         n = self.layout.n_points
-        fmap = self._point.jac.map("newton_jac_map", "serial", n, [2, 3], [])
-        return ca.Function("newton_jac", [w, load, p],
+        fmap = self._point.jac.map("colloc_jac_map", "serial", n, [2, 3], [])
+        return ca.Function("colloc_jac", [w, load, p],
                            [ca.densify(fmap(*self._point_args(w, load, p)))],
                            ["w", "load", "p"], ["jac"])
+
+    def _newton_functions(self, mode: str) -> tuple[ca.Function, ca.Function, ca.Function]:
+        """Newton's mesh Functions: ``fixed(p) -> S`` (the hoisted values at every
+        point), ``res(w, S, target) -> R`` and ``jac(w, load, S) -> J`` (the per-point
+        blocks), each the per-point Function mapped over the mesh."""
+        pre, post = self._hoisted
+        n = self.layout.n_points
+        w, p, target, load = self._w, self._p, self._target, ca.MX.sym("load")
+        S = ca.MX.sym("S", pre.numel_out(0), n)
+        Zc = self._point_args(w, load, p)[0]
+        theta_c = ca.DM(self.theta_nodes[self.col_idx]).T
+        fixed = ca.Function("newton_fixed_mesh", [p], [pre.map(
+            "newton_fixed_map", "serial", n, [1], [])(theta_c, p)], ["p"], ["S"])
+        phi = post.phi.map("newton_phi_map", "serial", n, [1], [])(
+            Zc, w[-1] if mode == "speed" else target, S)
+        rows = ca.vertcat(ca.vec(phi), ca.DM.zeros(self.n_w - n * self.nz, 1))
+        res = ca.Function(f"newton_res_{mode}", [w, S, target],
+                          [ca.densify(self._affine[mode][2](w, target) + rows)],
+                          ["w", "S", "target"], ["g"])
+        jac = ca.Function("newton_jac", [w, load, S], [ca.densify(
+            post.jac.map("newton_jac_map", "serial", n, [1], [])(Zc, load, S))],
+            ["w", "load", "S"], ["jac"])
+        return fixed, res, jac
 
     @property
     def point_sparsity(self) -> ca.Sparsity:
@@ -417,9 +452,9 @@ class CollocationSolver(PeriodicSolver):
         """The Newton system of a mode: its residual and Jacobian evaluators (compiled
         on first use when JIT is on) and the constant blocks of its Jacobian."""
         if mode not in self._newton:
-            fns = [self.residual(mode)]
-            if self._jac is None:
-                fns.append(self.jacobian_function())
+            fixed, res, jac = self._newton_functions(mode)
+            first = self._jac is None
+            fns = [res, jac, fixed] if first else [res]
             # The cold guess's outputs compile with them (the compiles run in parallel).
             evaluator, guess = self.output_evaluator, (GUESS_OUTPUTS, GUESS_SAMPLES)
             if not evaluator.has(*guess):
@@ -428,17 +463,20 @@ class CollocationSolver(PeriodicSolver):
             self.jit_notice = self.jit_notice or notice
             if not evaluator.has(*guess):
                 evaluator.install(*guess, fns.pop())
-            if self._jac is None:
+            if first:
+                self._fixed = Bound(fns[2])
+                self._fixed.bind(0, np.full(len(self.model.p0), np.nan))  # none yet
+                S = self._fixed.out[0]  # written by set_parameters, read by res and jac
                 self._jac = Bound(fns[1])
                 self._jac.bind(0, np.zeros(self.n_w))
                 self._jac.bind(1, np.zeros(1))
-                self._jac.bind(2, np.zeros(len(self.model.p0)))
+                self._jac.bind(2, S)
             res = Bound(fns[0])
             res.bind(0, np.zeros(self.n_w))
-            res.bind(1, np.zeros(len(self.model.p0)))
+            res.bind(1, self._fixed.out[0])
             res.bind(2, np.zeros(1))
             const = self.structured.blocks_from_matrix(_to_scipy(self._affine[mode][0]))
-            self._newton[mode] = _NewtonSystem(self, mode, res, self._jac, const)
+            self._newton[mode] = _NewtonSystem(self, mode, res, self._jac, self._fixed, const)
         return self._newton[mode]
 
     # -- solve -----------------------------------------------------------------------
@@ -513,11 +551,12 @@ class _NewtonSystem:
     :func:`~.newton.newton`: evaluators bound to preallocated arrays."""
 
     def __init__(self, solver: CollocationSolver, mode: str, res: Bound, jac: Bound,
-                 const: Blocks):
+                 fixed: Bound, const: Blocks):
         self.solver, self.mode, self.res, self.jac, self.const = solver, mode, res, jac, const
+        self.fixed = fixed
         lay = solver.layout
         N, d, nz, m = lay.n_intervals, lay.degree, lay.nz, lay.degree * lay.nz
-        br, bc = solver._point.jac_triplets()
+        br, bc = solver._hoisted[1].jac_triplets()
         # Within its interval, point j's rows and columns start at j nz: scatter the
         # block entries into the stage matrices M (N, m, m) and the load column G (N, m).
         j_of = np.arange(lay.n_points) % d
@@ -534,9 +573,12 @@ class _NewtonSystem:
         self.N, self.m = N, m
 
     def set_parameters(self, p: np.ndarray, target: float) -> None:
-        self.res.arg[1][:] = p
+        """Fix the parameters and the target: evaluates the hoisted part of every
+        point (read by the residual and the Jacobian from the same array)."""
+        if not np.array_equal(self.fixed.arg[0], p):  # else S holds them already
+            self.fixed.arg[0][:] = p
+            self.fixed()
         self.res.arg[2][0] = target
-        self.jac.arg[2][:] = p
         self.target = float(target)
 
     def residual(self, w: np.ndarray) -> np.ndarray:

@@ -86,3 +86,86 @@ def scatter(rows: np.ndarray, cols: np.ndarray, block_rows: np.ndarray,
     e of point q, the order in which a mapped ``jac`` Function returns them.
     """
     return rows[:, block_rows].ravel(), cols[:, block_cols].ravel()
+
+
+@dataclass
+class FixedPart:
+    """``phi(v, f) = post(v, pre(f))``: the subexpressions of ``phi`` that depend only on
+    the fixed inputs ``f`` computed once by ``pre``.
+
+    ``pre`` (SX column, expressions of the fixed symbols) and ``symbols`` (SX column,
+    the same length): the hoisted values and the symbols that stand for them in
+    ``post`` (an SX expression of the varying symbols and ``symbols``).
+    """
+
+    pre: ca.SX
+    symbols: ca.SX
+    post: ca.SX
+
+
+def split_fixed(phi: ca.SX, varying: list[ca.SX], fixed: list[ca.SX]) -> FixedPart:
+    """Hoist out of ``phi`` every largest subexpression that depends on ``fixed``
+    symbols only (partial evaluation).
+
+    In Newton's iterations on the collocation equations the crank angle of each point
+    and the parameters stay fixed, and about 90 % of the model's transcendental
+    operations (the crank train's kinematics, the gas forces) depend on nothing else;
+    evaluating them once per solve instead of once per residual and Jacobian makes
+    both several times cheaper. The operations are the same, in the same order: the
+    values agree to the last bit up to the compiler's contractions.
+    """
+    var = {e.element_hash() for s in varying for e in ca.vertsplit(ca.vec(s))}
+    fix = {e.element_hash() for s in fixed for e in ca.vertsplit(ca.vec(s))}
+    depends: dict[int, bool] = {}
+    rebuilt: dict[int, ca.SX] = {}
+    pre: list[ca.SX] = []
+    syms: list[ca.SX] = []
+
+    def visit(root: ca.SX) -> None:
+        stack = [(root, False)]
+        while stack:
+            e, expanded = stack.pop()
+            h = e.element_hash()
+            if h in depends:
+                continue
+            if e.is_symbolic():
+                if h not in var and h not in fix:
+                    raise ValueError(f"split_fixed: free symbol {e} in neither set")
+                depends[h] = h in var
+            elif e.is_constant():
+                depends[h] = False
+            elif not expanded:
+                stack.append((e, True))
+                stack.extend((e.dep(i), False) for i in range(e.n_dep()))
+            else:
+                depends[h] = any(depends[e.dep(i).element_hash()] for i in range(e.n_dep()))
+
+    def build(root: ca.SX) -> ca.SX:
+        stack = [(root, False)]
+        while stack:
+            e, expanded = stack.pop()
+            h = e.element_hash()
+            if h in rebuilt:
+                continue
+            if e.is_constant() or (e.is_symbolic() and depends[h]):
+                rebuilt[h] = e
+            elif not depends[h]:
+                s = ca.SX.sym(f"f{len(syms)}")
+                pre.append(e)
+                syms.append(s)
+                rebuilt[h] = s
+            elif not expanded:
+                stack.append((e, True))
+                stack.extend((e.dep(i), False) for i in range(e.n_dep()))
+            else:
+                args = [rebuilt[e.dep(i).element_hash()] for i in range(e.n_dep())]
+                rebuilt[h] = (ca.SX.unary(e.op(), args[0]) if len(args) == 1
+                              else ca.SX.binary(e.op(), args[0], args[1]))
+        return rebuilt[root.element_hash()]
+
+    elements = ca.vertsplit(ca.vec(phi))
+    for e in elements:
+        visit(e)
+    post = ca.vertcat(*[build(e) for e in elements])
+    return FixedPart(ca.vertcat(*pre) if pre else ca.SX(0, 1),
+                     ca.vertcat(*syms) if syms else ca.SX(0, 1), ca.reshape(post, phi.shape))

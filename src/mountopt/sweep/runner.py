@@ -139,7 +139,8 @@ def solve_points(task: ChunkTask) -> Iterator[dict[str, Any]]:
     model, solver = cached_solver(task.engine, task.engine_toml, task.jit)
     columns = metric_columns(task.spectra, model.lateral)
     # Only the model outputs these columns read are evaluated (together, once a point).
-    used = {s for name in columns for s in model_metrics(model)[name].signals}
+    available = model_metrics(model)
+    used = {s for name in columns for s in available[name].signals}
     outputs = [n for n in model.output_names if n in used]
     prev: PeriodicSolution | None = None
     for point, values, rpm in zip(task.points, task.values, task.speeds_rpm, strict=True):
