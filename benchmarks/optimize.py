@@ -137,8 +137,8 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
         "free": ",".join(spec.free), "speeds_rpm": ",".join(f"{v:g}" for v in spec.speeds_rpm),
         "aggregate": spec.aggregate, "n_intervals": problem.solver.N,
         "nlp_variables": int(problem.x0.size), "nlp_constraints": int(problem.lbg.size),
-        "max_iter": spec.max_iter, "status": run["status"],
-        "converged": bool(result.converged), "iterations": run["iterations"],
+        "max_iter": spec.max_iter, "status": run.status,
+        "converged": bool(result.converged), "iterations": run.iterations,
         "periodic_solves": np.nan,
         "build_wall_s": cb.wall, "build_cpu_s": cb.cpu,
         "build_baseline_part_wall_s": pre.wall,
@@ -149,7 +149,7 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
         "check_wall_s": cc.wall,
         "total_wall_s": cb.wall + cs.wall + cc.wall,
         "total_cpu_s": cb.cpu + cs.cpu + cc.cpu,
-        "objective": run["f"] if result.converged else np.nan,
+        "objective": run.f if result.converged else np.nan,
         "objective_baseline": problem.base_objective,
         "force_baseline_N": ";".join(f"{m[metric]:.4g}" for m in result.metrics_baseline),
         "force_optimum_N": (";".join(f"{m[metric]:.4g}" for m in result.metrics_optimum)
@@ -164,7 +164,7 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
         "jacobian_ms_per_call": 1e3 * jac / max(st.get("n_call_nlp_jac_g", 1), 1),
         "load_average_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else np.nan,
     }
-    print(f"  IPOPT {run['status']}, {run['iterations']} iterations; NLP {row['nlp_variables']}"
+    print(f"  IPOPT {run.status}, {run.iterations} iterations; NLP {row['nlp_variables']}"
           f" variables, {row['nlp_constraints']} constraints", flush=True)
     print(f"  build {cb.wall:6.2f} s wall ({cb.cpu:.2f} s CPU): baseline solves "
           f"{pre.wall:.2f} s + NLP construction {row['build_nlp_part_wall_s']:.2f} s")
@@ -174,7 +174,7 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
           f"{row['solve_other_wall_s']:.2f} s")
     print(f"  check {cc.wall:6.2f} s (periodic re-solve at the optimum)")
     if result.converged:
-        print(f"  objective {run['f']:.6g} (baseline 1); F_A + F_B amplitude "
+        print(f"  objective {run.f:.6g} (baseline 1); F_A + F_B amplitude "
               f"{row['force_baseline_N']} -> {row['force_optimum_N']} N; {row['design']}")
     else:
         print(f"  NOT CONVERGED ({result.message}): no optimum reported")
@@ -332,9 +332,9 @@ def main(argv=None) -> int:
         else:
             metric = FORCE_METRICS[spec.force_metric]
             f_check = result.metrics_optimum[0][metric] / result.metrics_baseline[0][metric]
-            print(f"  objective check: IPOPT {run['f']:.8g}, re-solved "
-                  f"{f_check:.8g} (relative difference {abs(f_check / run['f'] - 1):.1e})")
-            nm_row, ratio, reached = nelder_mead(engine, spec, run["f"], row)
+            print(f"  objective check: IPOPT {run.f:.8g}, re-solved "
+                  f"{f_check:.8g} (relative difference {abs(f_check / run.f - 1):.1e})")
+            nm_row, ratio, reached = nelder_mead(engine, spec, run.f, row)
             rows.append(nm_row)
             ok = reached and ratio >= TARGET_RATIO
             who = (f"IPOPT {ratio:.2f}x faster" if ratio >= 1
