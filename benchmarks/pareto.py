@@ -14,7 +14,7 @@ is changed. Writes ``results/benchmarks/pareto.csv``: one row per NLP build
 (``kind = build``), per IPOPT solve (``solve``), per front point (``point``: the wall
 time from the previous row to this one -- every attempt, the periodic re-solve and
 the CSV write, less any NLP build in between) and one ``total`` row per run, with the
-verdict against the target (a 25-point front in <= 15 s on this machine); ``t`` is
+verdict against the target (a 25-point front in <= 10 s on this machine, issue 12); ``t`` is
 the time of an event from the start of the run, s.
 """
 
@@ -39,7 +39,7 @@ from mountopt.engine import load_engine
 from mountopt.optimize import OptimizationSpec
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "pareto.csv"
-TARGET_S = 15.0
+TARGET_S = 10.0
 RPM = 1200.0
 STATS = ("t_wall_nlp_hess_l", "t_wall_nlp_jac_g", "t_wall_nlp_g",
          "t_wall_nlp_f", "t_wall_nlp_grad_f", "n_call_nlp_hess_l", "n_call_nlp_jac_g")
@@ -72,8 +72,8 @@ def instrumented(events: list[dict], expand: bool):
             st = self.nlpsol.stats()
             events.append({"kind": "solve", "role": self.role, "t": start - t0,
                            "wall_s": time.perf_counter() - start,
-                           "iterations": out["iterations"], "success": out["success"],
-                           "status": out["status"], "warm": warm is not None,
+                           "iterations": out.iterations, "success": out.success,
+                           "status": out.status, "warm": warm is not None,
                            **{k: st.get(k) for k in STATS}})
             return out
 

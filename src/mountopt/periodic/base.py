@@ -10,26 +10,38 @@ Construction
     :class:`~mountopt.model.EngineModel` (see its docstring for the model contract);
     options are method-specific and validated at once (bad values raise
     :class:`~mountopt.errors.MountoptInputError`). Everything that does not depend on
-    the parameter values is built here, once.
+    the parameter values is built here, once (or on first use, once: compiled code).
 
-``solve(op, params=None, warm=None) -> PeriodicSolution``
+``solve(op, params=None, warm=None, outputs=None) -> PeriodicSolution``
     ``op`` an :class:`OperatingPoint` (mean speed given and load torque unknown, or
     the reverse); ``params`` the model's parameter vector (default ``model.p0``);
     ``warm`` a previous :class:`PeriodicSolution` of the *same* solver (or its
-    ``raw`` unknowns) to start from. A solve never raises because it failed: it
-    returns a solution with ``converged`` False, ``status`` a key of
-    :data:`MESSAGES` and ``message`` the filled-in text. A converged solution has a
-    positive crank speed at every node and sample and only finite numbers.
+    ``raw`` unknowns) to start from; ``outputs`` the names of the model outputs the
+    caller will read (evaluated together on first use; default all of them). A
+    solve never raises because it failed: it returns a solution with ``converged``
+    False, ``status`` a key of :data:`MESSAGES` and ``message`` the filled-in text.
+    A converged solution has a positive crank speed at every node and sample and
+    only finite states, time, period and load.
+
+Outputs
+    A solution's outputs (``sol.outputs``, ``sol.column(name)``, ``sol.samples()``)
+    are evaluated on first use, only those read (with the ``outputs`` requested
+    together). A non-finite output found then turns the solution to not converged
+    (``status`` "non_finite", the message naming the outputs) before any value is
+    returned, so ``converged`` read after the values is the truth about them, and
+    :func:`~mountopt.metrics.compute_metrics` marks such a result not converged.
 
 Attributes
     ``method`` (the registry name), ``model``, ``settings`` (the options that
-    determine the result, stored with every solution and in sweep plans).
+    determine the result, stored with every solution and in sweep plans), ``jit``
+    (compile the Functions a solve evaluates: ``model.jit`` unless a method's option
+    overrides it; results agree with interpreted code to rounding).
 
 Shared here: the initial guess (constant speed, the block at its static position
-under the load from ``model.static_guess``, the load from the mean gas and friction
-torques), the scaling of the unknowns (``model.state_scale``), and the packaging of a
-result (outputs at the samples, the finiteness and crank-direction checks, the status
-message).
+under the load from ``model.static_state``, the load from the mean gas and friction
+torques), the scaling of the unknowns (``model.state_scale``), the evaluation of
+outputs (:mod:`.outputs`), and the packaging of a result (the finiteness and
+crank-direction checks, the status message).
 """
 
 from __future__ import annotations
@@ -113,7 +125,8 @@ class PeriodicSolver:
         raise NotImplementedError
 
     def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
-              warm: PeriodicSolution | np.ndarray | None = None) -> PeriodicSolution:
+              warm: PeriodicSolution | np.ndarray | None = None,
+              outputs: list[str] | None = None) -> PeriodicSolution:
         raise NotImplementedError
 
     # -- the initial guess --------------------------------------------------------------
@@ -139,6 +152,15 @@ class PeriodicSolver:
         return z, float(load), float(omega)
 
     # -- packaging ----------------------------------------------------------------------
+    def check_outputs(self, outputs: list[str]) -> tuple[str, ...]:
+        """``outputs`` as a tuple, or :class:`MountoptInputError` naming one that is not
+        a model output."""
+        unknown = [n for n in outputs if n not in self.model.output_names]
+        if unknown:
+            raise MountoptInputError(f"outputs = {unknown[0]!r}: not an output; outputs: "
+                                     + ", ".join(self.model.output_names))
+        return tuple(outputs)
+
     @property
     def output_evaluator(self) -> OutputEvaluator:
         """Evaluates model outputs at sample states (:mod:`.outputs`), compiled when the
@@ -184,13 +206,7 @@ class PeriodicSolver:
                 return evaluate(lazy_states, lazy_p, lazy_load, names)
 
         names = list(self.model.output_names)
-        request = None
-        if outputs is not None:
-            unknown = [n for n in outputs if n not in names]
-            if unknown:
-                raise MountoptInputError(f"outputs = {unknown[0]!r}: not an output; "
-                                         "outputs: " + ", ".join(names))
-            request = tuple(outputs)
+        request = None if outputs is None else self.check_outputs(outputs)
         return PeriodicSolution(
             converged=status == "converged", status=status,
             message=status_message(status, **details), method=self.method,

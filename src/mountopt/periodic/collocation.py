@@ -487,6 +487,8 @@ class CollocationSolver(PeriodicSolver):
 
         ``outputs``: the model outputs that will be read (evaluated together on first
         use; default all of them)."""
+        if outputs is not None:
+            self.check_outputs(outputs)
         p = self.model.p0 if params is None else np.asarray(params, float)
         mode = "speed" if op.is_speed else "load"
         target = CYCLE / op.speed_rad_s if op.is_speed else op.load_torque_Nm

@@ -98,8 +98,12 @@ class ShootingSolver(PeriodicSolver):
         return np.concatenate([z[:self._nm], [load]]) if op.is_speed else z[:self._nm]
 
     def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
-              warm: PeriodicSolution | np.ndarray | None = None) -> PeriodicSolution:
-        """Periodic steady state at ``op``; warm-started from ``warm`` if given."""
+              warm: PeriodicSolution | np.ndarray | None = None,
+              outputs: list[str] | None = None) -> PeriodicSolution:
+        """Periodic steady state at ``op``; warm-started from ``warm`` if given;
+        ``outputs``: the model outputs that will be read (default all)."""
+        if outputs is not None:
+            self.check_outputs(outputs)
         p = self.model.p0 if params is None else np.asarray(params, float)
         mode = "speed" if op.is_speed else "load"
         rf, defect = self._modes[mode]
@@ -136,9 +140,10 @@ class ShootingSolver(PeriodicSolver):
         elapsed = _time.perf_counter() - t0
         load = w[self._nm] if op.is_speed else op.load_torque_Nm
         return self._package(w[:self._nm], p, load, op, status, details, iters, res,
-                             elapsed, w)
+                             elapsed, w, outputs)
 
-    def _package(self, z0, p, load, op, status, details, iters, res, elapsed, w):
+    def _package(self, z0, p, load, op, status, details, iters, res, elapsed, w,
+                 outputs=None):
         n = self.n_samples
         Z, period = np.full((n, self._nm + 1), np.nan), np.nan
         if np.all(np.isfinite(z0)) and np.isfinite(load):
@@ -154,4 +159,5 @@ class ShootingSolver(PeriodicSolver):
         return self.package(
             op, p, status=status, details=details, theta=self.theta,
             weights=np.full(n, CYCLE / n), states=states, time=Z[:, -1], period=period,
-            load=load, raw=w, iterations=iters, residual=res, elapsed=elapsed)
+            load=load, raw=w, iterations=iters, residual=res, elapsed=elapsed,
+            outputs=outputs)
