@@ -89,6 +89,25 @@ def test_solve_equals_casadi_rootfinder(model, solver):
     assert sol.residual <= solver.tol
 
 
+@pytest.mark.parametrize("rpm", [1200.0, 3000.0])
+@pytest.mark.parametrize("n_intervals,degree,scheme", [(15, 2, "radau"), (30, 3, "radau"),
+                                                       (30, 4, "legendre")])
+def test_same_answer_as_the_former_solver_on_other_meshes(n_intervals, degree, scheme, rpm):
+    """The mesh study's meshes and speeds: the new Newton and CasADi's rootfinder (the
+    former method) solve the same equations to the same tolerance, so the
+    discretisation errors of docs/periodic.md section 6 are unchanged. Both iterations
+    converge quadratically near the end; asserted 1e-8 of each unknown's size."""
+    model = build_model(load_engine())
+    solver = CollocationSolver(model, n_intervals=n_intervals, degree=degree, scheme=scheme)
+    op = OperatingPoint.from_rpm(rpm)
+    sol = solver.solve(op).require_converged()
+    rf = solver.mode("speed")[0]
+    w0 = solver.initial_guess(op, model.p0)
+    ref = np.array(rf(w0, np.concatenate([model.p0, [4 * np.pi / op.speed_rad_s]]))).ravel()
+    assert rf.stats()["success"]
+    assert np.max(np.abs(sol.raw - ref) / solver.variable_scale()) < 1e-8
+
+
 def test_reused_factorisation_gives_the_same_answer(model, solver):
     """A warm start from the last solution begins with its factorisation (simplified
     Newton across solves); a warm start from an older one with a new Jacobian. Same
