@@ -4,9 +4,11 @@
 compiler, its flags and the CasADi version) and loads ``<name>_<hash>.so`` from the
 cache folder (``$MOUNTOPT_CACHE``, else ``~/.cache/mountopt``) with ``ca.external``,
 compiling it first if it is not there (``$CC``, else gcc, cc or clang; ``-O1``; the
-misses are compiled in parallel). The same code always maps to the same library, so a
-cached library is never stale; a cold first run pays the compiler (about 1-5 s per
-Function), later runs only the code generation and the load (milliseconds).
+misses are compiled in parallel; a library another process is compiling is waited for,
+not compiled twice). The same code always maps to the same library, so a cached
+library is never stale; a cold first run pays the compiler (0.2-1 s per Function of
+the collocation solver), later runs only the code generation and the load
+(milliseconds).
 
 Compiled code evaluates the same operations as CasADi's virtual machine; results agree
 to rounding (the C compiler may contract or reorder floating-point operations at -O1
@@ -30,6 +32,11 @@ from pathlib import Path
 
 import casadi as ca
 import numpy as np
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: concurrent first runs may compile twice (harmless)
+    fcntl = None
 
 from .jitcache import cache_dir
 
@@ -58,6 +65,16 @@ def _library(fn: ca.Function, cc: str, folder: Path) -> tuple[str, Path, str]:
 
 def _compile(code: str, lib: Path, cc: str) -> None:
     lib.parent.mkdir(parents=True, exist_ok=True)
+    # One compiler per library at a time across processes (sweep workers start
+    # together): the others wait for it and load its result.
+    with open(lib.with_suffix(".lock"), "w") as lock:
+        if fcntl is not None:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        if not lib.exists():
+            _compile_locked(code, lib, cc)
+
+
+def _compile_locked(code: str, lib: Path, cc: str) -> None:
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
         src = Path(tmp) / (lib.stem + ".c")
         src.write_text(code)
