@@ -12,8 +12,9 @@ workers started fresh, table written), mounts.k 1e5..1e6 log-spaced x mounts.c
 * 100, 400, 1600 and 10 000 points, ``jobs=2``, JIT on, cache filled; 100 and 400
   serial; 400 with ``jobs=2`` and JIT off, for reference;
 * wall time, points per second, median Newton time and iterations per point, the
-  peak resident memory of the largest process (workers included, sampled from
-  ``/proc``) and a linear fit ``t = a + b n`` of the ``jobs=2`` JIT runs (start-up
+  peak resident memory (VmHWM, sampled from ``/proc``) of this process (plan,
+  recorder, the returned table: grows with the points by design) and of the largest
+  worker (must stay flat), and a linear fit ``t = a + b n`` of the ``jobs=2`` JIT runs (start-up
   and cost per point; the cost is linear if the fit's residuals are small).
 
 Targets (issue 12): 400 points with ``jobs=2`` <= 3 s (cache filled) and <= 8 s on a
@@ -99,8 +100,14 @@ class PeakMemory:
         self._thread.join()
 
     @property
-    def largest_mb(self) -> float:
-        return max(self.peak.values(), default=0) / 1024
+    def main_mb(self) -> float:
+        """This process: the plan, the recorder and the returned table."""
+        return self.peak.get(os.getpid(), 0) / 1024
+
+    @property
+    def worker_mb(self) -> float:
+        """The largest other process (a worker; the forkserver is smaller)."""
+        return max((v for k, v in self.peak.items() if k != os.getpid()), default=0) / 1024
 
 
 def run(n: int, jobs: int, jit: bool, case: str) -> dict:
@@ -117,7 +124,8 @@ def run(n: int, jobs: int, jit: bool, case: str) -> dict:
             "points_per_s": len(df) / wall, "solved": stats["solved"],
             "failed": stats["failed"], "median_solve_s": float(df["solve_time_s"].median()),
             "median_iterations": float(df["iterations"].median()),
-            "peak_rss_mb": mem.largest_mb, "load_avg_1min": load}
+            "peak_rss_main_mb": mem.main_mb, "peak_rss_worker_mb": mem.worker_mb,
+            "load_avg_1min": load}
 
 
 def main() -> None:
@@ -135,7 +143,8 @@ def main() -> None:
         print(f"{row['case']:34s} {row['points']:6d} pts: {row['wall_s']:7.2f} s "
               f"({row['points_per_s']:6.0f}/s, median Newton "
               f"{row['median_solve_s'] * 1e3:.1f} ms, {row['median_iterations']:.0f} it., "
-              f"peak RSS {row['peak_rss_mb']:.0f} MB, load {row['load_avg_1min']:.2f})",
+              f"peak RSS main {row['peak_rss_main_mb']:.0f} MB, worker "
+              f"{row['peak_rss_worker_mb']:.0f} MB, load {row['load_avg_1min']:.2f})",
               flush=True)
 
     old = os.environ.get("MOUNTOPT_CACHE")
