@@ -19,8 +19,9 @@ conditions) plus, at each collocation point i, the scaled dynamics
 unknowns only (and the load); E_i places its rows. Newton's method solves R = 0
 (:mod:`.newton`: simplified Newton while it contracts) with the Jacobian from the
 per-point blocks of :mod:`.pointwise` (one small Function of a point mapped over the
-mesh, compiled when JIT is on) and the structured factorisation of :mod:`.linalg`
-(interval condensing, then a folded banded LU with a border); the design NLP
+mesh, compiled when JIT is on; its part that depends only on the crank angle and the
+parameters evaluated once per solve) and the structured factorisation of
+:mod:`.linalg` (interval condensing, then one folded banded LU); the design NLP
 differentiates R through the same per-point blocks
 (:mod:`mountopt.optimize.structured`). Built once per model and mesh, reused for any
 parameter values and warm starts; CasADi's generic rootfinder on the whole residual
