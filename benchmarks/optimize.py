@@ -7,7 +7,7 @@ compiled derivative code). Prints a table and writes
 (amplitude of F_A + F_B, normalised by its baseline value), the default constraints
 unless stated:
 
-* (a) ``k, c`` free at 3000 r/min -- target 2 s;
+* (a) ``k, c`` free at 3000 r/min -- target 1 s (issue 12);
 * (b) five variables ``k, c, cw_mass, cw_angle, flywheel`` at 3000 r/min -- target 5 s;
 * (c) the five variables at 1200, 2000, 3000, 4000 r/min (``aggregate="max"``) --
   target 20 s; with ``--alternatives`` also with ``aggregate="sum"`` and with a
@@ -60,7 +60,7 @@ from mountopt.periodic.continuation import continuation
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "optimize.csv"
 FIVE = ["k", "c", "cw_mass", "cw_angle", "flywheel"]
 SPEEDS = [1200.0, 2000.0, 3000.0, 4000.0]
-TARGETS = {"a": 2.0, "b": 5.0, "c": 20.0}
+TARGETS = {"a": 1.0, "b": 5.0, "c": 20.0}  # a: issue 12 (was 2 s)
 TARGET_RATIO = 20.0
 NM_REL_TOL = 1e-4
 NM_MAX_EVALS = 300
