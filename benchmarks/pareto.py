@@ -63,6 +63,7 @@ def instrumented(events: list[dict], expand: bool):
                          "front, cold-start options" if len(spec.constraints) else
                          f"anchor {spec.target}")
             events.append({"kind": "build", "role": self.role, "t": start - t0,
+                           "load_avg_1min": os.getloadavg()[0],
                            "wall_s": time.perf_counter() - start, "nx": len(self.x0),
                            "ng": len(self.lbg)})
 
@@ -71,6 +72,7 @@ def instrumented(events: list[dict], expand: bool):
             out = super().run(x0=x0, constraint_values=constraint_values, warm=warm)
             st = self.nlpsol.stats()
             events.append({"kind": "solve", "role": self.role, "t": start - t0,
+                           "load_avg_1min": os.getloadavg()[0],
                            "wall_s": time.perf_counter() - start,
                            "iterations": out.iterations, "success": out.success,
                            "status": out.status, "warm": warm is not None,
@@ -82,6 +84,7 @@ def instrumented(events: list[dict], expand: bool):
     def timed_add(self, row):
         add(self, row)
         events.append({"kind": "row", "point": row["point"], "role": row["role"],
+                       "load_avg_1min": os.getloadavg()[0],
                        "t": time.perf_counter() - t0, "iterations": row["iterations"],
                        "converged": row["converged"]})
 
@@ -130,7 +133,8 @@ def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False
         built = sum(b["wall_s"] for b in builds if last_t <= b["t"] < e["t"])
         rows.append({"case": case, "kind": "point", "point": e["point"], "role": "front",
                      "t": e["t"], "wall_s": e["t"] - last_t - built,
-                     "iterations": e["iterations"], "success": e["converged"]})
+                     "iterations": e["iterations"], "success": e["converged"],
+                     "load_avg_1min": e["load_avg_1min"]})
         last_t = e["t"]
     solves = [e for e in events if e["kind"] == "solve"]
     anchors = [e for e in solves if e["role"].startswith("anchor")]
