@@ -4,7 +4,7 @@ Run as ``python benchmarks/orders.py`` (about a minute on 2 cores). Prints a tab
 and writes ``results/benchmarks/orders.csv``. For the built-in engine and the
 default collocation mesh, with the model's JIT off and on:
 
-* set-up: model build, solver build, Newton rootfinder construction and one
+* set-up: model build, solver build (with JIT: the compile on first use) and one
   throw-away solve (with JIT on, the C compile happens here, once);
 * the order map itself (:func:`mountopt.orders.order_map`, transmitted force): wall
   time of the whole map (continuation from a cold start at 800 r/min, each later
@@ -58,7 +58,7 @@ class Table:
 
     def add(self, quantity, setting, value, unit, note=""):
         self.rows.append({"quantity": quantity, "setting": setting, "value": value,
-                          "unit": unit, "note": note})
+                          "unit": unit, "note": note, "load_avg_1min": os.getloadavg()[0]})
         v = f"{value:.4g}" if isinstance(value, float) else str(value)
         print(f"  {quantity:<40} {setting:<8} {v:>12} {unit:<6} {note}", flush=True)
 
@@ -69,10 +69,9 @@ def run_one(tab: Table, jit: bool) -> bool:
     t0 = time.perf_counter()
     model = build_model(engine, jit=jit)
     solver = CollocationSolver(model)
-    solver.mode("speed")
     warm_up = solver.solve(OperatingPoint.from_rpm(SPEEDS[0])).require_converged()
     t_setup = time.perf_counter() - t0
-    tab.add("set-up (build, rootfinder, first solve)", tag, t_setup, "s",
+    tab.add("set-up (build, first solve)", tag, t_setup, "s",
             "includes the C compile" if jit else "")
     del warm_up
     sols: list = []
