@@ -137,6 +137,9 @@ class CollocationSolver(PeriodicSolver):
         Compile the per-point residual and Jacobian (mapped over the mesh) and the
         outputs to C (:mod:`mountopt.compiled`, cached on disk); default
         ``model.jit``. The results agree with the interpreted ones to rounding.
+
+    A solver evaluates into arrays it owns (no conversions per call): use one solver
+    per thread (sweeps use one per process).
     """
 
     method = "collocation"
