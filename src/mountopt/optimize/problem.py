@@ -39,7 +39,7 @@ from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from ..periodic.continuation import continuation
 from .design import DesignVariable, resolve_free
 from .expressions import Extras, SymbolicCycle
-from .structured import CollocationDerivatives
+from .structured import CollocationDerivatives, rest_derivatives
 
 TARGETS = ("min-mount-force", "min-block-amplitude", "min-speed-fluctuation", "weighted")
 #: Default design variables of each target (``--free`` not given).
@@ -494,9 +494,7 @@ class DesignProblem:
                   file=sys.stderr)
         g_rest = g[n_res:]
         p = nlp["p"]
-        J_rest = ca.jacobian(g_rest, x)
-        L_rest = lam_f * nlp["f"] + ca.dot(lam_g[n_res:], g_rest)
-        H_rest = ca.triu(ca.hessian(L_rest, x)[0])
+        J_rest, H_rest = rest_derivatives(x, p, nlp["f"], g_rest, lam_f, lam_g[n_res:])
         jac_g = ca.Function("jac_g", [x, p], [g, ca.vertcat(cd.J, J_rest)],
                             ["x", "p"], ["g", "jac_g_x"])
         hess = ca.Function("hess_lag", [x, p, lam_f, lam_g], [H_rest + cd.H],

@@ -143,3 +143,33 @@ class CollocationDerivatives:
         A = ca.DM(ca.Sparsity.triplet(n_rows, n_x, rows_a.tolist(), cols_a.tolist()),
                   np.tile(av, len(blocks)))
         self.J = J_pt + A
+
+
+def rest_derivatives(x: ca.MX, p: ca.MX, f: ca.MX, g_rest: ca.MX, lam_f: ca.MX,
+                     lam_g: ca.MX) -> tuple[ca.MX, ca.MX]:
+    """Jacobian of ``g_rest`` and upper triangle of the Hessian of ``lam_f f + lam_g'
+    g_rest`` (the NLP's rows other than the collocation equations), from an SX copy.
+
+    Those rows (metric epigraphs and sums over the 480 samples, static, modal and user
+    constraints) are built as MX graphs around mapped output Functions; CasADi's MX AD
+    colours the whole NLP and cannot see the structural zeros inside the maps (an
+    output at a sample is nearly linear in the interpolated states), so it took
+    ~120 ms per Hessian and ~90 ms per Jacobian (one speed, k and c free). Expanded
+    to SX and differentiated symbolically they cost ~1-2 ms each, same values to
+    rounding; the expansion and differentiation cost ~0.7 s once per NLP build. If the
+    graph cannot be expanded (a node without an SX form), CasADi's MX derivatives are
+    used.
+    """
+    try:
+        rest = ca.Function("nlp_rest", [x, p], [f, g_rest]).expand()
+    except RuntimeError:
+        L = lam_f * f + ca.dot(lam_g, g_rest)
+        return ca.jacobian(g_rest, x), ca.triu(ca.hessian(L, x)[0])
+    xs, ps = ca.SX.sym("x", x.shape[0]), ca.SX.sym("p", p.shape[0])
+    fs, gs = rest(xs, ps)
+    lf, lg = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", gs.shape[0])
+    # No CSE here: it would cost ~0.9 s per build to save ~1 ms per IPOPT iteration.
+    jac = ca.Function("nlp_rest_jac", [xs, ps], [ca.jacobian(gs, xs)])
+    hess = ca.Function("nlp_rest_hess", [xs, ps, lf, lg],
+                       [ca.triu(ca.hessian(lf * fs + ca.dot(lg, gs), xs)[0])])
+    return jac(x, p), hess(x, p, lam_f, lam_g)

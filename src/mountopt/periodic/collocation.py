@@ -616,7 +616,12 @@ def _to_scipy(A: ca.DM) -> sps.csc_matrix:
 
 
 def _triplet(rows: list, cols: list, vals: list, n_rows: int, n_cols: int) -> ca.DM:
-    """Sparse DM from triplets, summing duplicates."""
-    dense = np.zeros((n_rows, n_cols))
-    np.add.at(dense, (rows, cols), vals)
-    return ca.sparsify(ca.DM(dense))
+    """Sparse DM from triplets, summing duplicates (exact zeros dropped)."""
+    m = sps.coo_matrix((np.asarray(vals, float), (np.asarray(rows, np.int64),
+                                                  np.asarray(cols, np.int64))),
+                       shape=(n_rows, n_cols)).tocsc()
+    m.sum_duplicates()
+    m.eliminate_zeros()
+    m.sort_indices()
+    sp = ca.Sparsity(n_rows, n_cols, m.indptr.tolist(), m.indices.tolist())
+    return ca.DM(sp, m.data.tolist())
