@@ -14,7 +14,7 @@ is changed. Writes ``results/benchmarks/pareto.csv``: one row per NLP build
 (``kind = build``), per IPOPT solve (``solve``), per front point (``point``: the wall
 time from the previous row to this one -- every attempt, the periodic re-solve and
 the CSV write, less any NLP build in between) and one ``total`` row per run, with the
-verdict against the target (a 25-point front in <= 15 s on this machine); ``t`` is
+verdict against the target (a 25-point front in <= 10 s on this machine, issue 12); ``t`` is
 the time of an event from the start of the run, s.
 """
 
@@ -40,7 +40,7 @@ from mountopt.optimize import OptimizationSpec
 from mountopt.sweep.recorder import FileRecorder
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "pareto.csv"
-TARGET_S = 15.0
+TARGET_S = 10.0
 RPM = 1200.0
 STATS = ("t_wall_nlp_hess_l", "t_wall_nlp_jac_g", "t_wall_nlp_g",
          "t_wall_nlp_f", "t_wall_nlp_grad_f", "n_call_nlp_hess_l", "n_call_nlp_jac_g")
@@ -64,6 +64,7 @@ def instrumented(events: list[dict], expand: bool):
                          "front, cold-start options" if len(spec.constraints) else
                          f"anchor {spec.target}")
             events.append({"kind": "build", "role": self.role, "t": start - t0,
+                           "load_avg_1min": os.getloadavg()[0],
                            "wall_s": time.perf_counter() - start, "nx": len(self.x0),
                            "ng": len(self.lbg)})
 
@@ -72,9 +73,10 @@ def instrumented(events: list[dict], expand: bool):
             out = super().run(x0=x0, constraint_values=constraint_values, warm=warm)
             st = self.nlpsol.stats()
             events.append({"kind": "solve", "role": self.role, "t": start - t0,
+                           "load_avg_1min": os.getloadavg()[0],
                            "wall_s": time.perf_counter() - start,
-                           "iterations": out["iterations"], "success": out["success"],
-                           "status": out["status"], "warm": warm is not None,
+                           "iterations": out.iterations, "success": out.success,
+                           "status": out.status, "warm": warm is not None,
                            **{k: st.get(k) for k in STATS}})
             return out
 
@@ -84,6 +86,7 @@ def instrumented(events: list[dict], expand: bool):
         new = add(self, rows, chunk_done)
         for row in new:
             events.append({"kind": "row", "point": row["point"], "role": row["role"],
+                           "load_avg_1min": os.getloadavg()[0],
                            "t": time.perf_counter() - t0, "iterations": row["iterations"],
                            "converged": row["converged"]})
         return new
@@ -133,7 +136,8 @@ def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False
         built = sum(b["wall_s"] for b in builds if last_t <= b["t"] < e["t"])
         rows.append({"case": case, "kind": "point", "point": e["point"], "role": "front",
                      "t": e["t"], "wall_s": e["t"] - last_t - built,
-                     "iterations": e["iterations"], "success": e["converged"]})
+                     "iterations": e["iterations"], "success": e["converged"],
+                     "load_avg_1min": e["load_avg_1min"]})
         last_t = e["t"]
     solves = [e for e in events if e["kind"] == "solve"]
     anchors = [e for e in solves if e["role"].startswith("anchor")]

@@ -4,13 +4,20 @@
 compiler, its flags and the CasADi version) and loads ``<name>_<hash>.so`` from the
 cache folder (``$MOUNTOPT_CACHE``, else ``~/.cache/mountopt``) with ``ca.external``,
 compiling it first if it is not there (``$CC``, else gcc, cc or clang; ``-O1``; the
-misses are compiled in parallel). The same code always maps to the same library, so a
-cached library is never stale; a cold first run pays the compiler (about 1-5 s per
-Function), later runs only the code generation and the load (milliseconds).
+misses are compiled in parallel; a library another process is compiling is waited for,
+not compiled twice). The same code always maps to the same library, so a cached
+library is never stale; a cold first run pays the compiler (0.2-1 s per Function of
+the collocation solver), later runs only the code generation and the load
+(milliseconds).
 
 Compiled code evaluates the same operations as CasADi's virtual machine; results agree
 to rounding (the C compiler may contract or reorder floating-point operations at -O1
 only where IEEE semantics allow, so in practice bit for bit or within a few ulps).
+
+:class:`Bound` evaluates a Function (compiled or not) in place on numpy arrays through
+CasADi's buffer interface: no conversion of inputs or outputs (converting a
+1800-entry vector to a ``DM`` and back costs ~0.3 ms, more than the compiled
+collocation residual itself), about 10 us per call.
 """
 
 from __future__ import annotations
@@ -24,6 +31,12 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: concurrent first runs may compile twice (harmless)
+    fcntl = None
 
 from .jitcache import cache_dir
 
@@ -32,8 +45,6 @@ FLAGS = ("-O1", "-fPIC", "-shared")
 
 class CompileError(RuntimeError):
     """No compiler, or the compiler failed (the caller falls back to interpreted code)."""
-
-
 
 
 def find_compiler() -> str | None:
@@ -54,6 +65,16 @@ def _library(fn: ca.Function, cc: str, folder: Path) -> tuple[str, Path, str]:
 
 def _compile(code: str, lib: Path, cc: str) -> None:
     lib.parent.mkdir(parents=True, exist_ok=True)
+    # One compiler per library at a time across processes (sweep workers start
+    # together): the others wait for it and load its result.
+    with open(lib.with_suffix(".lock"), "w") as lock:
+        if fcntl is not None:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        if not lib.exists():
+            _compile_locked(code, lib, cc)
+
+
+def _compile_locked(code: str, lib: Path, cc: str) -> None:
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
         src = Path(tmp) / (lib.stem + ".c")
         src.write_text(code)
@@ -64,6 +85,18 @@ def _compile(code: str, lib: Path, cc: str) -> None:
             raise CompileError(f"{os.path.basename(cc)} failed on {lib.stem}: "
                                + (proc.stderr.strip().splitlines() or ["?"])[-1])
         os.replace(out, lib)  # atomic: concurrent runs never load a partial library
+
+
+def maybe_compiled(functions: list[ca.Function], jit: bool
+                   ) -> tuple[list[ca.Function], str | None]:
+    """``functions`` compiled if ``jit`` (else as given) and a notice why not, if the
+    compile failed (the interpreted Functions are then returned)."""
+    if not jit:
+        return functions, None
+    try:
+        return compile_functions(functions)[0], None
+    except CompileError as err:
+        return functions, str(err)
 
 
 def compile_functions(functions: list[ca.Function]) -> tuple[list[ca.Function], int]:
@@ -90,3 +123,39 @@ def compile_functions(functions: list[ca.Function]) -> tuple[list[ca.Function], 
         except RuntimeError as err:
             raise CompileError(f"cannot load {lib}: {err}") from None
     return out, len(todo)
+
+
+class Bound:
+    """A Function evaluated in place: inputs and outputs are numpy arrays bound once.
+
+    ``Bound(fn)`` allocates one float array per output (``out[i]``, the output's
+    nonzeros, column-major); :meth:`bind` attaches an input array (kept referenced:
+    write into it in place, e.g. ``b.arg[0][:] = w``); calling evaluates and returns
+    ``out``. The arrays are reused by every call: copy what must outlive the next one.
+    """
+
+    def __init__(self, fn: ca.Function):
+        self.fn = fn
+        self._buf, self._call = fn.buffer()
+        self.arg: list[np.ndarray | None] = [None] * fn.n_in()
+        self.out = [np.zeros(fn.nnz_out(i)) for i in range(fn.n_out())]
+        for i, o in enumerate(self.out):
+            self._buf.set_res(i, memoryview(o))
+
+    def bind(self, i: int, array: np.ndarray) -> np.ndarray:
+        """Attach ``array`` (float64, C-contiguous, ``nnz_in(i)`` entries) as input i."""
+        if not (isinstance(array, np.ndarray) and array.dtype == np.float64
+                and array.flags.c_contiguous and array.size == self.fn.nnz_in(i)):
+            raise ValueError(f"bug: input {i} of {self.fn.name()}: needs a C-contiguous "
+                             f"float64 array of {self.fn.nnz_in(i)} entries")
+        self.arg[i] = array
+        self._buf.set_arg(i, memoryview(array.reshape(-1)))
+        return array
+
+    def __call__(self) -> list[np.ndarray]:
+        if any(a is None for a in self.arg):
+            raise RuntimeError(f"bug: {self.fn.name()} called with unbound inputs")
+        self._call()
+        if self._buf.ret():
+            raise RuntimeError(f"{self.fn.name()}: evaluation failed")
+        return self.out
