@@ -66,11 +66,11 @@ def reference(tmp_path_factory) -> pd.DataFrame:
 
 #: ``mountopt`` with a test hook: after the run has recorded ``$HOOK_AFTER`` rows the
 #: process kills itself (``$HOOK_SIGNAL=KILL``), or a helper thread waits until the
-#: main thread is inside CasADi's Newton solve of the next point (its Python stack:
-#: ``CollocationSolver.solve`` calling the rootfinder) and sends SIGINT, as Ctrl-C
+#: main thread is inside the Newton solve of the next point (its Python stack:
+#: ``mountopt.periodic.newton.newton``) and sends SIGINT, as Ctrl-C
 #: would, writing the moment (time.monotonic) to ``$HOOK_STAMP``.
 HOOK = r"""
-import linecache, os, signal, sys, threading, time
+import os, signal, sys, threading, time
 from mountopt.sweep import recorder
 
 after, kind = int(os.environ["HOOK_AFTER"]), os.environ["HOOK_SIGNAL"]
@@ -81,8 +81,8 @@ def in_newton():
     frame = sys._current_frames().get(main_thread)
     while frame is not None:
         code = frame.f_code
-        if code.co_name == "solve" and code.co_filename.endswith("collocation.py"):
-            return "rf(" in linecache.getline(code.co_filename, frame.f_lineno)
+        if code.co_name == "newton" and code.co_filename.endswith("newton.py"):
+            return True
         frame = frame.f_back
     return False
 
@@ -155,10 +155,10 @@ def test_ctrl_c_stops_a_serial_sweep_and_the_resume_equals_the_uninterrupted(
     """Ctrl-C (SIGINT, delivered by a test hook after N points) stops a serial sweep
     within 2 s, and the resumed table equals an uninterrupted one bit for bit.
 
-    The hook sends SIGINT while the 5th point is inside CasADi's Newton solve: CasADi
-    turns it into a RuntimeError, which the sweep used to record as an unconverged
-    point ("KeyboardInterrupt") before running on. Now the run stops with status 130,
-    keeps exactly the 4 finished rows and records nothing for the 5th.
+    The hook sends SIGINT while the 5th point is inside the Newton solve (once CasADi's
+    rootfinder, which turned it into a RuntimeError the sweep recorded as an
+    unconverged point, "KeyboardInterrupt", before running on). The run stops with
+    status 130, keeps exactly the 4 finished rows and records nothing for the 5th.
     """
     out = tmp_path / "sweep.csv"
     proc = run_cli([*CLI_ARGS, "--out", str(out)], tmp_path, hook=("INT", 4))

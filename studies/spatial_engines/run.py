@@ -84,60 +84,82 @@ def reduction(quick: bool) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def twin_variants() -> dict[str, dict]:
-    """Engine data of the rocking study: one block, mounts and cylinder geometry (the
-    paper's, spatial), different crank trains, without and with a balance shaft."""
+#: Axial spacing (m) of the two unbalances on each balance shaft, and their radius (m).
+SHAFT_SPACING, SHAFT_RADIUS = 0.30, 0.03
+
+
+def first_order_pitch_couple(engine) -> complex:
+    """The crank train's first-order free moment about y per unit crank speed squared
+    (N m s^2): ``c`` with ``M_y = Re(c exp(i theta)) omega^2``, from the model's own
+    ``free_loads`` (block held, constant speed)."""
+    model = build_model(engine)
+    theta = np.linspace(0.0, 2 * np.pi, 64, endpoint=False)
+    m_y = np.array([float(np.array(model.free_loads(t, 1.0, model.p0)[1])[1, 0])
+                    for t in theta])
+    return 2 * np.mean(m_y * np.exp(-1j * theta))
+
+
+def shaft_pair(data: dict, couple: complex) -> list[dict]:
+    """Two first-order balance shafts (one with the crank, one against it), each with two
+    opposite unbalances SHAFT_SPACING apart about the centre of mass, cancelling a
+    first-order pitch couple ``M_y = C cos(theta + alpha)`` (``couple = C e^{i alpha}``):
+    each shaft gives half, and their yaw couples cancel (docs: the counter-rotating
+    pair). Unbalance m r = C / (2 L)."""
+    C, alpha = abs(couple), float(np.angle(couple))
+    x_g = data["powertrain"]["centre_of_mass"][0]
+    L = SHAFT_SPACING
+    mass = C / (2 * L) / SHAFT_RADIUS
+    out = []
+    for ratio, phase in ((1, alpha), (-1, -alpha)):
+        for side, extra in ((1, 0.0), (-1, math.pi)):
+            name = f"{'with' if ratio > 0 else 'against'}_{'rear' if side > 0 else 'front'}"
+            out.append({"name": name, "ratio": ratio, "x": x_g + side * L / 2, "y": 0.0, "z": -0.05,
+                        "mass": mass, "radius": SHAFT_RADIUS, "phase": phase + extra})
+    return out
+
+
+def twin_variants(tmp: Path) -> dict[str, object]:
+    """Engines of the rocking study: the paper's block, mounts and cylinder geometry
+    (spatial), with different crank trains; the 180 deg twin and the inline three
+    without counterweights (their first-order forces cancel between the throws; what
+    is left is the rocking couple), without and with a counter-rotating pair of
+    first-order balance shafts designed from the model's own free moment."""
     base = builtin("karabulut2012-spatial")
     out = {}
-    g = base["geometry"]
-    m_p, R = base["masses"]["reciprocating"], g["crank_radius"]
-    x_mid = base["powertrain"]["centre_of_mass"][0]
-    for layout, n in (("inline-2-360", 2), ("inline-2-180", 2), ("inline-3", 3)):
+
+    def load(label: str, data: dict):
+        path = tmp / (label.replace(" ", "_").replace("+", "plus") + ".toml")
+        path.write_text(tomli_w.dumps(data))
+        return load_engine(str(path))
+
+    out["inline-2-360 (the paper's crank)"] = load("paper", base)
+    for layout in ("inline-2-180", "inline-3"):
         data = copy.deepcopy(base)
         data["geometry"]["layout"] = layout
+        data["counterweights"]["mass"] = 0.0
         data["engine"]["name"] = f"{layout} on the paper's block"
-        if layout != "inline-2-360":
-            # Counterweights on every throw against its own pin at full first-order
-            # balance of the rotating part, as the paper's rule does per throw.
-            data["counterweights"] = {"mass": base["counterweights"]["mass"],
-                                      "radius": R, "angle": math.pi}
-        out[layout] = data
-        if layout in ("inline-2-180", "inline-3"):
-            # A pair of first-order balance shafts (one turning with the crank, one
-            # against it, at the ends of the block) whose unbalances, phased against the
-            # rocking couple, cancel its first order: mass m_b at radius r_b with
-            # m_b r_b L = m_p R s (s the cylinder pitch moment arm, L the shaft spacing).
-            shafts = copy.deepcopy(data)
-            spacing = g["cylinder_spacing"]
-            arm = spacing if n == 2 else math.sqrt(3) * spacing
-            L = 0.3
-            mb_rb = 0.5 * m_p * R * arm / L
-            shafts["balance_shaft"] = [
-                {"name": name, "ratio": ratio, "x": x_mid + sx * L / 2, "y": 0.0,
-                 "z": -0.05, "mass": mb_rb / 0.03, "radius": 0.03, "phase": phase}
-                for name, ratio, sx, phase in (("front", 1, -1, math.pi), ("rear", -1, 1, 0.0))]
-            shafts["engine"]["name"] = f"{layout} with a first-order balance-shaft pair"
-            out[f"{layout} + balance shafts"] = shafts
+        plain = load(layout, data)
+        out[layout] = plain
+        shafts = copy.deepcopy(data)
+        shafts["balance_shaft"] = shaft_pair(data, first_order_pitch_couple(plain))
+        shafts["engine"]["name"] = f"{layout} with a counter-rotating balance-shaft pair"
+        out[f"{layout} + balance shafts"] = load(f"{layout}_shafts", shafts)
     return out
 
 
 def rocking(quick: bool, tmp: Path) -> pd.DataFrame:
     rows = []
     op = OperatingPoint.from_rpm(3000.0)
-    for label, data in twin_variants().items():
-        path = tmp / (label.replace(" ", "_").replace("+", "plus") + ".toml")
-        path.write_text(tomli_w.dumps(data))
-        engine = load_engine(str(path))
+    keys = ("free_moment_vector_amplitude_Nm", "free_moment_y_order_1",
+            "free_moment_z_order_1", "free_moment_y_order_2", "free_force_vector_amplitude_N",
+            "transmitted_moment_vector_amplitude_Nm", "transmitted_force_vector_amplitude_N",
+            "block_ry_amplitude_rad", "block_rz_amplitude_rad", "block_rx_amplitude_rad")
+    for label, engine in twin_variants(tmp).items():
         sol = solver_for(engine, quick).solve(op)
         m = compute_metrics(sol)
         row = {"engine": label, "converged": m["converged"]}
         if m["converged"]:
-            for key in ("free_moment_vector_amplitude_Nm", "free_force_vector_amplitude_N",
-                        "free_moment_z_order_1", "free_moment_y_order_1",
-                        "free_moment_z_order_2", "transmitted_moment_vector_amplitude_Nm",
-                        "transmitted_force_vector_amplitude_N", "block_ry_amplitude_rad",
-                        "block_rz_amplitude_rad", "block_rx_amplitude_rad"):
-                row[key] = m[key]
+            row.update({k: m[k] for k in keys})
         rows.append(row)
     return pd.DataFrame(rows)
 
