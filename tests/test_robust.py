@@ -161,3 +161,44 @@ def test_groups_vary_their_keys_together():
     np.testing.assert_allclose(k / ts.nominal["mounts.k"], [0.85, 1.15, 0.925])
     np.testing.assert_allclose(c / ts.nominal["mounts.c"], [0.90, 1.10, 0.95])
     np.testing.assert_allclose(m / ts.nominal["masses.block_mass"], [1.0, 1.0, 0.97])
+
+
+@pytest.mark.slow
+def test_robust_optimum_trades_nominal_for_worst_case():
+    """The counterweight against the transmitted force vector (lateral motion), mounts
+    +-30 % in stiffness and damping (corners): the nominal optimum balances the vertical
+    and lateral first orders for the nominal mounts; the stiff corner sends more
+    vertical force, so the robust optimum balances more. Its worst case is no worse
+    than the nominal optimum's over the same scenarios, its nominal value no better (a
+    trade-off): to the NLP tolerance (IPOPT 1e-8, periodic re-solves 1e-10), 1e-7."""
+    from mountopt.optimize import OptimizationSpec
+    from mountopt.robust.design import robust_design, scenarios
+
+    engine = load_engine(None, {"model.lateral": True})
+    ts = resolve_tolerances(engine, [parse_tolerance("mounts.k=+-30%"),
+                                     parse_tolerance("mounts.c=+-30%")])
+    m = "transmitted_force_vector_rms_N"
+    spec = OptimizationSpec(
+        target=f"min:{m}", free=["cw_mass"], scenarios=scenarios(ts, "corners"),
+        follow=ts.ties, max_static_roll=None, max_static_bounce=None, damping_ratio=None,
+        isolation=False, max_fluctuation=None)
+    cmp = robust_design(ts.engine, spec)
+    assert cmp.nominal.converged and cmp.robust.converged
+    assert len(cmp.robust.scenario_metrics_optimum) == 4 and not cmp.violated_nominal
+    nominal_of = {"nominal": cmp.nominal.metrics_optimum[0][m],
+                  "robust": cmp.robust.metrics_optimum[0][m]}
+    assert cmp.worst_robust[m] <= cmp.worst_nominal[m] * (1 + 1e-7)
+    assert nominal_of["robust"] >= nominal_of["nominal"] * (1 - 1e-7)
+    # ... and a real trade-off here (a few per cent), not a tie at the tolerance.
+    assert cmp.worst_robust[m] < 0.98 * cmp.worst_nominal[m]
+    assert nominal_of["robust"] > 1.02 * nominal_of["nominal"]
+    assert (cmp.robust.design["counterweights.mass"]
+            > cmp.nominal.design["counterweights.mass"] + 0.05)
+    # The robust worst case is what independent solves of each corner give.
+    direct = []
+    for sc in spec.scenarios:
+        over = {k: ts.nominal[k] * f for k, (_, f) in sc.items()}
+        over["counterweights.mass"] = cmp.robust.design["counterweights.mass"]
+        sol = solve_periodic(engine, speed_rpm=3000, overrides=over)
+        direct.append(compute_metrics(sol.require_converged())[m])
+    assert cmp.worst_robust[m] == pytest.approx(max(direct), rel=1e-7)

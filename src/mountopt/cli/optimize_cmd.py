@@ -22,6 +22,7 @@ from .common import (
     resolve_engine,
 )
 from .engine_cmd import write_text
+from .robust_cmd import tolerance_options
 
 REPORT_METRICS = [
     ("transmitted_force_amplitude_N", "F_A + F_B amplitude", 1, "N"),
@@ -60,7 +61,17 @@ REPORT_METRICS = [
               help="Figure: mount forces before/after and their order spectra.")
 @click.option("--progress/--no-progress", default=True, show_default=True,
               help="Progress bar over the --starts on stderr.")
-def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, **shared):
+@tolerance_options
+@click.option("--robust", default=None, metavar="corners|samples:N",
+              help="Robust design over the --tolerance scenarios: every corner of the "
+                   "tolerance box, or N Latin-hypercube samples; every constraint holds "
+                   "in every scenario. The nominal optimum is reported beside it.")
+@click.option("--robust-measure", default="worst", show_default=True,
+              metavar="worst|mean+Kstd",
+              help="Objective over the scenarios: the worst case, or the mean plus K "
+                   "standard deviations (e.g. mean+2std).")
+def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, tolerances,
+                 groups, robust, robust_measure, **shared):
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
     extra = {k: v for k, v in (("target", target), ("starts", starts), ("seed", seed))
@@ -69,6 +80,12 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, **
         if (target or OptimizationSpec.target) != "weighted":
             raise MountoptInputError("--weights: only with --target weighted")
         extra["weights"] = parse_weights(weights)
+    if robust is not None:
+        return _robust(engine, shared, extra, tolerances, groups, robust, robust_measure,
+                       as_json, out, progress)
+    if tolerances or groups:
+        raise MountoptInputError("--tolerance: only with --robust corners|samples:N "
+                                 "(a tolerance study of a design is `mountopt robust`)")
     spec = build_spec(engine, shared, **extra)
     warn_outside_traces(engine, spec.speeds_rpm)
     with progress_bar(spec.starts, "optimize", unit="start",
@@ -90,6 +107,75 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, **
         plot_optimization(result, plot)
 
 
+def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json, out,
+            progress) -> None:
+    """``--robust``: nominal and robust optima side by side with their worst cases."""
+    from ..robust.design import robust_design, scenarios
+    from .robust_cmd import resolve_tolerance_options
+
+    method, _, n_text = robust.partition(":")
+    if method not in ("corners", "samples") or (method == "samples") != bool(n_text):
+        raise MountoptInputError(f"--robust {robust}: corners or samples:N")
+    n = None
+    if method == "samples":
+        if not n_text.isdigit() or int(n_text) < 2:
+            raise MountoptInputError(f"--robust {robust}: N must be a whole number >= 2")
+        n = int(n_text)
+    ts = resolve_tolerance_options(engine, tolerances, groups)
+    spec = build_spec(ts.engine, shared, **extra)
+    spec.scenarios = scenarios(ts, method, n, spec.seed)
+    spec.robust_measure = measure
+    spec.follow = dict(ts.ties)
+    from ..optimize.problem import _check_spec
+
+    _check_spec(spec)
+    warn_outside_traces(engine, spec.speeds_rpm)
+    with progress_bar(spec.starts, "optimize", unit="start",
+                      enabled=progress and spec.starts > 1) as bar:
+        cmp = robust_design(ts.engine, spec, shared["intervals"], progress=bar)
+    if as_json:
+        echo_json(cmp.to_dict())
+    else:
+        click.echo(format_result(cmp.robust))
+        click.echo("")
+        click.echo(format_comparison(cmp, ts, method, measure))
+    if not cmp.robust.converged:
+        raise NotConverged(f"no robust optimum: {cmp.robust.message}; no design is reported")
+    if out:
+        write_text(out, engine_to_toml(cmp.robust.engine_optimum), "--out")
+
+
+def format_comparison(cmp, ts, method: str, measure: str) -> str:
+    """The nominal and the robust optimum side by side: design, nominal value and worst
+    case of each objective metric, and what the nominal one breaks in a scenario."""
+    nom, rob = cmp.nominal, cmp.robust
+    n = len(rob.spec.scenarios or [])
+    tols = ", ".join(f"{k} {t.text}" for k, t in ts.tolerances.items())
+    rows = []
+    for v in rob.variables:
+        rows.append((v.key, nom.design.get(v.key) if nom.converged else None,
+                     rob.design.get(v.key) if rob.converged else None))
+    for m in rob.objective_metrics:
+        rows.append((f"{m} (nominal)", nom.metrics_optimum[0][m] if nom.converged else None,
+                     rob.metrics_optimum[0][m] if rob.converged else None))
+        rows.append((f"{m} (worst case)", (cmp.worst_nominal or {}).get(m),
+                     (cmp.worst_robust or {}).get(m)))
+    width = max(len(r[0]) for r in rows) + 2
+    lines = [f"robust design ({method}, {n} scenarios; {tols}; measure {measure})",
+             f"{'':<{width}}{'nominal optimum':>18}{'robust optimum':>18}"]
+    lines += [f"{label:<{width}}{_num(a):>18}{_num(b):>18}" for label, a, b in rows]
+    if cmp.violated_nominal:
+        lines.append("the nominal optimum breaks in a scenario: "
+                     + "; ".join(cmp.violated_nominal[:4])
+                     + (f" (and {len(cmp.violated_nominal) - 4} more)"
+                        if len(cmp.violated_nominal) > 4 else ""))
+    return "\n".join(lines)
+
+
+def _num(v) -> str:
+    return "-" if v is None else f"{v:.6g}"
+
+
 def format_result(result) -> str:
     """Readable table: design and metrics, baseline against optimum, at every speed."""
     lines = [f"target {result.target} ({', '.join(result.objective_metrics)}); IPOPT "
@@ -106,10 +192,14 @@ def format_result(result) -> str:
         mb, mo = result.metrics_baseline[j], result.metrics_optimum[j]
         lines.append("")
         lines.append(f"{f'at {rpm:g} r/min':<34}{'baseline':>14}{'optimum':>14}{'change':>10}")
-        for key, label, scale, unit in REPORT_METRICS:
+        rows = [r for r in REPORT_METRICS if r[0] in mb]
+        rows += [(k, k, 1, "") for k in result.objective_metrics
+                 if k not in {r[0] for r in rows}]
+        for key, label, scale, unit in rows:
             b, o = mb[key] * scale, mo[key] * scale
             change = f"{(o - b) / abs(b) * 100:+.1f}%" if b else ""
-            lines.append(f"{label + ' (' + unit + ')':<34}{b:>14.5g}{o:>14.5g}{change:>10}")
+            name = f"{label} ({unit})" if unit else label
+            lines.append(f"{name:<34}{b:>14.5g}{o:>14.5g}{change:>10}")
     active = [c["constraint"] for c in result.constraint_report if c["active"]]
     lines.append("")
     lines.append("active constraints: " + ("; ".join(active) if active else "none"))

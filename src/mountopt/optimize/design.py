@@ -154,3 +154,23 @@ def parse_bound(text: str) -> tuple[str, tuple[float, float]]:
     if not lo < hi:
         raise ValueError(f"--bound {text!r}: LO must be less than HI")
     return ALIASES.get(key.strip(), key.strip()), (lo, hi)
+
+
+def design_parameters(model, variables: list[DesignVariable], s, follow: dict | None = None,
+                      base: np.ndarray | None = None):
+    """The model's parameter vector as an expression of the unit design variables ``s``
+    (CasADi symbols or numbers): ``base`` (default ``model.p0``) with each variable's
+    key set to ``var.from_unit(s_i)``, then every follower key set to its leader's
+    value (``follow``: follower -> leader). One definition for the NLP, its per-point
+    derivative blocks and the numeric re-solves."""
+    import casadi as ca
+
+    base = model.p0 if base is None else base
+    symbolic = isinstance(s, ca.SX | ca.MX)
+    entries = ([type(s)(float(v)) for v in base] if symbolic else
+               [float(v) for v in base])
+    for i, var in enumerate(variables):
+        entries[model.param_index(var.key)] = var.from_unit(s[i])
+    for follower, leader in (follow or {}).items():
+        entries[model.param_index(follower)] = entries[model.param_index(leader)]
+    return ca.vertcat(*entries) if symbolic else np.array(entries, float)

@@ -39,7 +39,7 @@ from ..model import build_model
 from ..model.excitation import lowest_excitation_order
 from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
 from ..periodic.continuation import continuation
-from .design import DesignVariable, resolve_free
+from .design import DesignVariable, design_parameters, resolve_free
 from .expressions import Extras, SymbolicCycle
 from .structured import CollocationDerivatives, rest_derivatives
 
@@ -80,6 +80,16 @@ class OptimizationSpec:
     max_iter: int = 300
     #: compiled derivative code (cached in ``$MOUNTOPT_CACHE`` or ~/.cache/mountopt)
     jit: bool = False
+    #: Robust design: tolerance scenarios, each ``{engine key: ("scale", factor) or
+    #: ("shift", offset)}`` applied to the design's parameters
+    #: (:meth:`mountopt.robust.ToleranceSet.scenario`); None: the nominal design only.
+    scenarios: list[dict[str, tuple[str, float]]] | None = None
+    #: ``"worst"`` (the worst scenario, epigraph) or ``"mean+Kstd"`` (mean plus K
+    #: standard deviations over the scenarios, e.g. ``"mean+2std"``).
+    robust_measure: str = "worst"
+    #: follower -> leader: parameters that follow another in every design (a derived
+    #: value made explicit for a tolerance of its own, e.g. ``mounts.k_b`` -> ``mounts.k``).
+    follow: dict[str, str] = field(default_factory=dict)
 
     @property
     def free_names(self) -> list[str]:
@@ -195,8 +205,20 @@ class OptimizationResult:
     engine_baseline: Engine
     engine_optimum: Engine | None
     solve_time: float
+    spec: OptimizationSpec | None = None
     starts: list[dict] = field(default_factory=list)
     constraint_report: list[dict] = field(default_factory=list)
+    #: Robust design: metrics of every case (scenario x speed, scenario-major) at the
+    #: baseline and at the optimum (None without scenarios).
+    scenario_metrics_baseline: list[dict] | None = None
+    scenario_metrics_optimum: list[dict] | None = None
+
+    def worst_case(self, metric: str, optimum: bool = True) -> float | None:
+        """The largest value of ``metric`` over the scenarios (and speeds)."""
+        rows = self.scenario_metrics_optimum if optimum else self.scenario_metrics_baseline
+        if rows is None:
+            rows = self.metrics_optimum if optimum else self.metrics_baseline
+        return None if rows is None else max(r[metric] for r in rows)
 
     def to_dict(self) -> dict:
         """The JSON form (SI units; spectra left out except the target's own)."""
@@ -223,6 +245,13 @@ class OptimizationResult:
             "constraints": self.constraint_report if ok else None,
             "starts": self.starts,
             "solve_time_s": self.solve_time,
+            **({"robust": {
+                "scenarios": len(self.scenario_metrics_baseline) // len(self.speeds_rpm),
+                "worst_baseline": {m: self.worst_case(m, False)
+                                   for m in self.objective_metrics},
+                "worst_optimum": ({m: self.worst_case(m) for m in self.objective_metrics}
+                                  if ok else None)}}
+               if self.scenario_metrics_baseline is not None else {}),
         }
 
 
@@ -264,6 +293,19 @@ def squared_term(metric: Metric, n_terms: int) -> bool:
     section 2): an order amplitude always, an RMS-type metric when it is the only term."""
     return isinstance(metric.reduction, Order) or (
         isinstance(metric.reduction, RMS | VectorRMS) and n_terms == 1)
+
+
+def robust_k(measure: str) -> float:
+    """K of a ``mean+Kstd`` robust measure (one-line error otherwise)."""
+    import re
+
+    m = re.fullmatch(r"mean\+([0-9.]+)std", measure.strip())
+    if measure.strip() == "mean":
+        return 0.0
+    if not m:
+        raise MountoptInputError(f"--robust-measure {measure}: worst, mean or mean+Kstd "
+                                 "(e.g. mean+2std)")
+    return float(m.group(1))
 
 
 class DesignProblem:
@@ -312,36 +354,61 @@ class DesignProblem:
                     f"--constraint {name}>={value:g}: {name} is a max/min metric; it can only "
                     "be bounded above (<=)")
         self.base_metrics = [compute_metrics(s) for s in self.baseline]
+        # Robust design: every (scenario, speed) pair is a case with its own collocation
+        # block; without scenarios the cases are the speeds.
+        self.scenarios = spec.scenarios or [{}]
+        self.shifts = [self._scenario_vectors(sc) for sc in self.scenarios]
+        self.cases = [(si, j) for si in range(len(self.scenarios)) for j in range(len(self.ops))]
+        if spec.scenarios:
+            self.case_baselines = []
+            for si, (mult, add) in enumerate(self.shifts):
+                sols = list(continuation(solver, self.ops, params=model.p0 * mult + add))
+                bad = [x for x in sols if not x.converged]
+                if bad:
+                    raise MountoptInputError(
+                        f"baseline design in tolerance scenario {si}: periodic solve at "
+                        f"{bad[0].operating_point.label()} did not converge ({bad[0].message})")
+                self.case_baselines += sols
+        else:
+            self.case_baselines = list(self.baseline)
+        self.case_metrics = [compute_metrics(x) for x in self.case_baselines]
 
         nv = len(self.variables)
-        self.layout = DecisionLayout(nv, solver.n_w, len(self.ops), solver.variable_scale())
+        self.layout = DecisionLayout(nv, solver.n_w, len(self.cases), solver.variable_scale())
         s = ca.MX.sym("s", nv)
-        p = ca.MX(ca.DM(model.p0))
-        for i, var in enumerate(self.variables):
-            p[model.param_index(var.key)] = var.from_unit(s[i])
-        self.p = p
+        self.p = p = design_parameters(model, self.variables, s, spec.follow)
         self.eps = ca.MX.sym("constraint_values", len(spec.constraints))
         self.constraint_values = np.array([v for _, _, v in spec.constraints], float)
         extras = Extras()
         s0 = np.array([v.to_unit(v.baseline) for v in self.variables])
         extras.known.append((s, s0))
-        x_blocks, x0_blocks, residuals, per_op = [s], [s0], [], []
+        x_blocks, x0_blocks, residuals = [s], [s0], []
+        per_scenario: list[list] = [[] for _ in self.scenarios]
         constraints: list[Constraint] = []
-        for j, (op, sol) in enumerate(zip(self.ops, self.baseline, strict=True)):
-            wt = ca.MX.sym(f"w{j}", solver.n_w)
+        many = len(self.scenarios) > 1
+        for c, ((si, j), sol) in enumerate(zip(self.cases, self.case_baselines, strict=True)):
+            op = self.ops[j]
+            mult, add = self.shifts[si]
+            p_case = p * ca.DM(mult) + ca.DM(add) if spec.scenarios else p
+            wt = ca.MX.sym(f"w{c}", solver.n_w)
             w = wt * ca.DM(self.layout.w_scale)
             x_blocks.append(wt)
             x0_blocks.append(sol.raw / self.layout.w_scale)
             extras.known.append((wt, x0_blocks[-1]))
             period = 4 * np.pi / op.speed_rad_s
-            residuals.append(solver.residual_expression("speed", w, p, period))
-            cycle = SymbolicCycle(solver, w, p, period, extras, f"op{j}")
-            per_op.append(self._objective(cycle, self.base_metrics[j]))
-            constraints += self._fluctuation(cycle, op, self.base_metrics[j])
-            constraints += self._static(cycle, op)
-            constraints += self._user(cycle, op, self.base_metrics[j])
-        constraints += self._isolation() + self._damping()
-        objective, agg = self._aggregate(per_op, extras)
+            residuals.append(solver.residual_expression("speed", w, p_case, period))
+            cycle = SymbolicCycle(solver, w, p_case, period, extras, f"s{si}op{j}")
+            where = f"{op.label()}" + (f", scenario {si}" if many else "")
+            # Normalised by the nominal baseline at this speed: scenarios compare alike.
+            per_scenario[si].append(self._objective(cycle, self.base_metrics[j]))
+            constraints += self._fluctuation(cycle, where, self.case_metrics[c])
+            constraints += self._static(cycle, where, p_case)
+            constraints += self._user(cycle, where, self.case_metrics[c])
+        for si, (mult, add) in enumerate(self.shifts):
+            p_s = p * ca.DM(mult) + ca.DM(add) if spec.scenarios else p
+            tag = f" [scenario {si}]" if many else ""
+            constraints += self._isolation(p_s, tag) + self._damping(p_s, tag)
+        objective, agg = self._robust(per_scenario, extras)
         constraints += agg
         self.constraints = constraints
         x = ca.vertcat(*x_blocks, *extras.x)
@@ -374,7 +441,8 @@ class DesignProblem:
         self.jit_notice, self.jit_compiled = None, 0
         if derivatives == "structured":
             n_res = sum(b.shape[0] for b in residuals)
-            blocks = [(self.layout.offset(j), b) for j, b in enumerate(residuals)]
+            blocks = [(self.layout.offset(c), b, *self.shifts[si])
+                      for c, (b, (si, _)) in enumerate(zip(residuals, self.cases, strict=True))]
             opts.update(self._structured(x, nlp, blocks, n_res))
         self.nlpsol = ca.nlpsol("design", "ipopt", nlp, opts)
         self.objective_fn = ca.Function("objective", [x, self.eps], [objective])
@@ -398,8 +466,8 @@ class DesignProblem:
                 obj = obj + weight * cycle.value(metric) / b
         return obj
 
-    def _fluctuation(self, cycle: SymbolicCycle, op: OperatingPoint,
-                     base: dict) -> list[Constraint]:
+    def _fluctuation(self, cycle: SymbolicCycle, where: str, base: dict
+                     ) -> list[Constraint]:
         spec = self.spec
         if spec.max_fluctuation is None:
             return []
@@ -408,31 +476,30 @@ class DesignProblem:
         limit = (BASELINE_MARGIN * base["speed_fluctuation"]
                  if spec.max_fluctuation == "baseline" else float(spec.max_fluctuation))
         fl = cycle.value(self.available["speed_fluctuation"])
-        return [Constraint(f"speed_fluctuation <= {limit:.6g} @ {op.label()}",
+        return [Constraint(f"speed_fluctuation <= {limit:.6g} @ {where}",
                            (fl - limit) / limit, "fluctuation")]
 
-    def _static(self, cycle: SymbolicCycle, op: OperatingPoint) -> list[Constraint]:
+    def _static(self, cycle: SymbolicCycle, where: str, p) -> list[Constraint]:
         """|static roll| and |static bounce| under the load's reaction below their limits
         (the model's ``static_state``; its ``roles`` say which coordinates they are)."""
-        q = self.model.static_state(self.p, cycle.load_torque)
+        q = self.model.static_state(p, cycle.load_torque)
         out = []
         for lim, role, unit in ((self.spec.max_static_roll, "roll", "rad"),
                                 (self.spec.max_static_bounce, "bounce", "m")):
             i = self.model.role_index(role)
             if lim is not None and i is not None:
-                out.append(Constraint(f"|static {role}| <= {lim:g} {unit} @ {op.label()}",
+                out.append(Constraint(f"|static {role}| <= {lim:g} {unit} @ {where}",
                                       (q[i] ** 2 - lim**2) / lim**2, "static"))
         return out
 
-    def _user(self, cycle: SymbolicCycle, op: OperatingPoint, base: dict
-              ) -> list[Constraint]:
+    def _user(self, cycle: SymbolicCycle, where: str, base: dict) -> list[Constraint]:
         out = []
         for c, (metric, (name, sense, value)) in enumerate(
                 zip(self.user_metrics, self.spec.constraints, strict=True)):
             expr = cycle.value(metric)
             scale = max(abs(value), abs(base[name]), 1e-12)
             row = (expr - self.eps[c]) if sense == "<=" else (self.eps[c] - expr)
-            out.append(Constraint(f" @ {op.label()}", row / scale, "user",
+            out.append(Constraint(f" @ {where}", row / scale, "user",
                                   user=(c, name, sense)))
         return out
 
@@ -441,7 +508,7 @@ class DesignProblem:
         by_column = {c: r for r, c in self.model.roles.items()}
         return [by_column.get(c, c) for c in self.model.state_columns[:self.model.n_q - 1]]
 
-    def _isolation(self) -> list[Constraint]:
+    def _isolation(self, p, tag: str = "") -> list[Constraint]:
         """Every block mode below the lowest excitation / sqrt 2: omega_max^2 M - K
         positive semidefinite (crank held; the model's ``held`` matrices), written as
         principal minors >= 0: all of them up to three coordinates (the exact test of
@@ -452,7 +519,7 @@ class DesignProblem:
         order = lowest_excitation_order(self.engine, self.model)
         slowest = min(self.spec.speeds_rpm)
         omega_max = 2 * np.pi * order * slowest / 60.0 / math.sqrt(2)
-        M, _, K = self.model.held(0.0, self.p)
+        M, _, K = self.model.held(0.0, p)
         _, _, K0 = (np.array(a) for a in self.model.held(0.0, self.model.p0))
         A = omega_max**2 * M - K
         names = self._coordinate_names()
@@ -467,18 +534,19 @@ class DesignProblem:
             minor = ca.det(sub) if len(idx) > 1 else sub
             scale = float(np.prod([max(abs(K0[i, i]), 1e-12) for i in idx]))
             name = "-".join(names[i] for i in idx) if len(idx) < n else "coupled"
-            out.append(Constraint(f"{lab} [{name}]", -minor / scale, "isolation"))
+            out.append(Constraint(f"{lab} [{name}]{tag}", -minor / scale, "isolation"))
         return out
 
-    def _damping(self) -> list[Constraint]:
+    def _damping(self, p, tag: str = "") -> list[Constraint]:
         """Each block coordinate's damping ratio c_ii / (2 sqrt(k_ii m_ii)) (crank held,
         the model's ``held`` matrices) within the bounds."""
         if self.spec.damping_ratio is None:
             return []
         lo, hi = self.spec.damping_ratio
-        M, C, K = self.model.held(0.0, self.p)
+        M, C, K = self.model.held(0.0, p)
         out = []
-        for i, label in enumerate(self._coordinate_names()):
+        for i, name in enumerate(self._coordinate_names()):
+            label = name + tag
             z = C[i, i] / (2 * ca.sqrt(K[i, i] * M[i, i]))
             out += [Constraint(f"damping ratio {label} >= {lo:g}", (lo - z) / max(hi, 1e-3),
                                "damping"),
@@ -486,13 +554,52 @@ class DesignProblem:
                                "damping")]
         return out
 
-    def _aggregate(self, per_op: list, extras: Extras) -> tuple[ca.MX, list[Constraint]]:
+    def _aggregate(self, per_op: list, extras: Extras, tag: str = ""
+                   ) -> tuple[ca.MX, list[Constraint]]:
         """The objective over the operating points: worst case (epigraph) or mean."""
         if self.spec.aggregate == "max" and len(per_op) > 1:
-            t = extras.variable("aggregate", max(extras.scalar(o) for o in per_op))
+            t = extras.variable(f"aggregate{tag}", max(extras.scalar(o) for o in per_op))
             return t, [Constraint("aggregate epigraph", ca.vertcat(*[o - t for o in per_op]),
                                   "aggregate", reported=False)]
         return sum(per_op) / len(per_op), []
+
+    def _robust(self, per_scenario: list[list], extras: Extras
+                ) -> tuple[ca.MX, list[Constraint]]:
+        """The objective over the scenarios (each already aggregated over the speeds):
+        the worst (epigraph) or the mean plus K standard deviations."""
+        out: list[Constraint] = []
+        values = []
+        for si, per_op in enumerate(per_scenario):
+            v, agg = self._aggregate(per_op, extras, f"_{si}")
+            values.append(v)
+            out += agg
+        if len(values) == 1:
+            return values[0], out
+        measure = self.spec.robust_measure
+        if measure == "worst":
+            t = extras.variable("robust_worst", max(extras.scalar(v) for v in values))
+            out.append(Constraint("robust epigraph", ca.vertcat(*[v - t for v in values]),
+                                  "robust", reported=False))
+            return t, out
+        k = robust_k(measure)
+        mean = sum(values) / len(values)
+        var = sum((v - mean) ** 2 for v in values) / len(values)
+        return mean + k * ca.sqrt(var + 1e-16), out
+
+    def _scenario_vectors(self, scenario: dict[str, tuple[str, float]]
+                          ) -> tuple[np.ndarray, np.ndarray]:
+        """(mult, add): a scenario's parameters are ``p * mult + add``."""
+        n = len(self.model.p0)
+        mult, add = np.ones(n), np.zeros(n)
+        for key, (kind, amount) in scenario.items():
+            i = self.model.param_index(key)
+            if kind == "scale":
+                mult[i] = amount
+            elif kind == "shift":
+                add[i] = amount
+            else:
+                raise ValueError(f"scenario {key}: kind {kind!r} is not scale or shift")
+        return mult, add
 
     def _structured(self, x, nlp, blocks, n_res) -> dict:
         """nlpsol options ``jac_g`` and ``hess_lag``: the collocation rows per point
@@ -500,7 +607,8 @@ class DesignProblem:
         g = nlp["g"]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", g.shape[0])
         cd = CollocationDerivatives(self.solver, self.variables, self.model.p0, x,
-                                    lam_g[:n_res], blocks, jit=self.jit)
+                                    lam_g[:n_res], blocks, jit=self.jit,
+                                    follow=self.spec.follow)
         self.jit_notice, self.jit_compiled = cd.jit_notice, cd.jit_compiled
         if cd.jit_notice:
             print(f"mountopt: jit unavailable ({cd.jit_notice}); using interpreted code",
@@ -541,13 +649,26 @@ class DesignProblem:
         """A starting point at ``design`` (engine key -> value within the bounds): its
         periodic steady states solved afresh (warm from the baseline's), the problem's
         own auxiliary guesses; None if a periodic solve fails there."""
-        params = self.model.params(design, validate=False)  # within the checked bounds
-        sols = [self.solver.solve(op, params=params, warm=b)
-                for op, b in zip(self.ops, self.baseline, strict=True)]
-        if not all(sl.converged for sl in sols):
+        unit = np.array([v.to_unit(design[v.key]) for v in self.variables])
+        sols = self.solve_cases(unit)
+        if sols is None:
             return None
-        unit = [v.to_unit(design[v.key]) for v in self.variables]
         return self.layout.pack(self.x0, unit, [sl.raw for sl in sols])
+
+    def case_params(self, unit: np.ndarray) -> list[np.ndarray]:
+        """Parameter vector of every case (scenario, speed) at a design (unit values)."""
+        p = design_parameters(self.model, self.variables, np.asarray(unit, float),
+                              self.spec.follow)
+        return [p * self.shifts[si][0] + self.shifts[si][1] for si, _ in self.cases]
+
+    def solve_cases(self, unit: np.ndarray, warm: list | None = None
+                    ) -> list[PeriodicSolution] | None:
+        """The periodic steady state of every case at a design, each warm-started from
+        ``warm`` (default the baseline's); None if one does not converge."""
+        warm = warm or self.case_baselines
+        sols = [self.solver.solve(self.ops[j], params=p, warm=w) for (_, j), p, w in
+                zip(self.cases, self.case_params(unit), warm, strict=True)]
+        return sols if all(sl.converged for sl in sols) else None
 
     def start_points(self) -> list[np.ndarray]:
         """The baseline start plus ``starts - 1`` Latin-hypercube designs (each with its
@@ -570,7 +691,7 @@ class DesignProblem:
         its design and periodic states, this problem's own auxiliary guesses."""
         lay = self.layout
         return lay.pack(self.x0, lay.unit_design(run.x),
-                        [lay.unknowns(run.x, j) for j in range(lay.n_ops)])
+                        [lay.unknowns(run.x, c) for c in range(lay.n_ops)])
 
     def design_of(self, run: RunResult) -> dict[str, float]:
         unit = np.clip(self.layout.unit_design(run.x), 0, 1)
@@ -621,20 +742,30 @@ class DesignProblem:
             metrics_baseline=self.base_metrics, metrics_optimum=None,
             baseline_solutions=self.baseline, optimum_solutions=None,
             engine_baseline=self.engine, engine_optimum=None,
-            solve_time=_time.perf_counter() - self.t_start,
+            solve_time=_time.perf_counter() - self.t_start, spec=self.spec,
             starts=[r.to_dict() for r in runs], constraint_report=self.report(best))
         if not best.success:
             return result
-        # Independent check: re-solve the periodic problem at the optimum design.
-        p_opt = self.model.params(design, validate=False)  # within the bounds
-        resolved = [self.solver.solve(op, params=p_opt, warm=self.layout.unknowns(best.x, j))
-                    for j, op in enumerate(self.ops)]
-        if not all(r.converged for r in resolved):
+        # Independent check: re-solve the periodic problem at the optimum design, in every
+        # case (scenario and speed), and the nominal design at every speed.
+        unit = np.clip(self.layout.unit_design(best.x), 0, 1)
+        cases = self.solve_cases(unit, [self.layout.unknowns(best.x, c)
+                                        for c in range(len(self.cases))])
+        if self.spec.scenarios:
+            p_nom = design_parameters(self.model, self.variables, unit, self.spec.follow)
+            resolved = [self.solver.solve(op, params=p_nom, warm=b)
+                        for op, b in zip(self.ops, self.baseline, strict=True)]
+        else:
+            resolved = cases
+        if cases is None or not all(r.converged for r in resolved):
             result.converged = False
             result.message = "IPOPT converged but the periodic re-solve at the optimum failed"
             return result
         result.optimum_solutions = resolved
         result.metrics_optimum = [compute_metrics(r) for r in resolved]
+        if self.spec.scenarios:
+            result.scenario_metrics_baseline = self.case_metrics
+            result.scenario_metrics_optimum = [compute_metrics(r) for r in cases]
         result.objective_optimum = best.f
         result.engine_optimum = self.engine.with_values(design)
         result.solve_time = _time.perf_counter() - self.t_start
@@ -682,6 +813,8 @@ def _check_spec(spec: OptimizationSpec) -> None:
         if not math.isfinite(value):
             raise MountoptInputError(f"--constraint {name}{sense}{value}: the value must be "
                                      "a finite number")
+    if spec.robust_measure != "worst":
+        robust_k(spec.robust_measure)
     for key, (lo, hi) in spec.bounds.items():
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise MountoptInputError(f"--bound {key}={lo}:{hi}: LO and HI finite, LO < HI")

@@ -30,7 +30,7 @@ import numpy as np
 from ..compiled import CompileError, compile_functions
 from ..periodic import CollocationSolver
 from ..periodic.pointwise import point_derivatives, scatter
-from .design import DesignVariable
+from .design import DesignVariable, design_parameters
 
 #: How the per-point derivative Functions are mapped ("thread", (2,) halves their wall
 #: time on two idle cores; serial is the default: the same CPU time, no contention).
@@ -38,12 +38,14 @@ MAP_MODE, MAP_ARGS = "serial", ()
 
 
 def point_functions(solver: CollocationSolver, variables: list[DesignVariable],
-                    p0: np.ndarray) -> tuple[ca.Function, ca.Function, ca.Function,
-                                             ca.Sparsity, ca.Sparsity]:
+                    p0: np.ndarray, follow: dict | None = None
+                    ) -> tuple[ca.Function, ca.Function, ca.Function, ca.Sparsity,
+                               ca.Sparsity]:
     """Per collocation point: ``phi``, its Jacobian and its Lagrangian Hessian.
 
     Inputs ``zt`` (scaled z of the point), ``theta``, ``lt`` (scaled load), ``s``
-    (unit design variables) [, ``lam`` (multipliers of the point's rows)]; outputs the
+    (unit design variables), ``mult``, ``add`` (the point's scenario: parameters
+    ``p(s) * mult + add``) [, ``lam`` (multipliers of the point's rows)]; outputs the
     structural nonzeros (column vectors) of ``d phi / d v`` and of the lower triangle
     of ``d2 (lam' phi) / d v2``, ``v = (zt, lt, s)``, with their sparsity patterns.
     """
@@ -55,22 +57,23 @@ def point_functions(solver: CollocationSolver, variables: list[DesignVariable],
     theta = ca.SX.sym("theta")
     lt = ca.SX.sym("lt")
     s = ca.SX.sym("s", nv)
-    entries = [ca.SX(float(v)) for v in p0]
-    for i, var in enumerate(variables):
-        entries[model.param_index(var.key)] = var.from_unit(s[i])
-    phi = solver.point_residual()(zt * ca.DM(zscale), theta, lt * lscale,
-                                  ca.vertcat(*entries))
-    pd = point_derivatives(phi, ca.vertcat(zt, lt, s), [zt, theta, lt, s],
-                           ["zt", "theta", "lt", "s"], "colloc", hessian=True)
+    n_p = len(p0)
+    mult, add = ca.SX.sym("mult", n_p), ca.SX.sym("add", n_p)
+    p = design_parameters(model, variables, s, follow, base=p0) * mult + add
+    phi = solver.point_residual()(zt * ca.DM(zscale), theta, lt * lscale, p)
+    pd = point_derivatives(phi, ca.vertcat(zt, lt, s), [zt, theta, lt, s, mult, add],
+                           ["zt", "theta", "lt", "s", "mult", "add"], "colloc",
+                           hessian=True)
     return pd.phi, pd.jac, pd.hess, pd.jac_sparsity, pd.hess_sparsity
 
 
 class CollocationDerivatives:
     """Structured Jacobian and Hessian of the collocation rows of a design NLP.
 
-    ``blocks``: per operating point, (offset of its scaled unknowns ``w / w_scale`` in
-    ``x``, its residual expression in speed mode); the residuals are the first rows of
-    ``g``, in this order, and the design variables are ``x[:nv]``. ``lam`` (MX) holds
+    ``blocks``: per case (operating point and scenario), (offset of its scaled unknowns
+    ``w / w_scale`` in ``x``, its residual expression in speed mode, the scenario's
+    ``mult`` and ``add`` vectors); the residuals are the first rows of ``g``, in this
+    order, and the design variables are ``x[:nv]``. ``lam`` (MX) holds
     the multipliers of those rows.
     ``jit``: evaluate the per-point Jacobian and Hessian by compiled C code
     (:mod:`mountopt.compiled`, cached on disk); if that fails, :attr:`jit_notice` says
@@ -78,18 +81,18 @@ class CollocationDerivatives:
     """
 
     def __init__(self, solver: CollocationSolver, variables: list[DesignVariable],
-                 p0: np.ndarray, x: ca.MX, lam: ca.MX,
-                 blocks: list[tuple[int, ca.MX]], jit: bool = False):
+                 p0: np.ndarray, x: ca.MX, lam: ca.MX, blocks: list[tuple],
+                 jit: bool = False, follow: dict | None = None):
         lay = solver.layout
         nz = lay.nz
         nv = len(variables)
         n_x = x.shape[0]
-        res = ca.vertcat(*[b for _, b in blocks])
+        res = ca.vertcat(*[b[1] for b in blocks])
         n_rows = res.shape[0]
         n_res = n_rows // len(blocks)
-        if lam.shape[0] != n_rows or any(b.shape[0] != n_res for _, b in blocks):
+        if lam.shape[0] != n_rows or any(b[1].shape[0] != n_res for b in blocks):
             raise RuntimeError("bug: collocation residual blocks of unequal size")
-        f_phi, f_jac, f_hess, sp_j, sp_h = point_functions(solver, variables, p0)
+        f_phi, f_jac, f_hess, sp_j, sp_h = point_functions(solver, variables, p0, follow)
         self.jit_notice, self.jit_compiled = None, 0
         if jit:
             try:
@@ -103,7 +106,7 @@ class CollocationDerivatives:
         pu, pr = lay.point_unknowns(), lay.point_rows()
         v_idx = np.vstack([np.hstack([x_off + pu, np.full((n_pts, 1), x_off + lay.last),
                                       np.tile(np.arange(nv), (n_pts, 1))])
-                           for x_off, _ in blocks])
+                           for x_off, *_ in blocks])
         r_idx = np.vstack([j * n_res + pr for j in range(len(blocks))])  # (Q, nz)
         Q = v_idx.shape[0]
         self.n_points = Q
@@ -111,8 +114,10 @@ class CollocationDerivatives:
         ZT = ca.reshape(x[v_idx[:, :nz].ravel().tolist()], nz, Q)
         LT = ca.reshape(x[v_idx[:, nz].tolist()], 1, Q)
         S = ca.repmat(x[:nv], 1, Q)
+        MULT = ca.horzcat(*[ca.repmat(ca.DM(b[2]), 1, n_pts) for b in blocks])
+        ADD = ca.horzcat(*[ca.repmat(ca.DM(b[3]), 1, n_pts) for b in blocks])
         LAM = ca.reshape(lam[r_idx.ravel().tolist()], nz, Q)
-        args = (ZT, theta, LT, S)
+        args = (ZT, theta, LT, S, MULT, ADD)
         # -- Jacobian: per-point blocks, a permutation of their nonzeros ---------------
         jr, jc = (np.array(a, dtype=np.int64) for a in sp_j.get_triplet())
         rows, cols = scatter(r_idx, v_idx, jr, jc)  # point-major
@@ -139,7 +144,7 @@ class CollocationDerivatives:
         ar, ac = (np.array(t, dtype=np.int64) for t in A_w.sparsity().get_triplet())
         av = np.array(A_w.nonzeros())
         rows_a = np.concatenate([j * n_res + ar for j in range(len(blocks))])
-        cols_a = np.concatenate([x_off + ac for x_off, _ in blocks])
+        cols_a = np.concatenate([x_off + ac for x_off, *_ in blocks])
         A = ca.DM(ca.Sparsity.triplet(n_rows, n_x, rows_a.tolist(), cols_a.tolist()),
                   np.tile(av, len(blocks)))
         self.J = J_pt + A
