@@ -202,3 +202,29 @@ def test_robust_optimum_trades_nominal_for_worst_case():
         sol = solve_periodic(engine, speed_rpm=3000, overrides=over)
         direct.append(compute_metrics(sol.require_converged())[m])
     assert cmp.worst_robust[m] == pytest.approx(max(direct), rel=1e-7)
+
+
+def test_tolerances_from_the_engine_file(tmp_path):
+    """A [tolerances] table (with groups) is read when no --tolerance is given, survives
+    `engine export`, and a bad entry is one line."""
+    base = tmp_path / "base.toml"
+    res = CliRunner().invoke(main, ["engine", "export", "--out", str(base)])
+    assert res.exit_code == 0, res.output
+    base.write_text(base.read_text() + '\n[tolerances]\n"mounts.k" = "+-15%"\n'
+                    '"mounts.c" = "+-10%"\n\n[tolerances.groups]\nrubber = "mounts.*"\n')
+    again = tmp_path / "again.toml"
+    assert CliRunner().invoke(main, ["engine", "export", "--engine", str(base), "--out",
+                                     str(again)]).exit_code == 0
+    engine = load_engine(str(again))
+    assert engine.tolerances == {"mounts.k": "+-15%", "mounts.c": "+-10%",
+                                 "groups": {"rubber": "mounts.*"}}
+    from mountopt.cli.robust_cmd import resolve_tolerance_options
+
+    ts = resolve_tolerance_options(engine, (), ())
+    assert ts.factor_names == ["rubber"] and set(ts.keys) == {"mounts.k", "mounts.c"}
+    bad = tmp_path / "bad.toml"
+    bad.write_text(base.read_text().replace('"+-10%"', "0.1"))
+    res = CliRunner().invoke(main, ["robust", "--engine", str(bad), "--out",
+                                    str(tmp_path / "r.csv")])
+    assert res.exit_code == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert "tolerances.mounts.c" in res.stderr

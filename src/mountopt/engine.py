@@ -364,8 +364,29 @@ class Engine(BaseModel):
     counterweight: list[CounterweightEntry] | None = None
     balance_shaft: list[BalanceShaftEntry] | None = None
     mount: list[MountEntry] | None = None
+    #: Production tolerances (docs/engine_format.md, "[tolerances]"): ``{engine key or
+    #: wildcard: spec}`` (``"+-15%"``, ``"normal:5%"``, ...) and a ``groups`` table
+    #: ``{name: pattern}``; read by ``mountopt robust`` and ``optimize --robust`` when
+    #: no ``--tolerance`` is given.
+    tolerances: dict[str, Any] | None = None
     # Directory that a relative gas.file is resolved against (not part of the file).
     source_dir: str | None = Field(None, exclude=True)
+
+    @field_validator("tolerances")
+    @classmethod
+    def _tolerance_table(cls, value: Any) -> Any:
+        if value is None:
+            return value
+        for key, spec in value.items():
+            if key == "groups":
+                if not isinstance(spec, dict) or not all(
+                        isinstance(k, str) and isinstance(v, str) for k, v in spec.items()):
+                    raise ValueError("tolerances.groups: must be a table of NAME = "
+                                     "\"PATTERN\" strings, e.g. rubber = \"mounts.k*\"")
+            elif not isinstance(spec, str):
+                raise ValueError(f"tolerances.{key} = {spec!r}: must be a string such as "
+                                 "\"+-15%\", \"+-0.01\", \"normal:5%\" or \"uniform:LO:HI\"")
+        return value
 
     @model_validator(mode="before")
     @classmethod
@@ -482,7 +503,8 @@ NUMERIC_SECTIONS = (
 _SECTION_CLASSES: dict[str, type[BaseModel]] = {
     name: (Mounts if name == "mounts" else field.annotation)
     for name, field in Engine.model_fields.items()
-    if name != "source_dir" and name not in engine_spatial.SPATIAL_SECTIONS
+    if name not in ("source_dir", "tolerances")
+    and name not in engine_spatial.SPATIAL_SECTIONS
 } | engine_spatial.SECTION_CLASSES
 #: The pydantic class of every section, by section name (spatial ones included).
 SECTION_CLASSES = _SECTION_CLASSES
@@ -600,9 +622,9 @@ def _validate(data: dict, source_dir: str | None) -> Engine:
         if section in _SECTION_CLASSES and isinstance(body, dict):
             for name in body:
                 _check_known(section, name)
-        elif section not in _SECTION_CLASSES:
+        elif section not in _SECTION_CLASSES and section != "tolerances":
             raise EngineError(f"[{section}]: unknown section; allowed: "
-                              + ", ".join(_SECTION_CLASSES))
+                              + ", ".join([*_SECTION_CLASSES, "tolerances"]))
         if section in _SECTION_CLASSES and isinstance(body, dict):
             fields = _SECTION_CLASSES[section].model_fields
             for name, value in body.items():
@@ -778,7 +800,10 @@ def engine_to_toml(engine: Engine) -> str:
             pad = " " * max(2, width - len(k) - len(text))
             lines.append(f"{k} = {text}{pad}# {describe(f'{prefix}.{k}')}")
 
+    tolerances = data.pop("tolerances", None)
     for section, values in data.items():
+        if values is None:
+            continue
         if isinstance(values, list):  # the spatial [[mount]], [[cylinder]], ... tables
             for entry in values:
                 lines += ["", f"[[{section}]]"]
@@ -789,4 +814,12 @@ def engine_to_toml(engine: Engine) -> str:
     for trace in traces or []:
         lines += ["", "[[gas.traces]]"]
         body("gas.traces", trace)
+    if tolerances:
+        lines += ["", "[tolerances]                   # production tolerances "
+                  "(docs/engine_format.md)"]
+        lines += [f"{toml_value(k)} = {toml_value(v)}" for k, v in tolerances.items()
+                  if k != "groups"]
+        if tolerances.get("groups"):
+            lines += ["", "[tolerances.groups]            # keys that vary together"]
+            lines += [f"{k} = {toml_value(v)}" for k, v in tolerances["groups"].items()]
     return "\n".join(lines) + "\n"
