@@ -49,6 +49,13 @@ class NumericCycle:
     def concat(*parts: np.ndarray) -> np.ndarray:
         return np.concatenate(parts)
 
+    def value(self, metric) -> float:
+        """A registry metric's value (the symbolic context's method of that name)."""
+        return float(metric.value(self))
+
+    def square(self, metric) -> float:
+        return float(metric.square(self))
+
     def static(self, column: str) -> float:
         q = np.array(self.sol.static_state(self.sol.params, self.load_torque)).ravel()
         return float(q[1 + self.sol.state_columns.index(column)])

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import sys
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from itertools import combinations
 
 import casadi as ca
@@ -212,6 +212,8 @@ class OptimizationResult:
     #: baseline and at the optimum (None without scenarios).
     scenario_metrics_baseline: list[dict] | None = None
     scenario_metrics_optimum: list[dict] | None = None
+    #: scenario selection: the scenarios of the final NLP (indices into spec.scenarios)
+    active_scenarios: list[int] | None = None
 
     def worst_case(self, metric: str, optimum: bool = True) -> float | None:
         """The largest value of ``metric`` over the scenarios (and speeds)."""
@@ -492,13 +494,15 @@ class DesignProblem:
                                       (q[i] ** 2 - lim**2) / lim**2, "static"))
         return out
 
-    def _user(self, cycle: SymbolicCycle, where: str, base: dict) -> list[Constraint]:
+    def _user(self, cycle: SymbolicCycle, where: str, base: dict, eps=None
+              ) -> list[Constraint]:
+        eps = self.eps if eps is None else eps
         out = []
         for c, (metric, (name, sense, value)) in enumerate(
                 zip(self.user_metrics, self.spec.constraints, strict=True)):
             expr = cycle.value(metric)
             scale = max(abs(value), abs(base[name]), 1e-12)
-            row = (expr - self.eps[c]) if sense == "<=" else (self.eps[c] - expr)
+            row = (expr - eps[c]) if sense == "<=" else (eps[c] - expr)
             out.append(Constraint(f" @ {where}", row / scale, "user",
                                   user=(c, name, sense)))
         return out
@@ -697,6 +701,59 @@ class DesignProblem:
         unit = np.clip(self.layout.unit_design(run.x), 0, 1)
         return {v.key: float(v.from_unit(unit[i])) for i, v in enumerate(self.variables)}
 
+    def evaluate_scenario(self, unit: np.ndarray, scenario: dict[str, tuple[str, float]],
+                          warm: list | None = None) -> dict | None:
+        """A design (unit values) in any tolerance scenario, through the NLP's own
+        objective and constraint builders evaluated on numeric cycles: ``objective``
+        (the scenario's term of the robust objective), ``violations`` (label ->
+        scaled value > 0 of every constraint not met) and ``solutions``; None if a
+        periodic solve fails there."""
+        from ..metrics import NumericCycle
+
+        mult, add = self._scenario_vectors(scenario)
+        p = design_parameters(self.model, self.variables, np.asarray(unit, float),
+                              self.spec.follow) * mult + add
+        bases = self.scenario_baseline(scenario)
+        if bases is None:
+            return None
+        warm = warm or self.baseline
+        sols = [self.solver.solve(op, params=p, warm=w)
+                for op, w in zip(self.ops, warm, strict=True)]
+        if not all(x.converged for x in sols):
+            return None
+        per_op, constraints = [], []
+        for j, (op, sol) in enumerate(zip(self.ops, sols, strict=True)):
+            cycle = NumericCycle(sol)
+            base = bases[j]
+            per_op.append(self._objective(cycle, self.base_metrics[j]))
+            constraints += self._fluctuation(cycle, op.label(), base)
+            constraints += self._static(cycle, op.label(), p)
+            constraints += self._user(cycle, op.label(), base, self.constraint_values)
+        constraints += self._isolation(p) + self._damping(p)
+        worst = max(per_op) if self.spec.aggregate == "max" else sum(per_op) / len(per_op)
+        violations = {}
+        for c in constraints:
+            v = float(np.max(np.array(c.expression, float)))
+            if c.reported and v > 1e-6:
+                violations[c.describe(self.constraint_values)] = v
+        return {"objective": float(worst), "violations": violations, "solutions": sols}
+
+    def scenario_baseline(self, scenario: dict) -> list[dict] | None:
+        """Metrics of the baseline design in a scenario, per speed (what its constraint
+        limits and scales refer to, as in the NLP), cached."""
+        key = tuple(sorted(scenario.items()))
+        cache = self.__dict__.setdefault("_scenario_bases", {})
+        if key not in cache:
+            mult, add = self._scenario_vectors(scenario)
+            p = design_parameters(self.model, self.variables,
+                                  np.array([v.to_unit(v.baseline) for v in self.variables]),
+                                  self.spec.follow) * mult + add
+            sols = [self.solver.solve(op, params=p, warm=b)
+                    for op, b in zip(self.ops, self.baseline, strict=True)]
+            cache[key] = ([compute_metrics(x) for x in sols]
+                          if all(x.converged for x in sols) else None)
+        return cache[key]
+
     def report(self, run: RunResult) -> list[dict]:
         """Each reported constraint's scaled value at a run (<= 0 satisfied)."""
         return self._report(run.g, run.constraint_values)
@@ -825,8 +882,19 @@ def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = N
     """Solve the design problem ``spec`` for ``engine`` (multi-start if asked).
 
     ``progress``: a bar (:func:`mountopt.progress.progress_bar`) advanced once per start.
+    A worst-case robust design over many scenarios is solved by scenario selection
+    (:func:`optimize_worst_case`).
     """
+    if (spec.scenarios and spec.robust_measure == "worst"
+            and len(spec.scenarios) > ALL_SCENARIOS_UP_TO):
+        return optimize_worst_case(engine, spec, n_intervals, progress)
     problem = DesignProblem(engine, spec, n_intervals)
+    return multistart(problem, progress)
+
+
+def multistart(problem: DesignProblem, progress=None) -> OptimizationResult:
+    """Every start of a built problem (:meth:`DesignProblem.start_points`); the best
+    converged run's result."""
     runs = []
     for xs in problem.start_points():
         runs.append(problem.run(x0=xs))
@@ -835,6 +903,86 @@ def optimize(engine: Engine, spec: OptimizationSpec, n_intervals: int | None = N
     good = [r for r in runs if r.success]
     best = min(good, key=lambda r: r.f) if good else runs[0]
     return problem.result(best, runs)
+
+
+#: Worst-case designs over at most this many scenarios are solved with all of them in
+#: one NLP; over more, by scenario selection.
+ALL_SCENARIOS_UP_TO = 4
+#: Scenario selection: rounds at most, and scenarios added per round at most.
+SELECTION_ROUNDS, SELECTION_ADD = 8, 2
+
+
+def optimize_worst_case(engine: Engine, spec: OptimizationSpec,
+                        n_intervals: int | None = None, progress=None
+                        ) -> OptimizationResult:
+    """The worst-case robust design by scenario selection (an outer approximation).
+
+    The NLP holds only an active set of scenarios (at first the worst at the nominal
+    design: the largest objective and every one that breaks a constraint); at its
+    optimum every scenario is evaluated through the same objective and constraint
+    builders on numeric cycles (:meth:`DesignProblem.evaluate_scenario`); scenarios
+    that break a constraint or exceed the NLP's worst case are added and the NLP solved
+    again. When none is left the design is optimal for all scenarios: the optimum of a
+    relaxation that is feasible for the full problem, with the same worst case, solves
+    it. The result is that of the full scenario set (its metrics in every scenario).
+    """
+    scen = list(spec.scenarios or [])
+    probe = DesignProblem(engine, replace(spec, scenarios=None, starts=1), n_intervals)
+    unit = np.array([v.to_unit(v.baseline) for v in probe.variables])
+    evals = [probe.evaluate_scenario(unit, sc) for sc in scen]
+    if any(e is None for e in evals):
+        bad = next(i for i, e in enumerate(evals) if e is None)
+        raise MountoptInputError(f"baseline design in tolerance scenario {bad}: a periodic "
+                                 "solve did not converge")
+    active = _select(evals, [], None)
+    result = None
+    for _ in range(SELECTION_ROUNDS):
+        problem = DesignProblem(engine, replace(spec, scenarios=[scen[i] for i in active]),
+                                n_intervals)
+        result = multistart(problem, progress)
+        if not result.converged:
+            break
+        unit = np.array([v.to_unit(result.design[v.key]) for v in problem.variables])
+        evals = [probe.evaluate_scenario(unit, sc) for sc in scen]
+        if any(e is None for e in evals):
+            result.converged = False
+            result.message = ("the robust optimum of the selected scenarios has no periodic "
+                              "steady state in another scenario")
+            break
+        worst_active = max(evals[i]["objective"] for i in active)
+        new = _select(evals, active, worst_active)
+        if not new:
+            break
+        active += new
+    else:
+        result.converged = False
+        result.message = (f"scenario selection did not settle in {SELECTION_ROUNDS} rounds "
+                          f"({len(active)} of {len(scen)} scenarios active)")
+    result.spec = spec
+    if result.converged:
+        result.scenario_metrics_optimum = [compute_metrics(x) for e in evals
+                                           for x in e["solutions"]]
+        result.scenario_metrics_baseline = [m for sc in scen
+                                            for m in probe.scenario_baseline(sc)]
+        result.message = (f"optimal over all {len(scen)} scenarios ({len(active)} active "
+                          "in the final NLP)")
+    result.active_scenarios = sorted(active)
+    return result
+
+
+def _select(evals: list[dict], active: list[int], worst_active: float | None) -> list[int]:
+    """Scenarios to add: those breaking a constraint (worst first) and the one with the
+    largest objective if it exceeds the active scenarios' worst (or none is active)."""
+    tol = 1e-6
+    out = []
+    broken = sorted((i for i, e in enumerate(evals) if e["violations"] and i not in active),
+                    key=lambda i: -max(evals[i]["violations"].values()))
+    out += broken[:SELECTION_ADD]
+    top = max(range(len(evals)), key=lambda i: evals[i]["objective"])
+    if top not in active and top not in out and (
+            worst_active is None or evals[top]["objective"] > worst_active * (1 + tol)):
+        out.append(top)
+    return out
 
 
 def physical_objective(result: OptimizationResult, metrics: list[dict]) -> list[float]:

@@ -5,8 +5,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from ..metrics import compute_metrics
-from ..optimize.problem import DesignProblem, OptimizationResult, OptimizationSpec, optimize
+from ..optimize.problem import (
+    DesignProblem,
+    OptimizationResult,
+    OptimizationSpec,
+    multistart,
+    optimize,
+)
 from .sampling import sample
 from .tolerances import ToleranceSet
 
@@ -47,24 +55,20 @@ def robust_design(engine, spec: OptimizationSpec, n_intervals: int | None = None
     """Optimise ``spec`` nominally (no scenarios) and robustly (``spec.scenarios``), and
     evaluate the nominal optimum in the robust problem's scenarios (its worst case and
     the constraints it breaks there)."""
-    nominal = optimize(engine, replace(spec, scenarios=None), n_intervals)
-    problem = DesignProblem(engine, spec, n_intervals)
+    probe = DesignProblem(engine, replace(spec, scenarios=None, starts=1), n_intervals)
+    nominal = multistart(probe) if spec.starts == 1 else optimize(
+        engine, replace(spec, scenarios=None), n_intervals)
     worst_nominal, violated = None, []
     if nominal.converged:
-        x = problem.start_at(nominal.design)
-        if x is not None:
-            unit = problem.layout.unit_design(x)
-            sols = problem.solve_cases(unit)
-            worst_nominal = {m: max(compute_metrics(sl, names=[m])[m] for sl in sols)
+        unit = np.array([v.to_unit(nominal.design[v.key]) for v in probe.variables])
+        evals = [probe.evaluate_scenario(unit, sc) for sc in spec.scenarios or []]
+        if all(e is not None for e in evals):
+            worst_nominal = {m: max(compute_metrics(x, names=[m])[m] for e in evals
+                                    for x in e["solutions"])
                              for m in nominal.objective_metrics}
-            violated = [r["constraint"] for r in problem.violations(x)]
-    runs = []
-    for xs in problem.start_points():
-        runs.append(problem.run(x0=xs))
-        if progress is not None:
-            progress.update(1)
-    good = [r for r in runs if r.success]
-    robust = problem.result(min(good, key=lambda r: r.f) if good else runs[0], runs)
+            violated = [f"{label}, scenario {i}" for i, e in enumerate(evals)
+                        for label in e["violations"]]
+    robust = optimize(engine, spec, n_intervals, progress=progress)
     worst_robust = ({m: robust.worst_case(m) for m in robust.objective_metrics}
                     if robust.converged else None)
     return RobustComparison(nominal, robust, worst_nominal, worst_robust, violated)
