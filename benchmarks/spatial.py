@@ -11,8 +11,8 @@ average at start is written too -- timings on a shared machine are noisy):
   pays);
 * periodic: collocation at 3000 r/min, cold (from the solver's guess) and warm (from
   the solution at the same point), jit off and on, for inline4-transverse (targets:
-  warm 20 ms, cold 200 ms) and the planar consistent engine; a breakdown of one
-  Newton iteration (Jacobian evaluation, sparse LU) for the spatial model.
+  warm 20 ms, cold 200 ms) and the planar consistent engine (the floors of a solve,
+  residual, Jacobian blocks and factorisation, are in benchmarks/periodic.py).
 """
 
 from __future__ import annotations
@@ -27,7 +27,6 @@ from datetime import date
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 import pandas as pd
 
 from mountopt.engine import load_engine
@@ -112,35 +111,9 @@ def main() -> None:
                 row("target cold <= 200 ms", setting,
                     "PASS" if t_cold <= TARGETS["cold"] else "MISS", "",
                     note=f"factor {t_cold / TARGETS['cold']:.1f}")
-                if not jit:
-                    _breakdown(solver, first, row)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     pd.DataFrame(rows).to_csv(args.out, index=False)
     print(f"wrote {args.out}")
-
-
-def _breakdown(solver, sol, row) -> None:
-    """One Newton iteration of the spatial collocation: Jacobian, residual, sparse LU."""
-    g, w, p, tg = solver._g["speed"], solver._w, solver._p, solver._target
-    target = 4 * np.pi / OP.speed_rad_s
-    J = ca.Function("J", [w, p, tg], [ca.jacobian(g, w)])
-    G = ca.Function("G", [w, p, tg], [g])
-    Jn = J(sol.raw, sol.params, target)
-    t_j = median_time(lambda: J(sol.raw, sol.params, target), 3)
-    t_g = median_time(lambda: G(sol.raw, sol.params, target), 3)
-    ls = ca.Linsol("ls", "csparse", Jn.sparsity())
-    rhs = G(sol.raw, sol.params, target)
-
-    def lu():
-        ls.sfact(Jn)
-        ls.nfact(Jn)
-        ls.solve(Jn, rhs)
-
-    t_lu = median_time(lu, 3)
-    row("  Jacobian evaluation", "inline4, jit off", t_j, "s", 3,
-        f"{solver.n_w} unknowns, {Jn.nnz()} nonzeros")
-    row("  residual evaluation", "inline4, jit off", t_g, "s", 3)
-    row("  sparse LU (csparse)", "inline4, jit off", t_lu, "s", 3)
 
 
 if __name__ == "__main__":
