@@ -36,6 +36,9 @@ class SimulationResult:
     message: str = ""
     settings: dict = field(default_factory=dict)
     stalled_at_s: float | None = None
+    #: The model's coordinate and output roles (``roll``, ``bounce``, ``force``: the
+    #: table columns a summary and a plot show; ``EngineModel.roles``).
+    roles: dict = field(default_factory=dict)
 
 
 class Simulator:
@@ -209,7 +212,7 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
                             load_at_s=load_at, success=stalled_at is None, message=message,
                             settings={"rtol": rtol, "atol": atol, "dt_out": dt_out,
                                       "states": model.state_names},
-                            stalled_at_s=stalled_at)
+                            stalled_at_s=stalled_at, roles=dict(model.roles))
 
 
 def _outputs_blocks(sim: Simulator, X: np.ndarray, p: np.ndarray, M_q: np.ndarray

@@ -6,7 +6,7 @@ import click
 
 from ..errors import MountoptInputError
 from ..robust import METHODS, parse_groups, parse_tolerance, resolve_tolerances
-from ..robust.study import DEFAULT_METRICS, robustness
+from ..robust.study import default_metrics, robustness
 from . import main
 from .common import (
     Choice,
@@ -62,8 +62,10 @@ def resolve_tolerance_options(engine, tolerances, groups):
               help="Random seed of the sample.")
 @click.option("--speed-rpm", default=None, metavar="RPM[,RPM...]",
               help="Mean crank speed(s), r/min (default operation.speed_rpm).")
-@click.option("--metrics", default=",".join(DEFAULT_METRICS), show_default=True,
-              help="Metrics printed (all are in the table and --json).")
+@click.option("--metrics", default=None, metavar="NAME[,NAME...]",
+              help="Metrics printed (all are in the table and --json) [default: the "
+                   "transmitted force's amplitude, RMS and largest mount amplitude, the "
+                   "block amplitude, the speed fluctuation, the static roll].")
 @click.option("--jobs", type=Integer(1, 256), default=1, show_default=True,
               help="Local worker processes.")
 @click.option("--scheduler", default=None, metavar="ADDRESS",
@@ -90,8 +92,9 @@ def robust_cmd(tolerances, groups, method, samples, seed, speed_rpm, metrics, jo
         raise MountoptInputError("--jobs and --scheduler: give one, not both")
     engine = resolve_engine(engine_source, assignments)
     ts = resolve_tolerance_options(engine, tolerances, groups)
-    shown = [m.strip() for m in metrics.split(",") if m.strip()]
     available = engine_metrics(ts.engine)
+    shown = (default_metrics(available) if metrics is None
+             else [m.strip() for m in metrics.split(",") if m.strip()])
     for m in shown:
         if m not in available:
             from ..metrics import lookup

@@ -56,7 +56,8 @@ def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: flo
         from ..plotting.transient import plot_transient
 
         plot_transient(result.table, plot, title=f"{eng.engine.name}: start-up",
-                       startup_end_s=result.startup_end_s, load_at_s=result.load_at_s)
+                       startup_end_s=result.startup_end_s, load_at_s=result.load_at_s,
+                       roles=result.roles)
         click.echo(f"wrote {plot}")
     if result.stalled_at_s is not None:
         raise NotConverged(f"{result.message}; the table ends there (no running state "
@@ -84,7 +85,8 @@ def transient_summary(result: SimulationResult, window: float = SUMMARY_WINDOW_S
 
     Keys carry their units: ``crank_speed_mean_rad_s``, ``crank_speed_mean_rpm``,
     ``roll_mean_rad``, ``roll_half_range_rad``, ``bounce_mean_mm``,
-    ``bounce_half_range_mm``, ``mount_a_force_mean_N``, ``mount_a_force_half_range_N``,
+    ``bounce_half_range_mm``, ``force_mean_N``, ``force_half_range_N`` (of the model's
+    ``force`` role, column ``force_column``: mount A's force in the planar model),
     plus ``startup_end_s``, ``window_start_s`` and ``t_end_s``.
     """
     table = result.table
@@ -98,18 +100,22 @@ def transient_summary(result: SimulationResult, window: float = SUMMARY_WINDOW_S
         return float((last[col].max() - last[col].min()) / 2 * scale)
 
     speed = mean("crank_speed_rad_s")
+    roles = result.roles or {"roll": "roll_rad", "bounce": "bounce_m",
+                             "force": "mount_a_force_N"}
+    roll, bounce, force = roles["roll"], roles["bounce"], roles["force"]
     return {
         "startup_end_s": float(result.startup_end_s),
         "window_start_s": float(last["time_s"].iloc[0]),
         "t_end_s": t_end,
         "crank_speed_mean_rad_s": speed,
         "crank_speed_mean_rpm": speed * 60 / (2 * math.pi),
-        "roll_mean_rad": mean("roll_rad"),
-        "roll_half_range_rad": half("roll_rad"),
-        "bounce_mean_mm": mean("bounce_m", 1e3),
-        "bounce_half_range_mm": half("bounce_m", 1e3),
-        "mount_a_force_mean_N": mean("mount_a_force_N"),
-        "mount_a_force_half_range_N": half("mount_a_force_N"),
+        "roll_mean_rad": mean(roll),
+        "roll_half_range_rad": half(roll),
+        "bounce_mean_mm": mean(bounce, 1e3),
+        "bounce_half_range_mm": half(bounce, 1e3),
+        "force_column": force,
+        "force_mean_N": mean(force),
+        "force_half_range_N": half(force),
     }
 
 
@@ -125,6 +131,6 @@ def format_summary(s: dict[str, float]) -> str:
         f"+/- {s['roll_half_range_rad']:.3e} rad",
         f"  block bounce   {s['bounce_mean_mm']:.4f} mm, "
         f"+/- {s['bounce_half_range_mm']:.4f} mm",
-        f"  mount A force  {s['mount_a_force_mean_N']:.1f} N, "
-        f"+/- {s['mount_a_force_half_range_N']:.1f} N",
+        f"  {s['force_column']}  {s['force_mean_N']:.1f} N, "
+        f"+/- {s['force_half_range_N']:.1f} N",
     ])

@@ -86,7 +86,7 @@ def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectr
         if key in vary:
             raise MountoptInputError(f"--vary {key}: given twice")
         with input_errors():
-            check_key(key)
+            check_key(key, engine=engine)
         grid(spec, f"--vary {key}", key=key, log=key in log_keys, allow_large=allow_large)
         vary[key] = spec
     for key in log_keys:

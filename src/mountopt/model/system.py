@@ -99,7 +99,8 @@ class EngineModel:
     #: isolation and damping-ratio constraints).
     held: ca.Function | None = None
     #: Which state column plays which role for the practitioners' constraints and
-    #: reports: ``roll`` (about the crank axis), ``bounce`` (vertical), ``lateral``, ...
+    #: reports: ``roll`` (about the crank axis), ``bounce`` (vertical), ``lateral``, ...;
+    #: ``force``: the output a transient summary reports (planar: mount A's force).
     roles: dict[str, str] = field(default_factory=dict)
 
     def role_index(self, role: str) -> int | None:
@@ -283,6 +284,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
                        static_state=_planar_static(keys, n_q),
                        held=_planar_held(keys, engine.model.formulation, lateral),
                        roles={"roll": "roll_rad", "bounce": "bounce_m",
+                              "force": "mount_a_force_N",
                               **({"lateral": "lateral_m"} if lateral else {})},
                        state_scale=_planar_scale(lateral), jit=bool(jit))
 

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pandas as pd
 
-#: (column, scale, y label) of each panel, row by row in a 3 x 2 grid.
+#: (column, scale, y label) of each panel, row by row in a 3 x 2 grid (the planar
+#: model's; :func:`panels` gives any model's from its roles).
 PANELS = (
     ("crank_speed_rad_s", 1.0, "crank speed (rad/s)"),
     ("roll_rad", 1.0, "block roll (rad)"),
@@ -22,9 +23,22 @@ PANELS = (
 )
 
 
+def panels(roles: dict | None) -> tuple:
+    """The panels of a model with these roles (``EngineModel.roles``): crank speed, roll,
+    bounce, crank inertia torque, the role ``force`` and the gas torque."""
+    if not roles or roles.get("roll") == "roll_rad":
+        return PANELS
+    return (("crank_speed_rad_s", 1.0, "crank speed (rad/s)"),
+            (roles["roll"], 1.0, f"block roll, {roles['roll']} (rad)"),
+            (roles["bounce"], 1e3, f"block bounce, {roles['bounce']} (mm)"),
+            ("crank_inertia_torque_Nm", 1.0, "crank inertia torque (N m)"),
+            (roles["force"], 1.0, f"{roles['force'].removesuffix('_N')} (N)"),
+            ("gas_torque_Nm", 1.0, "gas torque (N m)"))
+
+
 def plot_transient(table: pd.DataFrame, path: str | Path, *, title: str | None = None,
                    startup_end_s: float | None = None, load_at_s: float | None = None,
-                   dpi: int = 120) -> Path:
+                   dpi: int = 120, roles: dict | None = None) -> Path:
     """Draw the transient panels of ``table`` and save them as an image.
 
     Parameters
@@ -50,7 +64,8 @@ def plot_transient(table: pd.DataFrame, path: str | Path, *, title: str | None =
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    missing = [c for c, _, _ in PANELS if c not in table.columns] + (
+    shown = panels(roles)
+    missing = [c for c, _, _ in shown if c not in table.columns] + (
         [] if "time_s" in table.columns else ["time_s"])
     if missing:
         raise ValueError(f"plot_transient: table lacks the columns {missing}")
@@ -58,7 +73,7 @@ def plot_transient(table: pd.DataFrame, path: str | Path, *, title: str | None =
     FigureCanvasAgg(fig)
     axes = fig.subplots(3, 2, sharex=True).ravel()
     t = table["time_s"].to_numpy()
-    for ax, (column, scale, label) in zip(axes, PANELS, strict=True):
+    for ax, (column, scale, label) in zip(axes, shown, strict=True):
         ax.plot(t, table[column].to_numpy() * scale, lw=0.7)
         ax.set_ylabel(label)
         ax.grid(True, lw=0.3)

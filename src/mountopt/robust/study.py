@@ -24,10 +24,18 @@ from .sampling import sample
 from .tolerances import ToleranceSet
 
 #: Metrics summarised on screen unless ``metrics`` says otherwise (all are in the table
-#: and in the JSON).
-DEFAULT_METRICS = ("transmitted_force_amplitude_N", "transmitted_force_rms_N",
-                   "max_mount_force_amplitude_N", "top_displacement_amplitude_m",
-                   "speed_fluctuation", "static_roll_rad")
+#: and in the JSON): objective aliases of :mod:`mountopt.metrics`, resolved per model.
+DEFAULT_METRICS = (("mount-force", "amplitude"), ("mount-force", "rms"),
+                   ("mount-force", "max-mount"), ("block-amplitude", "amplitude"),
+                   ("speed-fluctuation", "amplitude"), ("static-roll", "amplitude"))
+
+
+def default_metrics(available) -> list[str]:
+    """:data:`DEFAULT_METRICS` as metric names of a model (those it has)."""
+    from ..metrics import objective_metric
+
+    names = [objective_metric(a, fm, available) for a, fm in DEFAULT_METRICS]
+    return list(dict.fromkeys(n for n in names if n in available))
 
 
 @dataclass

@@ -171,10 +171,11 @@ def _hash(obj: Any) -> str:
 
 
 # -- keys -------------------------------------------------------------------------------
-def sweepable_keys() -> list[str]:
+def sweepable_keys(engine: Engine | None = None) -> list[str]:
     """Engine keys of every numeric (float) value a sweep can vary, in file order.
 
-    Includes optional values (``mounts.k_b``) even when the engine leaves them unset;
+    Includes optional values (``mounts.k_b``) even when the engine leaves them unset,
+    and ``engine``'s own numeric keys (a spatial engine's ``mount.<name>.k_u``, ...);
     ``operation.speed_rpm`` is excluded: the speed is its own dimension.
     """
     keys = []
@@ -182,13 +183,16 @@ def sweepable_keys() -> list[str]:
         for name, fld in SECTION_CLASSES[section].model_fields.items():
             if fld.annotation in (float, float | None):
                 keys.append(f"{section}.{name}")
+    if engine is not None:
+        keys += [k for k in engine.numeric_keys() if k not in keys]
     keys.remove("operation.speed_rpm")
     return keys
 
 
-def check_key(key: str, option: str = "--vary") -> str:
-    """``key`` if a sweep can vary it, else a one-line :class:`EngineError`."""
-    allowed = sweepable_keys()
+def check_key(key: str, option: str = "--vary", engine: Engine | None = None) -> str:
+    """``key`` if a sweep of ``engine`` can vary it, else a one-line
+    :class:`EngineError`."""
+    allowed = sweepable_keys(engine)
     if key in allowed:
         return key
     listing = "numeric keys: " + ", ".join(allowed)
@@ -265,12 +269,12 @@ def make_plan(engine: Engine, vary: Mapping[str, Sequence[float] | np.ndarray | 
     over = limit_hint(allow_large)
     log = list(log)
     for key in log:
-        check_key(key, "--log")
+        check_key(key, "--log", engine)
         if key not in vary:
             raise MountoptInputError(f"--log {key}: not one of the --vary keys")
     keys, grids = [], []
     for key, spec in vary.items():
-        check_key(key)
+        check_key(key, engine=engine)
         if isinstance(spec, str):
             vals = parse_values(spec, f"--vary {key}", log=key in log, max_count=limit,
                                 over=over)

@@ -158,7 +158,8 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
         signals=states + output_signals, vectors=vectors, static_state=static_state,
         state_scale=STATE_SCALE.copy(),
         roles={"fore_aft": "block_x_m", "lateral": "block_y_m", "bounce": "block_z_m",
-               "roll": "block_rx_rad", "pitch": "block_ry_rad", "yaw": "block_rz_rad"},
+               "roll": "block_rx_rad", "pitch": "block_ry_rad", "yaw": "block_rz_rad",
+               "force": "transmitted_force_z_N"},
         jit=bool(jit))
 
 

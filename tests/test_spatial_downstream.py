@@ -1,0 +1,63 @@
+"""The spatial model through every downstream command (issue 13, item 6): the same
+commands as the planar model, no special cases outside the model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+
+from mountopt.cli import main
+
+ENGINE = ["--engine", "inline4-transverse"]
+
+
+def cli(*args: str):
+    res = CliRunner().invoke(main, list(args))
+    return res
+
+
+@pytest.mark.slow
+def test_periodic_json_has_the_spatial_metrics():
+    res = cli("periodic", *ENGINE, "--speed-rpm", "3000", "--json", "--intervals", "30")
+    assert res.exit_code == 0, res.output
+    m = json.loads(res.output)
+    for key in ("transmitted_force_vector_amplitude_N", "transmitted_moment_vector_amplitude_Nm",
+                "mount_engine_force_vector_amplitude_N", "block_ry_amplitude_rad",
+                "static_block_rx_rad", "free_moment_y_order_2"):
+        assert np.isfinite(m[key]), key
+
+
+@pytest.mark.slow
+def test_sweep_orders_simulate_robust_and_optimize(tmp_path):
+    res = cli("sweep", *ENGINE, "--vary", "mount.engine.k_w=2e5,3e5", "--speed-rpm", "3000",
+              "--out", str(tmp_path / "s.csv"), "--no-progress")
+    assert res.exit_code == 0, res.output
+    table = pd.read_csv(tmp_path / "s.csv")
+    assert table["converged"].all() and "mount_torque_rod_force_vector_amplitude_N" in table
+    res = cli("orders", *ENGINE, "--speed-rpm", "2000,3000", "--quantity",
+              "transmitted_force_z", "--intervals", "30", "--out", str(tmp_path / "o.csv"),
+              "--no-progress")
+    assert res.exit_code == 0, res.output
+    assert "rz" in res.output or "rx" in res.output  # spatial mode names
+    res = cli("simulate", *ENGINE, "--t-end", "0.3", "--out", str(tmp_path / "sim.csv"),
+              "--no-progress")
+    assert res.exit_code == 0, res.output
+    sim = pd.read_csv(tmp_path / "sim.csv")
+    assert {"block_rx_rad", "block_z_m", "crank_speed_rad_s"} <= set(sim.columns)
+    res = cli("robust", *ENGINE, "--tolerance", "mount.*.k_w=+-10%", "--samples", "3",
+              "--out", str(tmp_path / "r.csv"), "--no-progress", "--json")
+    assert res.exit_code == 0, res.output
+    assert json.loads(res.output)["samples"] == 3
+    res = cli("optimize", *ENGINE, "--free", "mount.engine.k_w", "--intervals", "20",
+              "--json")
+    assert res.exit_code == 0, res.output
+    data = json.loads(res.output)
+    assert data["converged"]
+    assert data["objective_metrics"] == ["transmitted_force_vector_amplitude_N"]
+    k = data["design"]["mount.engine.k_w"]
+    lo, hi = data["bounds"]["mount.engine.k_w"]
+    assert lo <= k <= hi
