@@ -54,7 +54,7 @@ from .plan import SOLVER_SETTINGS, SweepPlan, metric_columns
 #: points per worker: 150 is about break-even with 2 workers and a clear gain
 #: serially. The rule depends on the plan only (not on --jobs), so the table never
 #: depends on how it was run. See docs/sweeps.md, "Performance".
-JIT_MIN_POINTS = 150
+JIT_MIN_POINTS = 50
 
 #: Engines whose model and solver a worker keeps (oldest dropped first).
 MAX_CACHED_ENGINES = 4
