@@ -79,11 +79,13 @@ def test_same_result_fields(solved, name):
     assert list(compute_metrics(by_speed)) == list(compute_metrics(other))
 
 
-@pytest.mark.parametrize("name", list(METHODS))
-@pytest.mark.parametrize("rpm", [100.0, 200.0])
+@pytest.mark.parametrize("name, rpm", [("collocation", 100.0), ("collocation", 200.0),
+                                       ("shooting", 100.0)])
 def test_same_failure_behaviour_crank_reverses(model, name, rpm):
     """Below idle the gas torque cannot carry the crank over compression: no running
-    steady state. Every method says so, with a cause from MESSAGES, and no numbers."""
+    steady state. Every method says so, with a cause from MESSAGES, and no numbers.
+    (Shooting at one of the speeds only: each of its failing Newton steps integrates
+    the whole cycle, ~15 s.)"""
     sol = METHODS[name](model, **OPTIONS[name]).solve(OperatingPoint.from_rpm(rpm))
     assert sol.converged is False
     assert sol.status in MESSAGES and sol.status != "converged"
