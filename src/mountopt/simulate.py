@@ -39,6 +39,8 @@ class SimulationResult:
     #: The model's coordinate and output roles (``roll``, ``bounce``, ``force``: the
     #: table columns a summary and a plot show; ``EngineModel.roles``).
     roles: dict = field(default_factory=dict)
+    #: Words for each role's column (``Signal.label``: ``"mount A force"``).
+    labels: dict = field(default_factory=dict)
 
 
 class Simulator:
@@ -212,7 +214,9 @@ def simulate_startup(model: EngineModel, t_end: float = 3.0, load_torque: float 
                             load_at_s=load_at, success=stalled_at is None, message=message,
                             settings={"rtol": rtol, "atol": atol, "dt_out": dt_out,
                                       "states": model.state_names},
-                            stalled_at_s=stalled_at, roles=dict(model.roles))
+                            stalled_at_s=stalled_at, roles=dict(model.roles),
+                            labels={role: model.signal(col).label
+                                    for role, col in model.roles.items()})
 
 
 def _outputs_blocks(sim: Simulator, X: np.ndarray, p: np.ndarray, M_q: np.ndarray

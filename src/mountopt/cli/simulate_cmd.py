@@ -114,6 +114,7 @@ def transient_summary(result: SimulationResult, window: float = SUMMARY_WINDOW_S
         "bounce_mean_mm": mean(bounce, 1e3),
         "bounce_half_range_mm": half(bounce, 1e3),
         "force_column": force,
+        "force_label": (result.labels or {}).get("force", force),
         "force_mean_N": mean(force),
         "force_half_range_N": half(force),
     }
@@ -131,6 +132,6 @@ def format_summary(s: dict[str, float]) -> str:
         f"+/- {s['roll_half_range_rad']:.3e} rad",
         f"  block bounce   {s['bounce_mean_mm']:.4f} mm, "
         f"+/- {s['bounce_half_range_mm']:.4f} mm",
-        f"  {s['force_column']}  {s['force_mean_N']:.1f} N, "
+        f"  {s['force_label']} ({s['force_column']})  {s['force_mean_N']:.1f} N, "
         f"+/- {s['force_half_range_N']:.1f} N",
     ])
