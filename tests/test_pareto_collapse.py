@@ -18,7 +18,7 @@ from mountopt.engine import load_engine
 from mountopt.optimize import OptimizationSpec
 from mountopt.pareto import COLLAPSE_RTOL, pareto_front
 
-SPEC = dict(speeds_rpm=[3000.0], max_fluctuation=None,
+SPEC = dict(speeds_rpm=[3000.0],
             bounds={"mounts.k": (1e5, 1e6)})
 
 

@@ -98,8 +98,21 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
     else:  # one NLP per objective for the ends
         for name in names:
             problem = DesignProblem(engine, _spec(spec, target=f"min:{name}"), n_intervals)
-            run = problem.run()
-            anchors[name] = (problem, run, problem.result(run))
+            anchors[name] = (problem, problem.run())
+        # An end that IPOPT did not solve from the baseline is tried again from each
+        # other end's optimum (a flat objective, such as a block amplitude far above
+        # resonance, can leave IPOPT creeping at "acceptable" from one start and
+        # converging from another); it stays not converged if none succeeds.
+        for name, (problem, run) in anchors.items():
+            iterations = run.iterations
+            for other, (other_problem, other_run) in anchors.items():
+                if run.success or other == name or not other_run.success:
+                    continue
+                run = problem.run(x0=problem.transfer(other_run))
+                iterations += run.iterations
+            run.iterations = iterations
+            anchors[name] = (problem, run)
+        anchors = {n: (pb, run, pb.result(run)) for n, (pb, run) in anchors.items()}
         ranges = _ranges(anchors, rest)
     for point, name in enumerate(names):
         if not recorder.done(point):

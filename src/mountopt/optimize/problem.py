@@ -433,7 +433,12 @@ class DesignProblem:
         self.ubg = np.zeros(self.n_eq + n_in)
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": spec.tol, "ipopt.max_iter": spec.max_iter,
-                "ipopt.acceptable_iter": 0, "ipopt.mu_strategy": "adaptive"}
+                "ipopt.acceptable_iter": 0, "ipopt.mu_strategy": "adaptive",
+                # AMD ordering for MUMPS: its automatic choice (AMF here) fills the
+                # KKT factor of the collocation NLP badly: 55 s against 2.8 s for the
+                # spatial four-cylinder engine (1465 unknowns, 14 iterations), 1.2 s
+                # against 0.75 s for the planar one (benchmarks/optimize.py).
+                "ipopt.mumps_pivot_order": 0}
         if warm_start:  # a walk through neighbouring problems (Pareto fronts)
             opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
                          "ipopt.warm_start_bound_push": 1e-7,
