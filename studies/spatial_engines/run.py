@@ -65,7 +65,10 @@ def builtin(name: str) -> dict:
 
 
 def solver_for(engine, quick: bool) -> CollocationSolver:
-    return CollocationSolver(build_model(engine, jit=True),
+    # The full study solves ~60 points per engine: compiled code pays for itself. The
+    # quick form (the test) solves a few and would spend most of its time in the C
+    # compiler on a machine with an empty cache.
+    return CollocationSolver(build_model(engine, jit=not quick),
                              **({"n_intervals": 30} if quick else {}))
 
 
