@@ -271,7 +271,7 @@ def test_docs_tables_list_every_key_with_the_schemas_unit_range_and_default():
     for section, fields in sections.items():
         documented = {}
         for row in tables[section]:
-            for key in re.findall(r"`([a-z_]+)`", row["Key"]):
+            for key in re.findall(r"`([a-z][a-z0-9_]*)`", row["Key"]):
                 documented[key] = row
         assert set(documented) == set(fields), section
         for key, row in documented.items():

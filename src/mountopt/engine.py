@@ -32,7 +32,7 @@ from pydantic import (
 )
 from pydantic.fields import FieldInfo
 
-from . import engine_spatial
+from . import engine_spatial, mount_keys
 from .engine_spatial import (
     BalanceShaftEntry,
     CounterweightEntry,
@@ -114,6 +114,10 @@ class Mounts(_Section):
     height: float = quantity(0.0, unit="m", ge=-2.0, le=2.0,
                              meaning="height of both mounts above the crank centre: the "
                                      "lateral forces' moment arm (0: the paper)")
+
+
+# Mount models (issue 15): mounts.model, mounts.k1 .. (mount_keys.py).
+Mounts = mount_keys.extend(Mounts, ("",), spatial=False)
 
 
 class Geometry(_Section):

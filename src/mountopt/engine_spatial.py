@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
+from . import mount_keys
 from .schema import meaning_of, quantity, range_of, unit_of
 
 if TYPE_CHECKING:
@@ -249,6 +250,9 @@ class MountEntry(_Entry):
                          le=2 * PI)
 
 
+# Mount models per local direction (issue 15): model_w, k1_w .. (mount_keys.py).
+MountEntry = mount_keys.extend(MountEntry, ("_u", "_v", "_w"), spatial=True)
+
 LIST_SECTIONS: dict[str, type[_Entry]] = {
     "cylinder": CylinderEntry, "counterweight": CounterweightEntry,
     "balance_shaft": BalanceShaftEntry, "mount": MountEntry,
@@ -262,6 +266,8 @@ def _entry_error(section: str, name: str, err: ValidationError) -> str:
     e = err.errors()[0]
     msg = e["msg"].removeprefix("Value error, ")
     loc = ".".join(str(x) for x in e["loc"])
+    if not loc and msg.startswith(f"{section}."):  # names its key already (mount models)
+        return msg
     if not loc:  # an entry-level validator: the message starts with its field name
         if msg.split(" ", 1)[0] in LIST_SECTIONS[section].model_fields:
             return f"{section}.{name}.{msg}"
@@ -570,7 +576,8 @@ def check_key(section: str, rest: str) -> None:
     if len(parts) != 2 or not all(parts):
         raise _error(f"engine key {section}.{rest!r}: must be '{section}.<name>.<key>', "
                      f"e.g. '{section}.1.{_float_fields(cls)[0]}'")
-    if parts[1] not in _float_fields(cls):
+    if parts[1] not in _float_fields(cls) and not (
+            section == "mount" and parts[1] in mount_keys.SPATIAL_STRING_KEYS):
         raise _error(f"{section}.{rest}: unknown key; numeric keys of a {section}: "
                      + ", ".join(_float_fields(cls)))
 

@@ -41,12 +41,15 @@ def _rot(phi, v):
 
 
 def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cylinder],
-              P: Params, load: ca.SX, startup: ca.SX) -> tuple[ca.SX, list, dict]:
+              P: Params, load: ca.SX, startup: ca.SX, mount_extra: tuple | None = None
+              ) -> tuple[ca.SX, list, dict]:
     """Residual ``M(q) qdd + h(q, qd) - Q`` (affine in qdd for a fixed side-force guess).
 
     Returns ``(residual, side_forces(qdd), internals)``; ``side_guess`` sets the skirt
     friction, the returned side forces are the liner's normal forces on the pistons
-    (N, +u) implied by ``qdd``.
+    (N, +u) implied by ``qdd``. ``mount_extra``: the forces (N, up, on the block) the
+    mount models' internal states add to F_A, F_B, a generalised force (None:
+    Kelvin-Voigt mounts, :mod:`.mount_states`).
     """
     phi, y = q[1], q[2]
     lateral = q.numel() == 4
@@ -90,6 +93,9 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
     # Damping part of the mount forces as a generalised force (springs are in V).
     y_a, y_b = mount_displacements(y, phi, D)
     damp_a, damp_b = f_a + k_a * y_a, f_b + k_b * y_b
+    if mount_extra is not None:  # not conservative on q alone: a generalised force
+        damp_a, damp_b = damp_a + mount_extra[0], damp_b + mount_extra[1]
+        f_a, f_b = f_a + mount_extra[0], f_b + mount_extra[1]
     Q = ca.vertcat(0, mount_moment(damp_a, damp_b, D), damp_a + damp_b)
     extra = {}
     if lateral:

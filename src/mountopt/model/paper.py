@@ -48,13 +48,16 @@ COUNTERWEIGHT_SPEED = ("relative", "absolute")
 
 def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cylinder],
               P: Params, load: ca.SX, startup: ca.SX, *, crank_inertia: str = "absolute",
-              counterweight_speed: str = "relative") -> tuple[ca.SX, list, dict]:
+              counterweight_speed: str = "relative", mount_extra: tuple | None = None
+              ) -> tuple[ca.SX, list, dict]:
     """Residual of eqs (19), (20), (23) (and the lateral equation when ``q`` has four
     entries), affine in qdd for a fixed side-force guess.
 
     ``crank_inertia`` (:data:`CRANK_INERTIA`) and ``counterweight_speed``
     (:data:`COUNTERWEIGHT_SPEED`) choose the reading of the two terms the extraction
-    garbled; the defaults are the model's (docs/validation.md). Returns
+    garbled; the defaults are the model's (docs/validation.md). ``mount_extra``: the
+    forces (N, up, on the block) that the mount models' internal states add to F_A, F_B
+    (:mod:`.mount_states`; None: Kelvin-Voigt mounts). Returns
     ``(residual, side_forces(qdd), internals)`` like the consistent formulation.
     """
     if crank_inertia not in CRANK_INERTIA:
@@ -103,6 +106,8 @@ def equations(q: ca.SX, qd: ca.SX, qdd: ca.SX, side_guess: list, cyls: list[Cyli
         big_end.append(M_n)
     f_a, f_b = mount_forces(y, phi, qd[2], qd[1], P["mounts.spacing"], P["mounts.k"],
                             P["mounts.c"], P["mounts.k_b"], P["mounts.c_b"])
+    if mount_extra is not None:
+        f_a, f_b = f_a + mount_extra[0], f_b + mount_extra[1]
     roll_rhs += mount_moment(f_a, f_b, P["mounts.spacing"])
     bounce_rhs += f_a + f_b
     lateral = {}

@@ -9,6 +9,7 @@ order.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -20,6 +21,8 @@ from . import consistent, paper
 from .cylinders import cylinders
 from .gas import GasTable
 from .modal import mode_matrices, static_deflection
+from .mount_states import MountStates, direction_terms, planar_states, static_extra
+from .mounts import mount_displacements
 from .params import Params, parameter_keys, parameter_values
 from .signals import Signal, Vector, planar_signals
 
@@ -102,6 +105,9 @@ class EngineModel:
     #: reports: ``roll`` (about the crank axis), ``bounce`` (vertical), ``lateral``, ...;
     #: ``force``: the output a transient summary reports (planar: mount A's force).
     roles: dict[str, str] = field(default_factory=dict)
+    #: Internal states of the mount models (issue 15), appended to x after q': x =
+    #: (q, q', s); ``state_names`` ends with their names. 0 with Kelvin-Voigt mounts.
+    n_internal: int = 0
 
     def role_index(self, role: str) -> int | None:
         """Index in q of the coordinate playing ``role`` (None if the model has none)."""
@@ -126,12 +132,12 @@ class EngineModel:
 
     @property
     def n_q(self) -> int:
-        """Degrees of freedom: 3, or 4 with ``model.lateral``."""
-        return len(self.state_names) // 2
+        """Degrees of freedom: 3, or 4 with ``model.lateral`` (7 spatial)."""
+        return (len(self.state_names) - self.n_internal) // 2
 
     @property
     def n_x(self) -> int:
-        """State dimension ``2 n_q``."""
+        """State dimension ``2 n_q`` plus the mounts' internal states."""
         return len(self.state_names)
 
     @property
@@ -172,7 +178,7 @@ def engine_signals(engine: Engine) -> tuple[list[Signal], list[Vector]]:
 
         return engine_spatial_signals(engine)
     states, outputs, vectors = planar_signals(engine.model.lateral)
-    return [*states, *outputs], vectors
+    return [*states, *planar_states(engine).signals(), *outputs], vectors
 
 
 def function_options(jit: bool) -> dict:
@@ -207,14 +213,28 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     lateral = engine.model.lateral
     names = LATERAL_STATE_NAMES if lateral else STATE_NAMES
     n_q = len(names) // 2
-    x = ca.SX.sym("x", 2 * n_q)
+    ms = planar_states(engine)
+    x = ca.SX.sym("x", 2 * n_q + ms.n)
     p = ca.SX.sym("p", len(keys))
     u = ca.SX.sym("u", 2)
     P = Params(keys, p)
-    q, qd = x[:n_q], x[n_q:]
+    q, qd = x[:n_q], x[n_q:2 * n_q]
     qdd = ca.SX.sym("qdd", n_q)
     gas = GasTable.from_engine(engine)
     equations = FORMULATIONS[engine.model.formulation]
+    s_dot, s_energy = [], 0
+    if ms.n:  # mount models with internal states (issue 15): extra mount forces
+        s = x[2 * n_q:]
+        extra = []
+        for d, y_d, v_d in zip(ms.directions,
+                               mount_displacements(q[2], q[1], P["mounts.spacing"]),
+                               mount_displacements(qd[2], qd[1], P["mounts.spacing"]),
+                               strict=True):
+            f, rhs, energy = direction_terms(ms, d, P, s, y_d, v_d)
+            extra.append(f)
+            s_dot += rhs
+            s_energy += energy
+        equations = functools.partial(equations, mount_extra=tuple(extra))
     cyls = cylinders(q[0], qd[0], qdd[0], P, gas)
 
     def solve(side_guess):
@@ -264,45 +284,64 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
             "lateral_free_force_N": internals["lateral_mass"] * acc[3] - fx,
             "x_ddot": acc[3],
         })
-    xdot = ca.vertcat(qd, acc)
+    xdot = ca.vertcat(qd, acc, *s_dot)
     dynamics = ca.Function("dynamics", [x, p, u], [xdot], ["x", "p", "u"], ["xdot"],
                            fopts)
     outputs = ca.Function("outputs", [x, p, u], [ca.vertcat(*[at(v) for v in out.values()])],
                           ["x", "p", "u"], ["y"], fopts)
     energy = None
     if "kinetic_energy" in internals:
-        energy = ca.Function("energy", [x, p], [internals["kinetic_energy"]
-                                                + internals["potential_energy"]],
+        E = internals["kinetic_energy"] + internals["potential_energy"]
+        energy = ca.Function("energy", [x, p], [E + s_energy if ms.n else E],
                              ["x", "p"], ["E"])
     state_signals, output_signals, vectors = planar_signals(lateral)
     assert [s.column for s in output_signals] == list(out)
     assert [s.column for s in state_signals] == [STATE_COLUMNS[n] for n in names[1:]]
+    scale = _planar_scale(lateral)
+    if ms.n:
+        scale = np.concatenate([scale, ms.scale()])
     return EngineModel(engine=engine, param_keys=keys, p0=parameter_values(engine, keys),
                        dynamics=dynamics, outputs=outputs, energy=energy,
-                       output_names=list(out), state_names=names,
-                       signals=[*state_signals, *output_signals], vectors=vectors,
-                       static_state=_planar_static(keys, n_q),
-                       held=_planar_held(keys, engine.model.formulation, lateral),
+                       output_names=list(out), state_names=(*names, *ms.names()),
+                       signals=[*state_signals, *ms.signals(), *output_signals],
+                       vectors=vectors, n_internal=ms.n,
+                       static_state=_planar_static(keys, n_q, ms),
+                       held=_planar_held(keys, engine.model.formulation, lateral, ms),
                        roles={"roll": "roll_rad", "bounce": "bounce_m",
                               "force": "mount_a_force_N",
                               **({"lateral": "lateral_m"} if lateral else {})},
-                       state_scale=_planar_scale(lateral), jit=bool(jit))
+                       state_scale=scale, jit=bool(jit))
 
 
-def _planar_held(keys: list[str], formulation: str, lateral: bool) -> ca.Function:
+def _static_params(keys: list[str], p: ca.SX, ms: MountStates | None) -> Params:
+    """Params whose ``mounts.k``/``k_b`` are the mounts' static rates K(0): with mount
+    models whose states carry static load (hydraulic), ``k`` plus what they add."""
+    P = Params(keys, p)
+    if ms is not None and ms.n:
+        add = static_extra(ms, P)
+        P._d["mounts.k"] = P["mounts.k"] + add["a"]
+        P._d["mounts.k_b"] = P["mounts.k_b"] + add["b"]
+    return P
+
+
+def _planar_held(keys: list[str], formulation: str, lateral: bool,
+                 ms: MountStates | None = None) -> ca.Function:
     """``held(theta, p) -> (M, C, K)`` in (phi, y[, x]) from the closed forms of
-    :func:`mountopt.model.modal.mode_matrices` (crank at TDC; theta unused)."""
+    :func:`mountopt.model.modal.mode_matrices` (crank at TDC; theta unused); K with
+    the mounts' static rates (:func:`_static_params`)."""
     p, theta = ca.SX.sym("p", len(keys)), ca.SX.sym("theta")
     mats = [ca.vertcat(*[ca.horzcat(*row) for row in A])
-            for A in mode_matrices(Params(keys, p), formulation, lateral)]
+            for A in mode_matrices(_static_params(keys, p, ms), formulation, lateral)]
     return ca.Function("held", [theta, p], mats, ["theta", "p"], ["M", "C", "K"])
 
 
-def _planar_static(keys: list[str], n_q: int) -> ca.Function:
+def _planar_static(keys: list[str], n_q: int, ms: MountStates | None = None
+                   ) -> ca.Function:
     """``(p, load) -> q = (0, phi, y[, 0])``: the block at rest under the load's
-    reaction (:func:`mountopt.model.modal.static_deflection`, honours ``mounts.k_b``)."""
+    reaction (:func:`mountopt.model.modal.static_deflection`, honours ``mounts.k_b``
+    and the mounts' static rates)."""
     p, load = ca.SX.sym("p", len(keys)), ca.SX.sym("load")
-    phi, y = static_deflection(Params(keys, p), load)
+    phi, y = static_deflection(_static_params(keys, p, ms), load)
     q = ca.vertcat(0, phi, y, *([0] * (n_q - 3)))
     return ca.Function("static_state", [p, load], [q], ["p", "load"], ["q"])
 

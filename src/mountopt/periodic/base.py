@@ -215,4 +215,5 @@ class PeriodicSolver:
             iterations=int(iterations), residual=float(residual), solve_time=elapsed,
             raw=raw, settings=self.settings, signals=self.model.signals,
             vectors=self.model.vectors, static_state=self.model.static_state,
-            output_names=names, output_evaluator=evaluator, output_request=request)
+            output_names=names, output_evaluator=evaluator, output_request=request,
+            dof=self.model.n_q)

@@ -114,6 +114,9 @@ class PeriodicSolution:
     output_request: tuple[str, ...] | None = field(default=None, repr=False)
     _output_values: dict = field(default_factory=dict, init=False, repr=False,
                                  compare=False)
+    #: Degrees of freedom of the model (states may hold the mounts' internal states
+    #: after q'); None: half the state columns.
+    dof: int | None = field(default=None, repr=False)
 
     @property
     def state_columns(self) -> list[str]:
@@ -123,7 +126,7 @@ class PeriodicSolution:
     @property
     def n_q(self) -> int:
         """Degrees of freedom of the model (crank angle included)."""
-        return self.states.shape[1] // 2
+        return self.dof if self.dof is not None else self.states.shape[1] // 2
 
     @property
     def mean_speed(self) -> float:

@@ -21,6 +21,7 @@ import numpy as np
 
 from ...engine import Engine
 from ..gas import GasTable
+from ..mount_states import MountStates, direction_terms, spatial_states, static_extra
 from ..params import parameter_keys, parameter_values
 from ..system import EngineModel, function_options
 from . import crank_train, inertia, layout, mounts, powertrain
@@ -61,11 +62,12 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     """Build the CasADi model of a ``model.dof = "spatial"`` engine (see module doc)."""
     fopts = function_options(jit)
     keys = parameter_keys(engine)
-    x = ca.SX.sym("x", 2 * N_Q)
+    ms = spatial_states(engine)
+    x = ca.SX.sym("x", 2 * N_Q + ms.n)
     p = ca.SX.sym("p", len(keys))
     u = ca.SX.sym("u", 2)
     P = dict(zip(keys, ca.vertsplit(p), strict=True))
-    q, qd = x[:N_Q], x[N_Q:]
+    q, qd = x[:N_Q], x[N_Q:2 * N_Q]
     qdd = ca.SX.sym("qdd", N_Q)
     load, startup = u[0], u[1]
 
@@ -76,6 +78,13 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     # starter on theta (block reaction implicit: relative coordinate), the load on the
     # crank's absolute rate w_x + theta'.
     Q = -ca.gradient(D, qd)
+    extra_forces, s_dot, s_energy = {}, [], 0
+    if ms.n:  # mount models with internal states (issue 15): generalised forces
+        extra_forces, s_dot, s_energy = _mount_state_terms(ms, mts, P, x[2 * N_Q:], q, qd)
+        for m in mts:
+            if m.name in extra_forces:
+                J = ca.jacobian(mounts.deflection(m, q[1:4], q[4:7]), q)
+                Q += J.T @ extra_forces[m.name]
     Q[0] += crank_train.internal_forces(ct, qd, P) + startup
     Q += -load * ca.gradient(w_x + qd[0], qd)
     bias = h + ca.gradient(V, q) - Q
@@ -118,20 +127,22 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     def at(e):
         return ca.substitute(e, qdd, acc)
 
-    out = _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_b, load, sides, frictions)
+    out = _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_b, load, sides, frictions,
+                   extra_forces)
     names = list(out)
     y = at(ca.vertcat(*out.values()))
     y = ca.vertcat(y, acc)
     names += ["theta_ddot", "block_x_ddot", "block_y_ddot", "block_z_ddot",
               "block_rx_ddot", "block_ry_ddot", "block_rz_ddot"]
-    xdot = ca.vertcat(qd, acc)
+    xdot = ca.vertcat(qd, acc, *s_dot)
     dynamics = ca.Function("dynamics", [x, p, u], [xdot], ["x", "p", "u"], ["xdot"], fopts)
     outputs = ca.Function("outputs", [x, p, u], [y], ["x", "p", "u"], ["y"], fopts)
-    energy = ca.Function("energy", [x, p], [T + V], ["x", "p"], ["E"])
+    energy = ca.Function("energy", [x, p], [T + V + s_energy if ms.n else T + V],
+                         ["x", "p"], ["E"])
 
     # Held crank, block at rest: linear matrices and the free loads.
     theta = ca.SX.sym("theta")
-    held, Kb = _held(x, p, theta, M, V, D)
+    held, Kb = _held(x[:2 * N_Q], p, theta, M, V + _static_potential(ms, mts, P, q), D)
     # Static position under the load's reaction: the mounts carry -M_Q about the crank
     # axis, K q_b = (0, 0, 0, -M_Q, 0, 0) (K does not depend on the state).
     load_sym = ca.SX.sym("load")
@@ -140,7 +151,7 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     static_state = ca.Function("static_state", [p, load_sym], [q_static], ["p", "load"],
                                ["q"])
     omega = ca.SX.sym("omega")
-    spin = ca.vertcat(theta, ca.DM.zeros(N_Q - 1), omega, ca.DM.zeros(N_Q - 1))
+    spin = ca.vertcat(theta, ca.DM.zeros(N_Q - 1), omega, ca.DM.zeros(N_Q - 1 + ms.n))
     Fd, Md = crank_train.free_loads(ct, q, qd, qdd, w_b, 0)
     F0 = ca.substitute(ca.substitute(Fd, qdd, ca.DM.zeros(N_Q)), x, spin)
     M0 = ca.substitute(ca.substitute(Md, qdd, ca.DM.zeros(N_Q)), x, spin)
@@ -150,13 +161,15 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
         [m.name for m in mts], [s.name for s in specs])
     assert [s.column for s in output_signals] == names
     assert [s.column for s in states] == [STATE_COLUMNS[n] for n in STATE_NAMES[1:]]
+    states = states + ms.signals()
     return SpatialEngineModel(
         engine=engine, param_keys=keys, p0=parameter_values(engine, keys),
         dynamics=dynamics, outputs=outputs, energy=energy, output_names=names,
-        state_names=STATE_NAMES, held=held, free_loads=free,
+        state_names=(*STATE_NAMES, *ms.names()), n_internal=ms.n, held=held,
+        free_loads=free,
         mount_names=tuple(m.name for m in mts), cylinder_names=tuple(s.name for s in specs),
         signals=states + output_signals, vectors=vectors, static_state=static_state,
-        state_scale=STATE_SCALE.copy(),
+        state_scale=np.concatenate([STATE_SCALE, ms.scale()]) if ms.n else STATE_SCALE.copy(),
         roles={"fore_aft": "block_x_m", "lateral": "block_y_m", "bounce": "block_z_m",
                "roll": "block_rx_rad", "pitch": "block_ry_rad", "yaw": "block_rz_rad",
                "force": "transmitted_force_z_N"},
@@ -202,18 +215,59 @@ def build_held(engine: Engine) -> tuple[ca.Function, np.ndarray]:
     keys = parameter_keys(engine)
     x, p, qdd = ca.SX.sym("x", 2 * N_Q), ca.SX.sym("p", len(keys)), ca.SX.sym("qdd", N_Q)
     P = dict(zip(keys, ca.vertsplit(p), strict=True))
-    *_, V, D, M, _h = _mechanism(engine, P, x[:N_Q], x[N_Q:], qdd)
+    specs, mts, *_, V, D, M, _h = _mechanism(engine, P, x[:N_Q], x[N_Q:], qdd)
+    V = V + _static_potential(spatial_states(engine), mts, P, x[:N_Q])
     held, _ = _held(x, p, ca.SX.sym("theta"), M, V, D)
     return held, parameter_values(engine, keys)
 
 
-def _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_b, load, sides, frictions) -> dict:
-    """Model outputs (name -> expression, may contain qdd); docs/model.md section 13.6."""
+def _mount_state_terms(ms: MountStates, mts, P, s, q, qd) -> tuple[dict, list, ca.SX]:
+    """``({mount: global force of its internal states on the block}, s', stored
+    energy)`` of the mount directions with internal states (:mod:`..mount_states`)."""
+    by_name = {m.name: m for m in mts}
+    forces, s_dot, energy = {}, [], 0
+    for d in ms.directions:
+        name, axis = d.label.rsplit("_", 1)
+        m = by_name[name]
+        i = "uvw".index(axis)
+        defl = mounts.local(m, mounts.deflection(m, q[1:4], q[4:7]))[i]
+        rate = mounts.local(m, mounts.deflection(m, qd[1:4], qd[4:7]))[i]
+        f, rhs, e = direction_terms(ms, d, P, s, defl, rate)
+        F = mounts.mount_axes(m)[:, i] * f
+        forces[name] = forces[name] + F if name in forces else F
+        s_dot += rhs
+        energy += e
+    return forces, s_dot, energy
+
+
+def _static_potential(ms: MountStates, mts, P, q) -> ca.SX:
+    """``sum 1/2 (K(0) - k) d^2`` over the mount directions whose internal states carry
+    static load (hydraulic): added to the mounts' potential for the held-crank
+    stiffness and the static position, not to the dynamics."""
+    if not ms.n:
+        return 0
+    by_name = {m.name: m for m in mts}
+    extra = static_extra(ms, P)
+    V = 0
+    for d in ms.directions:
+        name, axis = d.label.rsplit("_", 1)
+        m = by_name[name]
+        defl = mounts.local(m, mounts.deflection(m, q[1:4], q[4:7]))["uvw".index(axis)]
+        V += 0.5 * extra[d.label] * defl**2
+    return V
+
+
+def _outputs(engine, P, ct, specs, mts, q, qd, qdd, w_b, load, sides, frictions,
+             extra_forces: dict | None = None) -> dict:
+    """Model outputs (name -> expression, may contain qdd); docs/model.md section 13.6.
+    ``extra_forces``: the mount models' internal-state forces by mount (global)."""
     t, rho, t_dot, rho_dot = q[1:4], q[4:7], qd[1:4], qd[4:7]
     out: dict = {}
     F_tot, M_tot = ca.DM.zeros(3), ca.DM.zeros(3)
     for m in mts:
         F = mounts.force(m, t, rho, t_dot, rho_dot)
+        if extra_forces and m.name in extra_forces:
+            F = F + extra_forces[m.name]
         F_loc = mounts.local(m, F)
         F_tot += F
         M_tot += cross(ca.vertcat(*m.point), F)

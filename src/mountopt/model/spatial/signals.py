@@ -89,7 +89,8 @@ def spatial_signals(mounts: list[str], cylinders: list[str]
 def engine_spatial_signals(engine) -> tuple[list[Signal], list[Vector]]:
     """(signals, vectors) of a spatial engine's model without building it."""
     from ...engine_spatial import cylinder_table
+    from ..mount_states import spatial_states
 
     states, outputs, vectors = spatial_signals([m.name for m in engine.mount],
                                                [c["name"] for c in cylinder_table(engine)])
-    return [*states, *outputs], vectors
+    return [*states, *spatial_states(engine).signals(), *outputs], vectors
