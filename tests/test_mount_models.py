@@ -28,8 +28,8 @@ from mountopt.model.mount_rig import build_rig, rig_stiffness
 from mountopt.periodic import CollocationSolver
 
 #: A hydromount tuned near 10 Hz (values of the synthetic example datasheet).
-HYDRAULIC = dict(k=2e5, c=100.0, piston_area=5e-3, compliance_upper=8e-11,
-                 compliance_lower=8e-9, track_inertance=2e6, track_resistance=6e7)
+HYDRAULIC = dict(k=2e5, c=20.0, piston_area=5e-3, compliance_upper=8e-11,
+                 compliance_lower=1e-8, track_inertance=2e6, track_resistance=1.2e8)
 DECOUPLER = dict(decoupler_inertance=1e5, decoupler_resistance=2e7, decoupler_gap=2e-6,
                  decoupler_stiffness=1e13)
 MAXWELL2 = dict(k=3e5, c=50.0, k1=1e5, tau1=2e-3, k2=5e4, tau2=2e-4)

@@ -16,8 +16,8 @@ from mountopt.simulate import Simulator
 
 #: The hydromount of examples/ (tuned near 10 Hz), on both planar mounts.
 HYDRAULIC = {"mounts.model": "hydraulic", "mounts.piston_area": 5e-3,
-             "mounts.compliance_upper": 8e-11, "mounts.compliance_lower": 8e-9,
-             "mounts.track_inertance": 2e6, "mounts.track_resistance": 6e7}
+             "mounts.compliance_upper": 8e-11, "mounts.compliance_lower": 1e-8,
+             "mounts.track_inertance": 2e6, "mounts.track_resistance": 1.2e8}
 
 
 def _spatial_explicit_kv(engine):

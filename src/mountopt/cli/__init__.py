@@ -25,7 +25,7 @@ from ..errors import MountoptInputError, NotConvergedError
 SUBCOMMAND_MODULES = (
     "engine_cmd", "simulate_cmd", "periodic_cmd", "optimize_cmd", "sweep_cmd",
     "pareto_cmd", "plot_cmd", "pressure_cmd", "orders_cmd", "robust_cmd", "modes_cmd",
-    "static_cmd", "draw_cmd",
+    "static_cmd", "draw_cmd", "mount_cmd",
 )
 
 #: Exit status of a bug (an exception that is neither bad input nor a failed solve).
