@@ -34,6 +34,7 @@ def modes(crank_angle, as_json, out, plot, engine_source, assignments):
         raise MountoptInputError(f"--crank-angle = {crank_angle:g}: only for a spatial "
                                  "engine (the planar modes are taken at TDC)")
     result = engine_modes(engine, crank_angle=crank_angle)
+    augmented = _augmented(engine, crank_angle)  # mounts with internal states (issue 15)
     if out:
         import pandas as pd
 
@@ -47,12 +48,41 @@ def modes(crank_angle, as_json, out, plot, engine_source, assignments):
             raise MountoptInputError(f"--plot = {plot}: cannot write the file "
                                      f"({err.strerror or err})") from None
     if as_json:
-        echo_json(result.to_dict())
+        echo_json({**result.to_dict(), **(
+            {"augmented_modes": augmented.to_dict()} if augmented else {})})
         return
     click.echo(format_modes(result))
+    if augmented:
+        click.echo(format_augmented(augmented))
     for path in (out, plot):
         if path:
             click.echo(f"wrote {path}")
+
+
+def _augmented(engine, crank_angle: float):
+    """Complex modes with the mounts' internal states, or None for Kelvin-Voigt mounts."""
+    from ..model.mount_modes import augmented_modes
+    from ..model.mount_states import planar_states
+
+    if not planar_states(engine).n:
+        return None
+    return augmented_modes(engine, crank_angle=crank_angle)
+
+
+def format_augmented(a) -> str:
+    """The complex modes of the augmented system (docs/model.md section 14.6)."""
+    lines = ["complex modes with the mounts' internal states (the table above: static "
+             "rates K(0), dampers c only):",
+             f"  {'kind':<6} {'damped (Hz)':>12} {'undamped (Hz)':>14} {'damping ratio':>14} "
+             f"{'block share':>12}"]
+    for r in a.table():
+        lines.append(f"  {r['kind']:<6} {r['damped_frequency_hz']:12.3f} "
+                     f"{r['undamped_frequency_hz']:14.3f} {r['damping_ratio']:14.3f} "
+                     f"{r['block_share']:12.2f}")
+    taus = a.to_dict()["relaxation_time_constants_s"]
+    if taus:
+        lines.append("  relaxation time constants (s): " + ", ".join(f"{t:.3g}" for t in taus))
+    return "\n".join(lines)
 
 
 def format_modes(m: Modes) -> str:

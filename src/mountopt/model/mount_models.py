@@ -213,7 +213,7 @@ class MountModel:
 
         The decoupler enters linearised about rest: its closing stiffness with the
         slope of the smoothed dead zone at zero."""
-        w = np.asarray(omega, float)
+        w = np.asarray(omega)  # complex omega: K at s = i omega off the axis
         s = 1j * w
         p = {k: float(par[k]) for k in self.parameter_names()}
         K = p["k"] + s * p["c"]

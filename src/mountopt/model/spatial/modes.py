@@ -256,13 +256,18 @@ def planar_modes(engine: Engine, params: np.ndarray | None = None) -> Modes:
     """The planar model's 2 (roll, bounce) or 3 (with lateral) modes, crank held at TDC
     (:func:`mountopt.model.modal.mode_matrices`): roll -> rx, bounce -> z, lateral -> y."""
     from ..modal import mode_matrices
-    from ..params import Params, parameter_keys, parameter_values
+    from ..params import parameter_keys, parameter_values
 
     keys = parameter_keys(engine)
     p = parameter_values(engine, keys) if params is None else params
     lateral = engine.model.lateral
+    # The mounts' static rates K(0) (issue 15: hydraulic states carry static load; for
+    # Kelvin-Voigt and Maxwell mounts this is Params(keys, p) itself).
+    from ..mount_states import planar_states
+    from ..system import _static_params
+
     M, C, K = (np.array([[float(v) for v in row] for row in a]) for a in mode_matrices(
-        Params(keys, p), engine.model.formulation, lateral))
+        _static_params(keys, p, planar_states(engine)), engine.model.formulation, lateral))
     coords = (3, 2, 1) if lateral else (3, 2)
     return modes_from_matrices(M, C, K, coords, "planar", 0.0)
 
