@@ -138,3 +138,104 @@ def test_spatial_mount_model_validation():
     with pytest.raises(EngineError, match=r"^mount\.engine\.tau2_u: missing"):
         e.with_values({"mount.engine.model_u": "maxwell", "mount.engine.k1_u": 1e4,
                        "mount.engine.tau1_u": 1e-3, "mount.engine.k2_u": 1e4})
+
+
+# -- energy of the whole engine with mount models ----------------------------------------
+LOSSLESS_PLANAR = {
+    "gas.file": None, "gas.a": [0.0, 0.0], "gas.b": [0.0], "operation.crankcase_pressure": 0.0,
+    "mounts.c": 0.0, "friction.piston_hydrodynamic": 0.0,
+    "friction.piston_dry_coefficient": 0.0, "friction.ring_dry_force": 0.0,
+    "friction.main_bearings": 0.0, "friction.big_end_bearing": 0.0,
+    "model.formulation": "consistent",
+}
+DECOUPLER = {"mounts.decoupler_inertance": 1e5, "mounts.decoupler_resistance": 2e7,
+             "mounts.decoupler_gap": 2e-6, "mounts.decoupler_stiffness": 1e13}
+MAXWELL = {"mounts.model": "maxwell", "mounts.k1": 1e5, "mounts.tau1": 2e-3,
+           "mounts.k2": 5e4, "mounts.tau2": 2e-4}
+
+
+def _spatial_lossless():
+    e = load_engine("inline4-transverse")
+    o = {"gas.file": None, "gas.a": [0.0, 0.0], "gas.b": [0.0],
+         "operation.crankcase_pressure": 0.0, "friction.piston_hydrodynamic": 0.0,
+         "friction.piston_dry_coefficient": 0.0, "friction.ring_dry_force": 0.0,
+         "friction.main_bearings": 0.0, "friction.big_end_bearing": 0.0}
+    for m in e.mount:
+        o.update({f"mount.{m.name}.c_{d}": 0.0 for d in "uvw"})
+    o.update({"mount.engine.model_w": "hydraulic",
+              **{f"mount.engine.{k.split('.')[1]}_w": v for k, v in HYDRAULIC.items()
+                 if k != "mounts.model"},
+              "mount.transmission.model_u": "maxwell", "mount.transmission.k1_u": 4e4,
+              "mount.transmission.tau1_u": 2e-3})
+    return e.with_values(o)
+
+
+@pytest.mark.parametrize("case", ["planar maxwell", "planar hydraulic+decoupler",
+                                  "spatial hydraulic + maxwell"])
+def test_engine_energy_falls_by_exactly_what_the_mounts_dissipate(case):
+    """Gas, friction, load and the dampers c off: the engine's energy T + V + the
+    mounts' stored energy falls by exactly the work dissipated in the mount models
+    (branch dashpots, track and decoupler resistances), integrated alongside by CVODES
+    (rtol 1e-12): the balance holds to 1e-6 of the dissipated work (observed 2-5e-8: the
+    integration error, ~1e-11 of the crank's 3600-7300 J), and the energy never rises
+    (the check could fail: a sign error in the generalised force makes the mounts a
+    source). Ten crank revolutions from a displaced block."""
+    import casadi as ca
+
+    from mountopt.model.mount_states import planar_states
+    from mountopt.model.mounts import mount_displacements
+
+    if case.startswith("planar"):
+        mounts = MAXWELL if "maxwell" in case else {**HYDRAULIC, **DECOUPLER}
+        engine = load_engine().with_values({**LOSSLESS_PLANAR, **mounts})
+    else:
+        engine = _spatial_lossless()
+    model = build_model(engine)
+    ms = planar_states(engine)
+    x = ca.SX.sym("x", model.n_x)
+    from mountopt.model.params import Params
+
+    P = Params(model.param_keys, model.p0) if engine.model.dof == "planar" else dict(
+        zip(model.param_keys, model.p0, strict=True))
+    n = model.n_q
+    s = x[2 * n:]
+    power = 0
+    if engine.model.dof == "planar":
+        ys = mount_displacements(x[2], x[1], P["mounts.spacing"])
+        vs = mount_displacements(x[n + 2], x[n + 1], P["mounts.spacing"])
+        defl = dict(zip(("a", "b"), zip(ys, vs, strict=True), strict=True))
+    else:
+        from mountopt.model.spatial import layout, mounts as sm
+
+        specs = {m.name: m for m in layout.mounts(engine, P)}
+        defl = {}
+        for d in ms.directions:
+            name, axis = d.label.rsplit("_", 1)
+            i = "uvw".index(axis)
+            m = specs[name]
+            defl[d.label] = (sm.local(m, sm.deflection(m, x[1:4], x[4:7]))[i],
+                             sm.local(m, sm.deflection(m, x[n + 1:n + 4], x[n + 4:n + 7]))[i])
+    for d in ms.directions:
+        par = {k: P[key] for k, key in d.keys.items()}
+        z = [s[i] for i in range(d.slice.start, d.slice.stop)]
+        power += d.model.dissipation(defl[d.label][0], defl[d.label][1], z, par)
+    w = ca.SX.sym("w")  # the dissipated work
+    ode = ca.vertcat(model.dynamics(x, model.p0, [0.0, 0.0]), power)
+    t_end = 10 * 2 * np.pi / 300.0
+    intg = ca.integrator("I", "cvodes", {"x": ca.vertcat(x, w), "ode": ode}, 0.0,
+                         list(np.linspace(0, t_end, 201)[1:]),
+                         {"reltol": 1e-12, "abstol": 1e-14, "max_num_steps": 10**6})
+    x0 = np.zeros(model.n_x + 1)
+    x0[n] = 300.0
+    if engine.model.dof == "planar":
+        x0[1], x0[2] = 5e-3, 2e-3
+    else:
+        x0[1:7] = [1e-3, -1e-3, 2e-3, 5e-3, -3e-3, 2e-3]
+    X = np.hstack([x0[:, None], np.array(intg(x0=x0)["xf"])])
+    E = np.array(model.energy.map(X.shape[1])(X[:-1], model.p0)).ravel()
+    W = X[-1]
+    print(f"E0 {E[0]:.6g} J, dissipated {W[-1]:.4g} J, balance "
+          f"{np.max(np.abs(E[0] - E - W)) / W[-1]:.2e}")
+    assert W[-1] > 0.05  # J dissipated (1.2-2.6 J: the block's ~1 J and what the crank feeds)
+    assert np.all(np.diff(E) <= 1e-9 * E[0])  # never a source
+    assert np.max(np.abs(E[0] - E - W)) < 1e-6 * W[-1]
