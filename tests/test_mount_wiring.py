@@ -205,7 +205,8 @@ def test_engine_energy_falls_by_exactly_what_the_mounts_dissipate(case):
         vs = mount_displacements(x[n + 2], x[n + 1], P["mounts.spacing"])
         defl = dict(zip(("a", "b"), zip(ys, vs, strict=True), strict=True))
     else:
-        from mountopt.model.spatial import layout, mounts as sm
+        from mountopt.model.spatial import layout
+        from mountopt.model.spatial import mounts as sm
 
         specs = {m.name: m for m in layout.mounts(engine, P)}
         defl = {}
