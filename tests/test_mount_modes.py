@@ -73,3 +73,17 @@ def test_modes_command_reports_the_complex_modes():
     assert rows and {"damped_frequency_hz", "damping_ratio", "block_share"} <= set(rows[0])
     plain = json.loads(CliRunner().invoke(main, ["modes", "--json"]).stdout)
     assert "augmented_modes" not in plain
+
+
+def test_static_load_is_carried_at_the_static_rates():
+    """`mountopt static` with a hydromount: the block settles on the static rates K(0)
+    (k + A_p^2/(C_1 + C_2) for the hydraulic direction) and the mount forces reported
+    balance the weight (to rounding of the 6 x 6 solve)."""
+    from mountopt.model.spatial.static import G0, LoadCase, static_cases
+
+    e = _spatial_mixed()
+    (res,) = static_cases(e, [LoadCase("gravity")])
+    total = sum(m["force_N"] for m in res.mounts.values())
+    weight = engine_modes(e).mass * G0
+    assert total[2] == pytest.approx(weight, rel=1e-10)
+    assert np.abs(total[:2]).max() < 1e-9 * weight

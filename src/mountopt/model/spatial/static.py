@@ -77,6 +77,9 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
     mass, c = modes.mass, modes.centre_of_mass
     # The mount data at these parameter values (the engine's own, or overrides).
     values = dict(zip(keys, p, strict=True))
+    from ..mount_states import spatial_states, static_extra
+
+    extra = static_extra(spatial_states(engine), values)
     out = []
     for case in cases:
         F = mass * G0 * np.asarray(case.accel_g, float)
@@ -88,7 +91,9 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
             pre = f"mount.{m.name}."
             r = np.array([values[pre + a] for a in "xyz"])
             A = mount_axes(*(values[pre + f"r{a}"] for a in "xyz"))
-            k = np.array([values[pre + f"k_{a}"] for a in "uvw"])
+            # static rates K(0): k plus what the mount models' states carry (issue 15)
+            k = np.array([values[pre + f"k_{a}"] + float(extra.get(f"{m.name}_{a}", 0.0))
+                          for a in "uvw"])
             d = t + np.cross(rho, r)
             f_loc = -k * (A.T @ d)
             per[m.name] = {"deflection_m": d, "deflection_local_m": A.T @ d,
