@@ -93,6 +93,21 @@ def test_bad_datasheets_are_one_line_errors(tmp_path, text, message):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("args, message", [
+    (["--model", "maxwell:9"], "--model maxwell:9: maxwell:N (N = 1..5) or hydraulic"),
+    (["--model", "kelvin-voigt"], "--model kelvin-voigt: maxwell:N"),
+    (["--name", "B"], "--name B: the planar model's mounts A and B share"),
+    (["--engine", "inline4-transverse", "--name", "nope"], "--name nope: no mount named"),
+])
+def test_bad_fit_options_are_one_line_errors(tmp_path, args, message):
+    result = CliRunner().invoke(main, ["mount", "fit", str(EXAMPLES /
+                                                          "synthetic_rubber_mount.csv"),
+                                       "--out", str(tmp_path / "m.toml"), *args])
+    assert result.exit_code == 2
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1 and message in lines[0]
+
+
 def test_fit_command_writes_an_engine_with_the_fitted_mount(tmp_path):
     """The hydromount example: --json carries the issue's fields, the engine written
     loads back with the fitted mount on A and B, the plot is written; a spatial engine

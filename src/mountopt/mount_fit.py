@@ -389,30 +389,38 @@ def engine_mount_directions(engine) -> list[EngineMountDirection]:
     return out
 
 
-def fitted_engine_values(engine, fit: MountFit, name: str, direction: str) -> dict:
-    """``{engine key: value}`` that put ``fit`` on mount ``name`` (planar: the vertical
-    model of A and B, which share it; spatial: ``[[mount]]`` ``name`` along
-    ``direction``), clearing the keys of any other model."""
-    from .mount_keys import PARAMETER_NAMES
-
-    values: dict = {}
+def check_fit_target(engine, name: str, direction: str) -> None:
+    """One-line :class:`MountoptInputError` unless ``name``/``direction`` can take a fit
+    on ``engine`` (see :func:`fitted_engine_values`): checked before any fit."""
     if engine.model.dof == "planar":
         if name != "A":
             raise MountoptInputError(f"--name {name}: the planar model's mounts A and B "
                                      "share one vertical mount model; the fit sets both "
                                      "(--name A, the default)")
-        values["mounts.model"] = fit.model.kind
-        values.update({f"mounts.{n}": None for n in PARAMETER_NAMES})
-        values.update({"mounts.k_b": None, "mounts.c_b": None})
-        for n, v in fit.parameters.items():
-            values[f"mounts.{n}"] = v
-        return values
+        return
     names = [m.name for m in engine.mount]
     if name not in names:
         raise MountoptInputError(f"--name {name}: no mount named {name!r}; mounts: "
                                  + ", ".join(names))
     if direction not in ("u", "v", "w"):
         raise MountoptInputError(f"--direction {direction}: u, v or w")
+
+
+def fitted_engine_values(engine, fit: MountFit, name: str, direction: str) -> dict:
+    """``{engine key: value}`` that put ``fit`` on mount ``name`` (planar: the vertical
+    model of A and B, which share it; spatial: ``[[mount]]`` ``name`` along
+    ``direction``), clearing the keys of any other model."""
+    from .mount_keys import PARAMETER_NAMES
+
+    check_fit_target(engine, name, direction)
+    values: dict = {}
+    if engine.model.dof == "planar":
+        values["mounts.model"] = fit.model.kind
+        values.update({f"mounts.{n}": None for n in PARAMETER_NAMES})
+        values.update({"mounts.k_b": None, "mounts.c_b": None})
+        for n, v in fit.parameters.items():
+            values[f"mounts.{n}"] = v
+        return values
     pre = f"mount.{name}."
     values[f"{pre}model_{direction}"] = fit.model.kind
     values.update({f"{pre}{n}_{direction}": None for n in PARAMETER_NAMES})

@@ -16,9 +16,11 @@ import numpy as np
 
 from ..engine import engine_to_toml, load_engine
 from ..errors import MountoptInputError
+from ..model.mount_models import parse_model
 from ..mount_fit import (
     DEFAULT_COMPLIANCE_LOWER,
     DEFAULT_PISTON_AREA,
+    check_fit_target,
     engine_mount_directions,
     fit_mount,
     fitted_engine_values,
@@ -83,6 +85,13 @@ def fit(datasheet, model_name, name, direction, piston_area, compliance_lower, o
         raise MountoptInputError("--name: missing; give the [[mount]] to set (mounts: "
                                  + ", ".join(m.name for m in base.mount) + ")")
     name = "A" if name is None else name
+    check_fit_target(base, name, direction)
+    try:
+        chosen = parse_model(model_name)
+    except ValueError:
+        chosen = None
+    if chosen is None or chosen.kind == "kelvin-voigt" or chosen.decoupler:
+        raise MountoptInputError(f"--model {model_name}: maxwell:N (N = 1..5) or hydraulic")
     sheet = read_datasheet(datasheet)
     result = fit_mount(sheet, model_name, piston_area, compliance_lower)
     values = fitted_engine_values(base, result, name, direction)
