@@ -16,16 +16,10 @@ at start is written too, timings on a shared machine are noisy):
 from __future__ import annotations
 
 import argparse
-import os
-import platform
-import statistics
-import sys
-import time
-from datetime import date
 from pathlib import Path
 
-import casadi as ca
 import pandas as pd
+from timing import Table, median_time
 
 from mountopt.engine import load_engine
 from mountopt.model import build_model
@@ -52,31 +46,14 @@ def hydraulic(engine):
     return engine.with_values(values)
 
 
-def median_time(f, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--repeats", type=int, default=7)
     args = ap.parse_args()
-    rows = []
-
-    def row(quantity, setting, value, unit, repeats=1, note=""):
-        rows.append({"quantity": quantity, "setting": setting, "value": value, "unit": unit,
-                     "repeats": repeats, "note": note})
-        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-        print(f"{quantity:<40} {setting:<34} {shown:>10} {unit:<4} {note}")
-
-    row("machine", "", f"{os.cpu_count()} cores, {platform.machine()}", "", 1,
-        f"{date.today()}, casadi {ca.__version__}, python {sys.version.split()[0]}")
-    row("load average at start", "", os.getloadavg()[0], "")
+    table = Table(widths=(40, 34))
+    row, rows = table.add, table.rows
+    table.machine()
     for name in ("karabulut2012", "inline4-transverse"):
         base = load_engine(name)
         times = {}

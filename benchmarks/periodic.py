@@ -48,6 +48,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pandas as pd
+from timing import Table, load_avg, median_time
 
 from mountopt.engine import load_engine
 from mountopt.metrics import compute_metrics
@@ -65,31 +66,6 @@ TARGETS = {("warm", True): 0.003, ("neighbour", True): 0.008, ("cold", True): 0.
 TARGET_RATIO = 2000.0
 TARGET_FIRST_RUN = 3.0
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "periodic.csv"
-
-
-def load_avg() -> float:
-    return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-
-
-def median_time(f, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
-
-
-class Table:
-    def __init__(self):
-        self.rows = []
-
-    def add(self, quantity, setting, value, unit, repeats=1, note=""):
-        self.rows.append({"quantity": quantity, "setting": setting, "value": value,
-                          "unit": unit, "repeats": repeats, "note": note,
-                          "load_avg_1min": load_avg()})
-        v = f"{value:.4g}" if isinstance(value, float) else str(value)
-        print(f"  {quantity:<44} {setting:<10} {v:>11} {unit:<5} {note}", flush=True)
 
 
 def first_run(engine, mesh) -> dict:

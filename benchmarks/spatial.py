@@ -18,16 +18,11 @@ average at start is written too -- timings on a shared machine are noisy):
 from __future__ import annotations
 
 import argparse
-import os
-import platform
 import statistics
-import sys
-import time
-from datetime import date
 from pathlib import Path
 
-import casadi as ca
 import pandas as pd
+from timing import Table, median_time
 
 from mountopt.engine import load_engine
 from mountopt.model import build_model
@@ -39,31 +34,14 @@ TARGETS = {"build": 2.0, "modes": 0.005, "warm": 0.020, "cold": 0.200}
 OP = OperatingPoint.from_rpm(3000.0)
 
 
-def median_time(f, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
-
-
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
-    rows = []
-
-    def row(quantity, setting, value, unit, repeats=1, note=""):
-        rows.append({"quantity": quantity, "setting": setting, "value": value, "unit": unit,
-                     "repeats": repeats, "note": note})
-        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
-        print(f"{quantity:<45} {setting:<26} {shown:>12} {unit:<4} {note}")
-
-    row("machine", "", f"{os.cpu_count()} cores, {platform.machine()}", "", 1,
-        f"{date.today()}, casadi {ca.__version__}, python {sys.version.split()[0]}")
-    row("load average at start", "", os.getloadavg()[0], "")
+    table = Table(widths=(45, 26))
+    row, rows = table.add, table.rows
+    table.machine()
     engines = {
         "inline4-transverse": load_engine("inline4-transverse"),
         "karabulut2012-spatial": load_engine("karabulut2012-spatial"),

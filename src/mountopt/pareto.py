@@ -105,7 +105,7 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
         # converging from another); it stays not converged if none succeeds.
         for name, (problem, run) in anchors.items():
             iterations = run.iterations
-            for other, (other_problem, other_run) in anchors.items():
+            for other, (_, other_run) in anchors.items():
                 if run.success or other == name or not other_run.success:
                     continue
                 run = problem.run(x0=problem.transfer(other_run))

@@ -126,9 +126,9 @@ def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json,
     spec.scenarios = scenarios(ts, method, n, spec.seed)
     spec.robust_measure = measure
     spec.follow = dict(ts.ties)
-    from ..optimize.problem import _check_spec
+    from ..optimize.problem import check_spec
 
-    _check_spec(spec)
+    check_spec(spec)
     warn_outside_traces(engine, spec.speeds_rpm)
     with progress_bar(spec.starts, "optimize", unit="start",
                       enabled=progress and spec.starts > 1) as bar:

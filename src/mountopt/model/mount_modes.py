@@ -109,10 +109,10 @@ def _linear_mount(d, P) -> tuple:
     return float(fx[0, 0]), fs.ravel(), A, bx.ravel(), bv.ravel()
 
 
-def augmented_state_matrix(engine: Engine, params: np.ndarray | None = None,
-                           crank_angle: float = 0.0) -> tuple[np.ndarray, int, int]:
-    """``(A, n_block, n_internal)``: the state matrix of ``(q_b, q_b', s)`` about rest,
-    crank held (spatial at ``crank_angle``; planar at TDC)."""
+def _held(engine: Engine, params: np.ndarray | None, crank_angle: float):
+    """``(M, C, K, P, ms)``: the held-crank matrices of the block coordinates about rest
+    (spatial at ``crank_angle``; planar at TDC), the parameters by key and the mount
+    states."""
     keys = parameter_keys(engine)
     p = parameter_values(engine, keys) if params is None else np.asarray(params, float)
     ms = planar_states(engine)
@@ -121,13 +121,19 @@ def augmented_state_matrix(engine: Engine, params: np.ndarray | None = None,
 
         held, _ = build_held(engine)
         M, C, K = (np.array(a, float) for a in held(crank_angle, p))
-        P = dict(zip(keys, p, strict=True))
-    else:
-        from .system import _planar_held
+        return M, C, K, dict(zip(keys, p, strict=True)), ms
+    from .system import planar_held
 
-        held = _planar_held(keys, engine.model.formulation, engine.model.lateral, ms)
-        M, C, K = (np.array(a, float) for a in held(0.0, p))
-        P = Params(keys, p)
+    held = planar_held(keys, engine.model.formulation, engine.model.lateral, ms)
+    M, C, K = (np.array(a, float) for a in held(0.0, p))
+    return M, C, K, Params(keys, p), ms
+
+
+def augmented_state_matrix(engine: Engine, params: np.ndarray | None = None,
+                           crank_angle: float = 0.0) -> tuple[np.ndarray, int, int]:
+    """``(A, n_block, n_internal)``: the state matrix of ``(q_b, q_b', s)`` about rest,
+    crank held (spatial at ``crank_angle``; planar at TDC)."""
+    M, C, K, P, ms = _held(engine, params, crank_angle)
     es = _direction_vectors(engine, ms, P)
     # held K holds the static rates K(0); the dynamics have k plus the states' force.
     extra = static_extra(ms, P)
@@ -185,21 +191,7 @@ def dynamic_stiffness_matrix(engine: Engine, lam: complex, params: np.ndarray | 
     with each mount direction's closed-form K (:meth:`MountModel.stiffness` at
     ``omega = lambda / i``): singular exactly at the eigenvalues of the augmented
     system (the check of :func:`augmented_modes`)."""
-    keys = parameter_keys(engine)
-    p = parameter_values(engine, keys) if params is None else np.asarray(params, float)
-    ms = planar_states(engine)
-    if engine.model.dof == "spatial":
-        from .spatial.assemble import build_held
-
-        held, _ = build_held(engine)
-        M, C, K = (np.array(a, float) for a in held(crank_angle, p))
-        P = dict(zip(keys, p, strict=True))
-    else:
-        from .system import _planar_held
-
-        held = _planar_held(keys, engine.model.formulation, engine.model.lateral, ms)
-        M, C, K = (np.array(a, float) for a in held(0.0, p))
-        P = Params(keys, p)
+    M, C, K, P, ms = _held(engine, params, crank_angle)
     D = lam**2 * M + lam * C + K.astype(complex)
     extra = static_extra(ms, P)
     for d, e in zip(ms.directions, _direction_vectors(engine, ms, P), strict=True):

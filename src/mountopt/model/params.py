@@ -36,6 +36,14 @@ class Params(Mapping):
     def __getitem__(self, key: str):
         return self._d[key]
 
+    def with_entries(self, changes: dict) -> Params:
+        """A copy whose entries ``changes`` (key -> expression) replace these (derived
+        entries such as ``mounts.k_b`` are not re-derived: give them if they change)."""
+        out = Params.__new__(Params)
+        out.keys_, out.vector = self.keys_, self.vector
+        out._d = {**self._d, **changes}
+        return out
+
     def __iter__(self):
         return iter(self._d)
 

@@ -306,32 +306,32 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
                        signals=[*state_signals, *ms.signals(), *output_signals],
                        vectors=vectors, n_internal=ms.n,
                        static_state=_planar_static(keys, n_q, ms),
-                       held=_planar_held(keys, engine.model.formulation, lateral, ms),
+                       held=planar_held(keys, engine.model.formulation, lateral, ms),
                        roles={"roll": "roll_rad", "bounce": "bounce_m",
                               "force": "mount_a_force_N",
                               **({"lateral": "lateral_m"} if lateral else {})},
                        state_scale=scale, jit=bool(jit))
 
 
-def _static_params(keys: list[str], p: ca.SX, ms: MountStates | None) -> Params:
+def static_params(keys: list[str], p: ca.SX, ms: MountStates | None) -> Params:
     """Params whose ``mounts.k``/``k_b`` are the mounts' static rates K(0): with mount
     models whose states carry static load (hydraulic), ``k`` plus what they add."""
     P = Params(keys, p)
     if ms is not None and ms.n:
         add = static_extra(ms, P)
-        P._d["mounts.k"] = P["mounts.k"] + add["a"]
-        P._d["mounts.k_b"] = P["mounts.k_b"] + add["b"]
+        P = P.with_entries({"mounts.k": P["mounts.k"] + add["a"],
+                            "mounts.k_b": P["mounts.k_b"] + add["b"]})
     return P
 
 
-def _planar_held(keys: list[str], formulation: str, lateral: bool,
+def planar_held(keys: list[str], formulation: str, lateral: bool,
                  ms: MountStates | None = None) -> ca.Function:
     """``held(theta, p) -> (M, C, K)`` in (phi, y[, x]) from the closed forms of
     :func:`mountopt.model.modal.mode_matrices` (crank at TDC; theta unused); K with
-    the mounts' static rates (:func:`_static_params`)."""
+    the mounts' static rates (:func:`static_params`)."""
     p, theta = ca.SX.sym("p", len(keys)), ca.SX.sym("theta")
     mats = [ca.vertcat(*[ca.horzcat(*row) for row in A])
-            for A in mode_matrices(_static_params(keys, p, ms), formulation, lateral)]
+            for A in mode_matrices(static_params(keys, p, ms), formulation, lateral)]
     return ca.Function("held", [theta, p], mats, ["theta", "p"], ["M", "C", "K"])
 
 
@@ -341,7 +341,7 @@ def _planar_static(keys: list[str], n_q: int, ms: MountStates | None = None
     reaction (:func:`mountopt.model.modal.static_deflection`, honours ``mounts.k_b``
     and the mounts' static rates)."""
     p, load = ca.SX.sym("p", len(keys)), ca.SX.sym("load")
-    phi, y = static_deflection(_static_params(keys, p, ms), load)
+    phi, y = static_deflection(static_params(keys, p, ms), load)
     q = ca.vertcat(0, phi, y, *([0] * (n_q - 3)))
     return ca.Function("static_state", [p, load], [q], ["p", "load"], ["q"])
 

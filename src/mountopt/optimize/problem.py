@@ -330,7 +330,7 @@ class DesignProblem:
                  jit: bool | None = None):
         if derivatives not in ("structured", "generic"):
             raise ValueError(f"derivatives={derivatives!r}: must be structured or generic")
-        _check_spec(spec)
+        check_spec(spec)
         self.t_start = _time.perf_counter()
         self.spec = spec
         self.variables, engine = resolve_free(spec.free_names, engine, spec.bounds)
@@ -857,7 +857,7 @@ class DesignProblem:
         return ""
 
 
-def _check_spec(spec: OptimizationSpec) -> None:
+def check_spec(spec: OptimizationSpec) -> None:
     """One-line errors for a bad specification, before anything is built."""
     if spec.aggregate not in ("max", "sum"):
         raise MountoptInputError(f"--aggregate {spec.aggregate}: must be max or sum")

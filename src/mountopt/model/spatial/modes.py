@@ -264,10 +264,10 @@ def planar_modes(engine: Engine, params: np.ndarray | None = None) -> Modes:
     # The mounts' static rates K(0) (issue 15: hydraulic states carry static load; for
     # Kelvin-Voigt and Maxwell mounts this is Params(keys, p) itself).
     from ..mount_states import planar_states
-    from ..system import _static_params
+    from ..system import static_params
 
     M, C, K = (np.array([[float(v) for v in row] for row in a]) for a in mode_matrices(
-        _static_params(keys, p, planar_states(engine)), engine.model.formulation, lateral))
+        static_params(keys, p, planar_states(engine)), engine.model.formulation, lateral))
     coords = (3, 2, 1) if lateral else (3, 2)
     return modes_from_matrices(M, C, K, coords, "planar", 0.0)
 
