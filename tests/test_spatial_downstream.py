@@ -61,3 +61,11 @@ def test_sweep_orders_simulate_robust_and_optimize(tmp_path):
     k = data["design"]["mount.engine.k_w"]
     lo, hi = data["bounds"]["mount.engine.k_w"]
     assert lo <= k <= hi
+
+
+def test_orders_default_quantity_follows_the_model():
+    """Without --quantity the order map shows the total transmitted force: the planar
+    model's transmitted_force, a spatial engine's vertical component."""
+    res = cli("orders", *ENGINE, "--speed-rpm", "3000", "--intervals", "20", "--no-progress")
+    assert res.exit_code == 0, res.output
+    assert res.output.startswith("order map of transmitted_force_z (N)")

@@ -51,6 +51,17 @@ LATERAL_QUANTITIES = tuple(q for q in QUANTITIES if q not in quantities(_planar(
 DEFAULT_QUANTITY = "transmitted_force"
 
 
+def default_quantity(signals: list[Signal]) -> str:
+    """The quantity an order map shows unless told: the total transmitted force (the
+    planar model's ``transmitted_force``; a spatial engine's vertical component
+    ``transmitted_force_z``), else the first quantity the model publishes."""
+    names = list(quantities(signals))
+    for name in (DEFAULT_QUANTITY, f"{DEFAULT_QUANTITY}_z"):
+        if name in names:
+            return name
+    return names[0]
+
+
 def check_quantity(quantity: str, signals: list[Signal] | None = None) -> str:
     """``quantity`` if the model (``signals``; default the planar model) has it."""
     allowed = QUANTITIES if signals is None else quantities(signals)

@@ -20,6 +20,7 @@ from ..orders import (
     LATERAL_QUANTITIES,
     block_modes,
     columns,
+    default_quantity,
     order_map,
     quantities,
 )
@@ -43,10 +44,11 @@ DEFAULT_SPEEDS = "800:5000:43"
 @main.command()
 @click.option("--speed-rpm", default=DEFAULT_SPEEDS, show_default=True,
               metavar="A:B:N|A,B,...", help="Mean crank speeds, r/min (solved in order).")
-@click.option("--quantity", default=DEFAULT_QUANTITY, metavar="NAME",
-              show_default=True, help="Output whose orders are mapped: a force, moment or "
+@click.option("--quantity", default=None, metavar="NAME",
+              help="Output whose orders are mapped: a force, moment or "
               "motion of the model (transmitted_force, mount_a_force, roll, ...; a spatial "
-              "engine's: transmitted_force_z, mount_<name>_force_x, block_rx, ...).")
+              "engine's: transmitted_force_z, mount_<name>_force_x, block_rx, ...) "
+              f"[default: {DEFAULT_QUANTITY}; a spatial engine's: {DEFAULT_QUANTITY}_z].")
 @click.option("--out", type=OutputFile(), default=None, metavar="FILE.csv",
               help="CSV with one row per speed.")
 @click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
@@ -68,6 +70,7 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
     engine = resolve_engine(engine_source, assignments)
     speeds = speeds_option(speed_rpm, engine)
     signals, _ = engine_signals(engine)
+    quantity = default_quantity(signals) if quantity is None else quantity
     if quantity not in quantities(signals):
         hint = (" (with --set model.lateral=true)" if quantity in LATERAL_QUANTITIES
                 and engine.model.dof == "planar" else "")
