@@ -136,7 +136,7 @@ def typed(df: pd.DataFrame, spec: TableSpec | None = None) -> pd.DataFrame:
         elif col in bools:
             df[col] = df[col].map(parse_bool).astype(bool)
         elif col in strs:
-            df[col] = df[col].fillna("").astype(str)
+            df[col] = df[col].astype(object).where(df[col].notna(), "").astype(str)
         else:
             df[col] = pd.to_numeric(df[col], errors="raise").astype("float64")
     return df.reset_index(drop=True)
