@@ -1,0 +1,621 @@
+"""Mount-system design on the spatial model: frequency placement, decoupling,
+torque-roll-axis alignment and static limits (docs/optimize.md section 8).
+
+Design variables are any mount keys (``mount.<name>.k_u``, ``c_w``, ``x``, ``rz``, ...;
+shell patterns such as ``mount.*.k_?`` expand), ties make several keys one variable.
+The modes are NLP variables (:mod:`mountopt.optimize.modal_nlp`), the static load
+cases closed-form expressions of the mount stiffness. Without force targets the NLP
+holds no periodic steady state (:class:`MountDesignProblem`); the same rows join the
+periodic design NLP of :class:`~mountopt.optimize.problem.DesignProblem` through
+``OptimizationSpec.mount_system`` (:func:`mount_system_rows`).
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..engine import Engine, EngineError
+from ..errors import MountoptInputError
+from ..model.spatial.frame import cross, rotation
+from ..model.spatial.modes import DIRECTIONS, engine_modes
+from ..model.spatial.static import G0, LoadCase, static_cases
+from .design import DesignVariable, design_parameters, resolve_free
+from .modal_nlp import ModalBaseline, baseline_modes, centre_transform, modal_block, track
+
+#: Default free variables of the decoupling target: the nine rates of three mounts.
+DEFAULT_FREE = ["mount.*.k_u", "mount.*.k_v", "mount.*.k_w"]
+RATE_FACTORS = (0.2, 5.0)
+POSITION_RANGE = 0.05  # m either side of the baseline
+ANGLE_RANGE = math.radians(30.0)  # rad either side of the baseline
+MODAL_KINDS = ("ke", "freq", "tra_angle")
+
+
+@dataclass
+class MountSystemSpec:
+    """Modal and static requirements (SI units; frequencies Hz, angles rad).
+
+    ``constraints``: ``(kind, direction, sense, value)`` with kind ``ke`` (the
+    dominant kinetic-energy share, a fraction, of the mode assigned to ``direction``),
+    ``freq`` (its frequency, Hz) or ``tra_angle`` (roll mode axis to torque roll axis,
+    rad; direction None). ``frequency_window`` (lo, hi) Hz for all six modes, hi None:
+    the lowest excitation order at the lowest speed / sqrt 2. ``max_deflection``:
+    limits (m) of each mount's local (u, v, w) deflection in every load case;
+    ``max_rotation`` (rad) of each block rotation component. Load cases: gravity, the
+    full-torque reaction with gravity (``torque_Nm``), and ``load_cases``.
+    """
+
+    decouple: bool = False
+    decouple_modes: list[str] | None = None
+    frequency_window: tuple[float, float | None] | None = None
+    min_separation: float | None = None
+    constraints: list[tuple[str, str | None, str, float]] = field(default_factory=list)
+    torque_Nm: float | None = None
+    load_cases: list[LoadCase] = field(default_factory=list)
+    max_deflection: tuple[float, float, float] | None = None
+    max_rotation: float | None = None
+    speeds_rpm: list[float] = field(default_factory=lambda: [3000.0])
+
+    def cases(self) -> list[LoadCase]:
+        """Every static load case the limits apply to."""
+        out = [LoadCase("gravity", (0.0, 0.0, -1.0), 0.0)]
+        if self.torque_Nm is not None:
+            out.append(LoadCase("full torque", (0.0, 0.0, -1.0), float(self.torque_Nm)))
+        return out + list(self.load_cases)
+
+    @property
+    def static(self) -> bool:
+        return self.max_deflection is not None or self.max_rotation is not None
+
+
+# -- design variables ---------------------------------------------------------------
+def default_bounds(key: str, baseline: float) -> tuple[float, float] | None:
+    """Default bounds of a mount key: rates and dampings 0.2..5 x the baseline,
+    positions +-50 mm, angles +-30 deg about the baseline; None for other keys."""
+    if not key.startswith("mount."):
+        return None
+    name = key.rsplit(".", 1)[1]
+    if name[:2] in ("k_", "c_"):
+        if baseline <= 0:
+            return None
+        return RATE_FACTORS[0] * baseline, RATE_FACTORS[1] * baseline
+    if name in ("x", "y", "z"):
+        return baseline - POSITION_RANGE, baseline + POSITION_RANGE
+    if name in ("rx", "ry", "rz"):
+        return baseline - ANGLE_RANGE, baseline + ANGLE_RANGE
+    return None
+
+
+def expand_free(names: list[str], engine: Engine) -> list[str]:
+    """``--free`` names with shell patterns (``mount.*.k_w``) expanded over the
+    engine's numeric keys, in the engine's key order, each once."""
+    keys = engine.numeric_keys()
+    out: list[str] = []
+    for name in names:
+        name = name.strip()
+        if any(ch in name for ch in "*?["):
+            hit = [k for k in keys if fnmatch.fnmatchcase(k, name)]
+            if not hit:
+                raise MountoptInputError(f"--free {name}: matches no numeric engine key")
+            out += [k for k in hit if k not in out]
+        elif name not in out:
+            out.append(name)
+    return out
+
+
+def parse_tie(text: str) -> tuple[str, list[str]]:
+    """``LEADER=FOLLOWER[=FOLLOWER...]``: one variable, several keys; a follower
+    written ``-KEY`` takes the negated value (mirror-image angles and positions)."""
+    parts = [t.strip() for t in text.split("=")]
+    if len(parts) < 2 or not all(parts):
+        raise MountoptInputError(f"--tie {text}: must be KEY=KEY[=KEY...], e.g. "
+                                 "mount.FL.k_w=mount.FR.k_w")
+    return parts[0], parts[1:]
+
+
+def mount_variables(engine: Engine, free: list[str] | None,
+                    bounds: dict[str, tuple[float, float]],
+                    ties: list[tuple[str, list[str]]]
+                    ) -> tuple[list[DesignVariable], dict[str, str], Engine]:
+    """Design variables (mount keys with the default bounds of :func:`default_bounds`),
+    followers (follower -> leader; a leader ``-KEY``: the negated value) and the
+    engine (ties applied to its baseline: followers take the leader's value)."""
+    keys = expand_free(free if free is not None else DEFAULT_FREE, engine)
+    numeric = set(engine.numeric_keys())
+    follow: dict[str, str] = {}
+    for leader, followers in ties:
+        signs = {k.lstrip("-"): ("-" if k.startswith("-") else "") for k in followers}
+        followers = list(signs)
+        for k in [leader, *followers]:
+            if k not in numeric:
+                raise MountoptInputError(f"--tie {leader}={'='.join(followers)}: {k} is not "
+                                         "a numeric engine key (see `mountopt engine keys`)")
+        if leader not in keys:
+            raise MountoptInputError(f"--tie {leader}=...: the first key must be a free "
+                                     f"variable (free: {', '.join(keys)})")
+        for k in followers:
+            if k in keys:
+                raise MountoptInputError(f"--tie {leader}={k}: {k} follows {leader}; "
+                                         "free only the first key of a tie")
+            if k in follow or k == leader:
+                raise MountoptInputError(f"--tie {leader}={k}: {k} is tied twice")
+            follow[k] = signs[k] + leader
+    if follow:
+        engine = engine.with_values({k: _tied(engine.get(v.lstrip("-")), v)
+                                     for k, v in follow.items()})
+    full = dict(bounds)
+    for k in keys:
+        if k not in full and k in numeric:
+            b = default_bounds(k, float(engine.get(k)))
+            if b is not None:
+                full[k] = b
+    try:
+        variables, engine = resolve_free(keys, engine, full)
+    except ValueError as err:
+        raise MountoptInputError(str(err)) from None
+    return variables, follow, engine
+
+
+def _tied(value, leader: str):
+    """A follower's value from its leader's (negated for a ``-KEY`` leader)."""
+    return -value if leader.startswith("-") else value
+
+
+def tied_parameters(keys, variables: list[DesignVariable], s, follow: dict[str, str]):
+    """:func:`design_parameters` with the ties, negated ones included."""
+    plain = {k: v for k, v in follow.items() if not v.startswith("-")}
+    p = design_parameters(keys, variables, s, plain)
+    neg = {k: v[1:] for k, v in follow.items() if v.startswith("-")}
+    if not neg:
+        return p
+    symbolic = isinstance(p, ca.MX | ca.SX)
+    entries = ca.vertsplit(p) if symbolic else list(p)
+    for k, lead in neg.items():
+        entries[keys.param_index(k)] = -entries[keys.param_index(lead)]
+    return ca.vertcat(*entries) if symbolic else np.array(entries, float)
+
+
+def bounds_table(variables: list[DesignVariable], follow: dict[str, str]) -> str:
+    """``--show-bounds``: every design variable, its baseline, bounds and followers."""
+    lines = [f"{'design variable':<32}{'baseline':>14}{'low':>14}{'high':>14}  ties"]
+    for v in variables:
+        tied = ", ".join((k if lead == v.key else "-" + k) for k, lead in follow.items()
+                         if lead.lstrip("-") == v.key)
+        lines.append(f"{v.key:<32}{v.baseline:>14.6g}{v.low:>14.6g}{v.high:>14.6g}  "
+                     f"{tied}")
+    return "\n".join(lines)
+
+
+# -- NLP rows -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Row:
+    """One scaled inequality ``expression <= 0`` with its label and how to recompute
+    the quantity independently (``check``: a function of the :class:`Check`)."""
+
+    label: str
+    expression: ca.MX
+    family: str
+
+
+@dataclass
+class Rows:
+    """What :func:`mount_system_rows` adds to an NLP."""
+
+    block: object
+    rows: list[Row]
+    decouple: ca.MX | None  # the smallest dominant share (epigraph variable)
+
+
+def excitation_limit_hz(engine: Engine, speeds_rpm: list[float]) -> float:
+    """Lowest excitation order at the lowest speed / sqrt 2 (Hz)."""
+    from ..model.excitation import lowest_excitation_order
+
+    order = lowest_excitation_order(engine)
+    return order * min(speeds_rpm) / 60.0 / math.sqrt(2)
+
+
+def window_of(spec: MountSystemSpec, engine: Engine) -> tuple[float, float] | None:
+    if spec.frequency_window is None:
+        return None
+    lo, hi = spec.frequency_window
+    if hi is None:
+        hi = excitation_limit_hz(engine, spec.speeds_rpm)
+    if not (0 <= lo < hi):
+        raise MountoptInputError(f"--frequency-window {lo:g}:{hi:g}: need 0 <= LO < HI (Hz)")
+    return float(lo), float(hi)
+
+
+def mount_system_rows(spec: MountSystemSpec, engine: Engine, held: ca.Function,
+                      p: ca.MX, P: dict, base: ModalBaseline, extras) -> Rows:
+    """Modal variables and equations (into ``extras``) and the scaled inequality rows
+    of ``spec`` at the parameter vector ``p`` (``P``: engine key -> entry of ``p``)."""
+    blk = modal_block(held, p, base)
+    extras.x.append(blk.z)
+    extras.x0.extend(float(v) for v in blk.z0)
+    extras.eq.append(blk.residual)
+    q = blk.q
+    E, lam, f = q["energy"], q["lam"], q["freq_hz"]
+    names = base.label_names
+    rows: list[Row] = []
+    window = window_of(spec, engine)
+    if window is not None:
+        lo, hi = window
+        for j in range(6):
+            tag = f"mode {j + 1} ({names[j]})"
+            if lo > 0:
+                rows.append(Row(f"frequency {tag} >= {lo:g} Hz",
+                                ((2 * math.pi * lo) ** 2 - lam[j]) / (2 * math.pi * lo) ** 2,
+                                "frequency window"))
+            rows.append(Row(f"frequency {tag} <= {hi:.4g} Hz",
+                            (lam[j] - (2 * math.pi * hi) ** 2) / (2 * math.pi * hi) ** 2,
+                            "frequency window"))
+    if spec.min_separation:
+        sep = float(spec.min_separation)
+        order = np.argsort(base.lam)
+        for a, b in zip(order[:-1], order[1:], strict=True):
+            rows.append(Row(f"separation mode {b + 1} ({names[b]}) - mode {a + 1} "
+                            f"({names[a]}) >= {sep:g} Hz",
+                            (sep - (f[b] - f[a])) / max(sep, 1.0), "separation"))
+    for kind, direction, sense, value in spec.constraints:
+        if kind == "tra_angle":
+            c = math.cos(value)
+            axis, tra = q["roll_axis"], q["tra"]
+            # cos^2 form: smooth where the angle is zero (arccos is not).
+            g = c**2 * ca.sumsqr(axis) - ca.dot(axis, tra) ** 2
+            if sense == ">=":
+                g = -g
+            rows.append(Row(f"tra_angle {sense} {math.degrees(value):g} deg",
+                            g / ca.DM(float(np.sum(base.phi[3:, base.roll] ** 2))),
+                            "torque roll axis"))
+            continue
+        j = base.mode_of(direction)
+        if kind == "ke":
+            expr, scale = E[DIRECTIONS.index(direction), j], 1.0
+            text = f"ke:{direction} {sense} {value:g}"
+        else:
+            expr, scale = f[j], max(abs(value), 1.0)
+            text = f"freq:{direction} {sense} {value:g} Hz"
+        g = (expr - value) if sense == "<=" else (value - expr)
+        rows.append(Row(text, g / scale, "modal"))
+    decouple = None
+    if spec.decouple:
+        modes = [base.mode_of(d) for d in (spec.decouple_modes or names)]
+        shares = [E[base.labels[j], j] for j in modes]
+        t = extras.variable("decouple", float(min(base.energy[base.labels[j], j]
+                                                  for j in modes)))
+        rows.append(Row("decouple epigraph", ca.vertcat(*[t - s for s in shares]),
+                        "decouple"))
+        decouple = t
+    if spec.static:
+        rows += _static_rows(spec, engine, blk, P)
+    return Rows(blk, rows, decouple)
+
+
+def _static_rows(spec: MountSystemSpec, engine: Engine, blk, P: dict) -> list[Row]:
+    """Mount deflections (local u, v, w) and block rotations in every load case:
+    ``K q = (F, c x F - T e_x)`` as in :mod:`mountopt.model.spatial.static`."""
+    _, _, m, c = centre_transform(blk.M)
+    rows = []
+    for case in spec.cases():
+        F = m * G0 * ca.DM(list(case.accel_g))
+        load = ca.vertcat(F, cross(c, F) - case.torque_Nm * ca.DM([1.0, 0.0, 0.0]))
+        qs = ca.solve(blk.K, load)
+        t, rho = qs[0:3], qs[3:6]
+        if spec.max_rotation is not None:
+            lim = spec.max_rotation
+            for i, a in enumerate(("rx", "ry", "rz")):
+                rows.append(Row(f"static {a} <= {lim:g} rad ({case.name})",
+                                (rho[i] ** 2 - lim**2) / lim**2, "static"))
+        if spec.max_deflection is not None:
+            for mt in engine.mount:
+                pre = f"mount.{mt.name}."
+                r = ca.vertcat(*[P[pre + a] for a in "xyz"])
+                A = rotation(*[P[pre + f"r{a}"] for a in "xyz"])
+                d = A.T @ (t + cross(rho, r))
+                for i, (a, lim) in enumerate(zip("uvw", spec.max_deflection, strict=True)):
+                    if lim is None:
+                        continue
+                    rows.append(Row(f"static deflection {mt.name} {a} <= {lim * 1e3:g} mm "
+                                    f"({case.name})", (d[i] ** 2 - lim**2) / lim**2, "static"))
+    return rows
+
+
+# -- the modal/static-only NLP --------------------------------------------------------
+@dataclass
+class _Keys:
+    """What :func:`design_parameters` needs of a model: ``p0`` and ``param_index``."""
+
+    param_keys: list[str]
+    p0: np.ndarray
+
+    def param_index(self, key: str) -> int:
+        return self.param_keys.index(key)
+
+
+@dataclass
+class MountDesignResult:
+    """Outcome of a mount-system design (``converged`` False: no optimum claimed)."""
+
+    converged: bool
+    status: str
+    message: str
+    iterations: int
+    target: str
+    objective_baseline: float
+    objective_optimum: float | None
+    variables: list[DesignVariable]
+    follow: dict[str, str]
+    design: dict[str, float]
+    engine_baseline: Engine
+    engine_optimum: Engine | None
+    modes_baseline: object
+    modes_optimum: object | None
+    tracking: dict | None
+    static_baseline: list
+    static_optimum: list | None
+    constraint_report: list[dict]
+    check: list[dict] | None
+    solve_time: float
+    labels: list[str]
+    periodic: object | None = None  # the DesignProblem's OptimizationResult, if any
+
+    def to_dict(self) -> dict:
+        ok = self.converged
+        out = {
+            "converged": ok, "status": self.status, "message": self.message,
+            "iterations": self.iterations, "target": self.target,
+            "objective_baseline": self.objective_baseline,
+            "objective_optimum": self.objective_optimum if ok else None,
+            "design": self.design if ok else None,
+            "design_baseline": {v.key: v.baseline for v in self.variables},
+            "bounds": {v.key: [v.low, v.high] for v in self.variables},
+            "ties": self.follow,
+            "mode_labels": self.labels,
+            "modes_baseline": modes_table(self.modes_baseline, self.labels),
+            "modes_optimum": (modes_table(self.modes_optimum, self.labels, self.tracking)
+                              if ok else None),
+            "static_baseline": [s.to_dict() for s in self.static_baseline],
+            "static_optimum": ([s.to_dict() for s in self.static_optimum]
+                               if ok and self.static_optimum is not None else None),
+            "constraints": self.constraint_report,
+            "check": self.check if ok else None,
+            "solve_time_s": self.solve_time,
+        }
+        if self.periodic is not None:
+            out["periodic"] = self.periodic.to_dict()
+        return out
+
+
+def modes_table(modes, labels: list[str], tracking: dict | None = None) -> list[dict]:
+    """One row per tracked mode: its baseline label, frequency (Hz) and kinetic-energy
+    shares (%). ``tracking`` (at an optimum): the numeric mode matched to each NLP mode."""
+    rows = []
+    for j, lab in enumerate(labels):
+        k = j if tracking is None else tracking["match"][j]
+        # At an optimum: the NLP's own mode shapes, verified as eigenvectors of the
+        # numeric matrices (``tracking``); at the baseline: ``mountopt modes``.
+        e = (modes.kinetic_energy_percent[:, k] if tracking is None
+             else 100 * tracking["energy"][:, j])
+        i = int(np.argmax(e))
+        rows.append({"mode": j + 1, "label": lab,
+                     "frequency_hz": float(modes.frequencies_hz[k]),
+                     "label_share_percent": float(e[DIRECTIONS.index(lab)]),
+                     "dominant": DIRECTIONS[i], "dominant_percent": float(e[i]),
+                     "energy_percent": {a: float(e[n]) for n, a in enumerate(DIRECTIONS)},
+                     **({"mac": tracking["mac"][j], "residual": tracking["residual"][j]}
+                        if tracking else {})})
+    return rows
+
+
+class MountDesignProblem:
+    """The modal/static NLP, built once (no periodic steady state inside).
+
+    Decision vector ``[s (design in [0, 1]), Phi / row_scale (36), auxiliaries]``.
+    """
+
+    def __init__(self, engine: Engine, spec: MountSystemSpec, free: list[str] | None = None,
+                 bounds: dict | None = None, ties: list | None = None,
+                 tol: float = 1e-10, max_iter: int = 200):
+        if engine.model.dof != "spatial":
+            raise MountoptInputError("mount-system design: needs a spatial engine "
+                                     "(model.dof = \"spatial\")")
+        from ..model.params import parameter_keys
+        from ..model.spatial.assemble import build_held
+        from .expressions import Extras
+
+        self.t_start = _time.perf_counter()
+        self.spec = spec
+        self.variables, self.follow, self.engine = mount_variables(
+            engine, free, bounds or {}, ties or [])
+        self.held, p0 = build_held(self.engine)
+        self.keys = _Keys(parameter_keys(self.engine), np.asarray(p0, float))
+        M0, _, K0 = (np.array(a) for a in self.held(0.0, p0))
+        self.base = baseline_modes(M0, K0)
+        _check_labels(spec, self.base)
+        nv = len(self.variables)
+        s = ca.MX.sym("s", nv)
+        p = tied_parameters(self.keys, self.variables, s, self.follow)
+        P = {k: p[i] for i, k in enumerate(self.keys.param_keys)}
+        extras = Extras()
+        self.s0 = np.array([v.to_unit(v.baseline) for v in self.variables])
+        extras.known.append((s, self.s0))
+        self.parts = mount_system_rows(spec, self.engine, self.held, p, P, self.base, extras)
+        rows = self.parts.rows
+        if self.parts.decouple is not None:
+            objective = 1.0 - self.parts.decouple
+            self.target = "decouple"
+        else:
+            objective = ca.MX(0.0)
+            self.target = "feasible"
+        x = ca.vertcat(s, *extras.x)
+        self.x0 = np.concatenate([self.s0, np.array(extras.x0, float)])
+        geq = ca.vertcat(*extras.eq)
+        gin = ca.vertcat(*[r.expression for r in rows], *extras.g) if rows else ca.MX(0, 1)
+        self.n_eq = geq.shape[0]
+        self.row_index, k = [], self.n_eq
+        for r in rows:
+            self.row_index.append(k)
+            k += r.expression.shape[0]
+        g = ca.vertcat(geq, gin)
+        self.lbx = np.full(x.shape[0], -np.inf)
+        self.ubx = np.full(x.shape[0], np.inf)
+        self.lbx[:nv], self.ubx[:nv] = 0.0, 1.0
+        self.lbg = np.concatenate([np.zeros(self.n_eq), np.full(gin.shape[0], -np.inf)])
+        self.ubg = np.zeros(g.shape[0])
+        opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                "ipopt.tol": tol, "ipopt.max_iter": max_iter, "ipopt.acceptable_iter": 0,
+                "ipopt.mu_strategy": "adaptive"}
+        self.nlpsol = ca.nlpsol("mount_design", "ipopt",
+                                {"x": x, "f": objective, "g": g}, opts)
+        self.g_fn = ca.Function("g", [x], [g])
+        self.f_fn = ca.Function("f", [x], [objective])
+        self.base_objective = float(self.f_fn(self.x0))
+        self.mode_fn = ca.Function("phi", [x], [self.parts.block.Phi])
+
+    def design_of(self, x: np.ndarray) -> dict[str, float]:
+        unit = np.clip(np.asarray(x)[:len(self.variables)], 0, 1)
+        return {v.key: float(v.from_unit(unit[i])) for i, v in enumerate(self.variables)}
+
+    def report(self, x: np.ndarray) -> list[dict]:
+        """Each row's scaled value at ``x`` (<= 0: satisfied), as the NLP sees it."""
+        g = np.array(self.g_fn(x)).ravel()
+        out = []
+        for r, i in zip(self.parts.rows, self.row_index, strict=True):
+            if r.family == "decouple":
+                continue
+            v = float(np.max(g[i:i + r.expression.shape[0]]))
+            out.append({"constraint": r.label, "family": r.family, "scaled_value": v,
+                        "active": bool(abs(v) < 1e-5), "satisfied": bool(v <= 1e-6)})
+        return out
+
+    def solve(self, x0: np.ndarray | None = None) -> MountDesignResult:
+        sol = self.nlpsol(x0=self.x0 if x0 is None else x0, lbx=self.lbx, ubx=self.ubx,
+                          lbg=self.lbg, ubg=self.ubg)
+        st = self.nlpsol.stats()
+        x = np.array(sol["x"]).ravel()
+        ok = st["return_status"] == "Solve_Succeeded"
+        report = self.report(x)
+        message = "optimal" if ok else f"IPOPT: {st['return_status']}"
+        if not ok:
+            bad = sorted((r for r in report if not r["satisfied"]),
+                         key=lambda r: -r["scaled_value"])
+            if bad:
+                message += "; not met: " + "; ".join(r["constraint"] for r in bad[:3]) + (
+                    f" (and {len(bad) - 3} more)" if len(bad) > 3 else "")
+        design = self.design_of(x)
+        base_engine = self.engine
+        modes0 = engine_modes(base_engine)
+        cases = self.spec.cases()
+        static0 = static_cases(base_engine, cases)
+        res = MountDesignResult(
+            converged=ok, status=st["return_status"], message=message,
+            iterations=int(st["iter_count"]), target=self.target,
+            objective_baseline=self.base_objective,
+            objective_optimum=float(sol["f"]) if ok else None,
+            variables=self.variables, follow=self.follow, design=design,
+            engine_baseline=base_engine, engine_optimum=None, modes_baseline=modes0,
+            modes_optimum=None, tracking=None, static_baseline=static0,
+            static_optimum=None, constraint_report=report, check=None,
+            solve_time=0.0, labels=self.base.label_names)
+        if ok:
+            values = dict(design)
+            values.update({k: _tied(design[lead.lstrip("-")], lead)
+                           for k, lead in self.follow.items()})
+            try:
+                eng = base_engine.with_values(values)
+            except EngineError as err:  # pragma: no cover - bounds are inside the ranges
+                raise MountoptInputError(str(err)) from None
+            res.engine_optimum = eng
+            res.modes_optimum = engine_modes(eng)
+            res.static_optimum = static_cases(eng, cases)
+            mm = res.modes_optimum.matrices
+            res.tracking = track(self.base, np.array(self.mode_fn(x)), mm["M"], mm["K"])
+            res.check = check_design(self.spec, eng, self.base, res.tracking,
+                                     res.modes_optimum, res.static_optimum)
+            if not all(c["satisfied"] for c in res.check):
+                bad = [c["constraint"] for c in res.check if not c["satisfied"]]
+                res.converged = False
+                res.message = "the independent check at the optimum fails: " + "; ".join(bad)
+        res.solve_time = _time.perf_counter() - self.t_start
+        return res
+
+
+def _check_labels(spec: MountSystemSpec, base: ModalBaseline) -> None:
+    for d in (spec.decouple_modes or []):
+        if d not in DIRECTIONS:
+            raise MountoptInputError(f"--decouple-modes {d}: one of {', '.join(DIRECTIONS)}")
+    for kind, d, _, _ in spec.constraints:
+        if kind != "tra_angle" and d not in DIRECTIONS:
+            raise MountoptInputError(f"--constraint {kind}:{d}: the mode label must be one "
+                                     f"of {', '.join(DIRECTIONS)}")
+
+
+def check_design(spec: MountSystemSpec, engine: Engine, base: ModalBaseline, tracking: dict,
+                 modes, statics: list, tol: float = 1e-6) -> list[dict]:
+    """Every requirement of ``spec`` recomputed from ``mountopt modes`` and ``mountopt
+    static`` at a design (numeric eigenpairs matched to the tracked modes by MAC).
+    ``value`` in the requirement's units; ``satisfied`` to ``tol`` relative."""
+    out = []
+
+    def add(label, value, lim, sense, scale=None):
+        s = max(abs(lim), 1e-12) if scale is None else scale
+        ok = (value - lim) / s <= tol if sense == "<=" else (lim - value) / s <= tol
+        out.append({"constraint": label, "value": float(value), "limit": float(lim),
+                    "satisfied": bool(ok)})
+
+    f = tracking["freq_hz"]
+    E = tracking["energy"]  # fractions
+    for j, r in enumerate(tracking["residual"]):
+        add(f"mode {j + 1} ({base.label_names[j]}) is an eigenvector of the design's "
+            "matrices (relative residual)", r, 1e-6, "<=", 1.0)
+    names = base.label_names
+    window = window_of(spec, engine)
+    if window is not None:
+        for j in range(6):
+            if window[0] > 0:
+                add(f"frequency mode {j + 1} ({names[j]}) >= {window[0]:g} Hz", f[j],
+                    window[0], ">=")
+            add(f"frequency mode {j + 1} ({names[j]}) <= {window[1]:.4g} Hz", f[j],
+                window[1], "<=")
+    if spec.min_separation:
+        order = np.argsort(base.lam)
+        for a, b in zip(order[:-1], order[1:], strict=True):
+            add(f"separation mode {b + 1} - mode {a + 1} >= {spec.min_separation:g} Hz",
+                f[b] - f[a], spec.min_separation, ">=", max(spec.min_separation, 1.0))
+    for kind, d, sense, value in spec.constraints:
+        if kind == "tra_angle":
+            axis = tracking["phi"][3:, base.roll]
+            tra = modes.torque_roll_axis
+            ang = math.acos(min(1.0, abs(axis @ tra) / np.linalg.norm(axis)))
+            add(f"tra_angle {sense} {math.degrees(value):g} deg", ang, value, sense,
+                max(value, 1e-3))
+            continue
+        j = base.mode_of(d)
+        if kind == "ke":
+            add(f"ke:{d} {sense} {value:g}", E[DIRECTIONS.index(d), j], value, sense, 1.0)
+        else:
+            add(f"freq:{d} {sense} {value:g} Hz", f[j], value, sense)
+    for res in statics:
+        if spec.max_rotation is not None:
+            for i, a in enumerate(("rx", "ry", "rz")):
+                add(f"static {a} <= {spec.max_rotation:g} rad ({res.case.name})",
+                    abs(res.block[3 + i]), spec.max_rotation, "<=")
+        if spec.max_deflection is not None:
+            for name, d in res.mounts.items():
+                for i, (a, lim) in enumerate(zip("uvw", spec.max_deflection, strict=True)):
+                    if lim is not None:
+                        add(f"static deflection {name} {a} <= {lim * 1e3:g} mm "
+                            f"({res.case.name})", abs(d["deflection_local_m"][i]), lim, "<=")
+    return out
+
+
+def design_mount_system(engine: Engine, spec: MountSystemSpec, free: list[str] | None = None,
+                        bounds: dict | None = None, ties: list | None = None,
+                        **kw) -> MountDesignResult:
+    """Build and solve a :class:`MountDesignProblem`."""
+    return MountDesignProblem(engine, spec, free, bounds, ties, **kw).solve()
