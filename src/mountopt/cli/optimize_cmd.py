@@ -22,6 +22,7 @@ from .common import (
     resolve_engine,
 )
 from .engine_cmd import write_text
+from .mount_design_cmd import mount_system_options
 from .robust_cmd import tolerance_options
 
 REPORT_METRICS = [
@@ -43,7 +44,8 @@ REPORT_METRICS = [
 
 @main.command("optimize")
 @click.option("--target", default=None,
-              help="One of " + ", ".join(TARGETS) + ", or min:METRIC "
+              help="One of " + ", ".join(TARGETS) + ", decouple (spatial engines: the "
+                   "smallest dominant kinetic-energy share, maximised), or min:METRIC "
                    f"[default: {OptimizationSpec.target}].")
 @click.option("--weights", default=None, metavar="force=W,block=W,fluctuation=W",
               help="Weights (finite, >= 0) of the baseline-normalised terms of --target "
@@ -70,10 +72,18 @@ REPORT_METRICS = [
               metavar="worst|mean+Kstd",
               help="Objective over the scenarios: the worst case, or the mean plus K "
                    "standard deviations (e.g. mean+2std).")
+@mount_system_options
 def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, tolerances,
                  groups, robust, robust_measure, **shared):
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
+    from . import mount_design_cmd as mdc
+
+    ms = {k: shared.pop(k) for k in mdc.PARAMS}
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
+    modal, other = mdc.split_constraints(shared["constraints"])
+    if mdc.wanted(target, ms, modal):
+        shared["constraints"] = tuple(other)
+        return mdc.run(engine, target, shared, ms, modal, as_json, out, plot)
     extra = {k: v for k, v in (("target", target), ("starts", starts), ("seed", seed))
              if v is not None}
     if weights is not None:

@@ -93,7 +93,7 @@ def default_bounds(key: str, baseline: float) -> tuple[float, float] | None:
 
 def expand_free(names: list[str], engine: Engine) -> list[str]:
     """``--free`` names with shell patterns (``mount.*.k_w``) expanded over the
-    engine's numeric keys, in the engine's key order, each once."""
+    engine's numeric keys (in the engine's key order within a pattern), each once."""
     keys = engine.numeric_keys()
     out: list[str] = []
     for name in names:
@@ -125,7 +125,9 @@ def mount_variables(engine: Engine, free: list[str] | None,
     """Design variables (mount keys with the default bounds of :func:`default_bounds`),
     followers (follower -> leader; a leader ``-KEY``: the negated value) and the
     engine (ties applied to its baseline: followers take the leader's value)."""
-    keys = expand_free(free if free is not None else DEFAULT_FREE, engine)
+    names = free if free is not None else DEFAULT_FREE
+    keys = expand_free(names, engine)
+    explicit = {n.strip() for n in names}
     numeric = set(engine.numeric_keys())
     follow: dict[str, str] = {}
     for leader, followers in ties:
@@ -139,9 +141,11 @@ def mount_variables(engine: Engine, free: list[str] | None,
             raise MountoptInputError(f"--tie {leader}=...: the first key must be a free "
                                      f"variable (free: {', '.join(keys)})")
         for k in followers:
-            if k in keys:
+            if k in explicit:
                 raise MountoptInputError(f"--tie {leader}={k}: {k} follows {leader}; "
                                          "free only the first key of a tie")
+            if k in keys:  # matched by a pattern of --free: it follows instead
+                keys.remove(k)
             if k in follow or k == leader:
                 raise MountoptInputError(f"--tie {leader}={k}: {k} is tied twice")
             follow[k] = signs[k] + leader

@@ -1,0 +1,125 @@
+"""Mount-system design (issue 14, "What must be shown"):
+
+* known optimum: a symmetric V arrangement (two inclined mounts per cross-section,
+  mirror images) on a body with a diagonal inertia tensor; the optimiser, the mount
+  angle its only variable and the y and rx shares its decoupling target, returns the
+  focalisation angle of docs/optimize.md section 8,
+  ``h (r tan^2 a + 1) = b (r - 1) tan a`` (r = k_w / k_v), to 1e-6;
+* an infeasible request (a frequency window above what rates within 5 x the baseline
+  reach) ends as not converged, exit 1, the unmet constraint named;
+* design variables: patterns, ties (also mirrored), default bounds, --show-bounds.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from click.testing import CliRunner
+
+from mountopt.cli import main
+from mountopt.engine import load_engine
+from mountopt.optimize.mount_design import (
+    MountSystemSpec,
+    design_mount_system,
+    mount_variables,
+)
+from spatial_engines import decoupled_data, engine_from
+
+B, H, K_P, K_Q = 0.2, 0.05, 3.0e5, 1.0e5  # half track, depth below G (m), k_w, k_v (N/m)
+START = math.radians(20.0)
+
+
+def focal_angle(b: float, h: float, r: float) -> float:
+    """The smaller root of ``h r t^2 - b (r - 1) t + h = 0``, t = tan(angle)."""
+    t = (b * (r - 1) - math.sqrt(b**2 * (r - 1) ** 2 - 4 * h**2 * r)) / (2 * h * r)
+    return math.atan(t)
+
+
+def v_engine(tmp_path):
+    """decoupled_data's body (diagonal inertia at G, G at y = z = 0) on four mounts:
+    a V pair at x_G +- 0.2 m, each pair at y = +-B, H below G, rates (2e5, K_Q, K_P),
+    inclined by +-START about x (axis w leaning towards the plane of symmetry)."""
+    data = decoupled_data()
+    x_g = data["powertrain"]["centre_of_mass"][0]
+    data["mount"] = [
+        {"name": f"{side}{end}", "x": x_g + dx, "y": s * B, "z": -H, "k_u": 2.0e5,
+         "k_v": K_Q, "k_w": K_P, "c_u": 100.0, "c_v": 100.0, "c_w": 100.0, "rx": s * START}
+        for side, s in (("left", 1), ("right", -1)) for end, dx in (("F", 0.2), ("R", -0.2))]
+    return engine_from(tmp_path, data)
+
+
+TIE = ("mount.leftF.rx", ["mount.leftR.rx", "-mount.rightF.rx", "-mount.rightR.rx"])
+
+
+def test_focalisation_angle_is_the_textbook_formula(tmp_path):
+    engine = v_engine(tmp_path)
+    res = design_mount_system(engine, MountSystemSpec(decouple=True,
+                                                      decouple_modes=["y", "rx"]),
+                              ["mount.leftF.rx"], ties=[TIE])
+    assert res.converged, res.message
+    want = focal_angle(B, H, K_P / K_Q)
+    got = res.design["mount.leftF.rx"]
+    print(f"focal angle {math.degrees(want):.9f} deg, optimiser {math.degrees(got):.9f} deg")
+    # IPOPT's KKT tolerance 1e-10 on a share 1 - c (a - a*)^2: the stationarity
+    # 2 c |a - a*| <= 1e-10 puts the angle within ~1e-10 rad; 1e-6 is the issue's bar.
+    assert abs(got - want) < 1e-6
+    # The mirrored ties hold and the lateral and roll modes are pure (100 %).
+    e = res.engine_optimum
+    assert e.get("mount.rightR.rx") == pytest.approx(-got, abs=0)
+    rows = {r["label"]: r for r in res.to_dict()["modes_optimum"]}
+    assert rows["y"]["label_share_percent"] > 100 - 1e-6
+    assert rows["rx"]["label_share_percent"] > 100 - 1e-6
+
+
+def test_infeasible_window_exit_1_names_the_constraint():
+    # Every rate <= 5 x its baseline: K <= 5 K0, so every frequency <= sqrt 5 x the
+    # baseline's highest (11.98 Hz): 26.8 Hz < 30 Hz.
+    res = CliRunner().invoke(main, ["optimize", "--engine", "inline4-transverse",
+                                    "--target", "decouple", "--frequency-window", "30:40"])
+    assert res.exit_code == 1, res.output
+    assert "NOT CONVERGED" in res.output
+    err = res.stderr if hasattr(res, "stderr") else res.output
+    assert "frequency mode" in err and ">= 30 Hz" in err
+    assert "no design is reported" in err
+
+
+def test_cli_decouple_json_and_table(tmp_path):
+    args = ["optimize", "--engine", "inline4-transverse", "--target", "decouple",
+            "--frequency-window", "6:16", "--constraint", "ke:rx>=0.9"]
+    res = CliRunner().invoke(main, [*args, "--json", "--plot", str(tmp_path / "ke.png")])
+    assert res.exit_code == 0, res.output
+    d = json.loads(res.output)
+    assert d["converged"] and (tmp_path / "ke.png").stat().st_size > 0
+    rows = {r["label"]: r for r in d["modes_optimum"]}
+    assert rows["rx"]["label_share_percent"] >= 90 - 1e-4
+    assert all(6 - 1e-6 <= r["frequency_hz"] <= 16 + 1e-6 for r in d["modes_optimum"])
+    assert all(c["satisfied"] for c in d["check"])
+    assert len(d["static_baseline"]) == len(d["static_optimum"]) == 1  # gravity
+
+
+def test_variables_patterns_ties_and_default_bounds():
+    engine = load_engine("inline4-transverse")
+    variables, follow, eng = mount_variables(
+        engine, ["mount.*.k_w", "mount.engine.x", "mount.torque_rod.ry"], {},
+        [("mount.engine.k_w", ["mount.transmission.k_w"])])
+    keys = [v.key for v in variables]
+    assert keys == ["mount.engine.k_w", "mount.torque_rod.k_w", "mount.engine.x",
+                    "mount.torque_rod.ry"]
+    assert follow == {"mount.transmission.k_w": "mount.engine.k_w"}
+    assert eng.get("mount.transmission.k_w") == 250000.0
+    b = {v.key: (v.low, v.high) for v in variables}
+    assert b["mount.engine.k_w"] == pytest.approx((5e4, 1.25e6))
+    assert b["mount.engine.x"] == pytest.approx((-0.13, -0.03))
+    ry = engine.get("mount.torque_rod.ry")
+    assert b["mount.torque_rod.ry"] == pytest.approx((ry - math.pi / 6, ry + math.pi / 6))
+    res = CliRunner().invoke(main, ["optimize", "--engine", "inline4-transverse",
+                                    "--target", "decouple", "--show-bounds", "--bound",
+                                    "mount.engine.k_w=1e5:3e5"])
+    assert res.exit_code == 0 and "mount.engine.k_w" in res.output
+    assert "100000" in res.output and "300000" in res.output
+    bad = CliRunner().invoke(main, ["optimize", "--engine", "inline4-transverse",
+                                    "--target", "decouple", "--free", "mount.engine.k_w",
+                                    "--tie", "mount.transmission.k_w=mount.engine.k_w"])
+    assert bad.exit_code == 2 and "first key must be a free variable" in bad.output
