@@ -38,6 +38,17 @@ from ..model.spatial.modes import DIRECTIONS
 N = 6
 
 
+def sx_solve(n: int, m: int = 1) -> ca.Function:
+    """``(A, b) -> A^-1 b`` for n x n ``A`` as an SX Function (symbolic QR): an MX
+    ``solve`` node has no SX form, and one in the NLP would stop the SX expansion of
+    its non-collocation rows (:func:`mountopt.optimize.structured.rest_derivatives`)."""
+    A, b = ca.SX.sym("A", n, n), ca.SX.sym("b", n, m)
+    return ca.Function(f"solve{n}", [A, b], [ca.solve(A, b)])
+
+
+_SOLVE3 = sx_solve(3)
+
+
 def _skew(c) -> ca.MX:
     return ca.vertcat(ca.horzcat(0, -c[2], c[1]), ca.horzcat(c[2], 0, -c[0]),
                       ca.horzcat(-c[1], c[0], 0))
@@ -129,7 +140,7 @@ def modal_expressions(M, K, Phi, roll: int) -> dict:
     energy = G * H / ca.repmat(norm.T, N, 1)
     lam = ca.diag(Phi.T @ K @ Phi) / norm
     MG = Ti.T @ M @ Ti
-    tra = ca.solve(MG[3:6, 3:6], ca.DM([1.0, 0.0, 0.0]))
+    tra = _SOLVE3(MG[3:6, 3:6], ca.DM([1.0, 0.0, 0.0]))
     tra = tra / ca.norm_2(tra)
     axis = Phi[3:6, roll]
     cos = ca.fabs(ca.dot(axis, tra)) / ca.norm_2(axis)

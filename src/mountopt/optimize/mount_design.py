@@ -26,7 +26,14 @@ from ..model.spatial.frame import cross, rotation
 from ..model.spatial.modes import DIRECTIONS, engine_modes
 from ..model.spatial.static import G0, LoadCase, static_cases
 from .design import DesignVariable, design_parameters, resolve_free
-from .modal_nlp import ModalBaseline, baseline_modes, centre_transform, modal_block, track
+from .modal_nlp import (
+    ModalBaseline,
+    baseline_modes,
+    centre_transform,
+    modal_block,
+    sx_solve,
+    track,
+)
 
 #: Default free variables of the decoupling target: the nine rates of three mounts.
 DEFAULT_FREE = ["mount.*.k_u", "mount.*.k_v", "mount.*.k_w"]
@@ -34,6 +41,7 @@ RATE_FACTORS = (0.2, 5.0)
 POSITION_RANGE = 0.05  # m either side of the baseline
 ANGLE_RANGE = math.radians(30.0)  # rad either side of the baseline
 MODAL_KINDS = ("ke", "freq", "tra_angle")
+_SOLVE6 = sx_solve(6)
 
 
 @dataclass
@@ -308,7 +316,7 @@ def _static_rows(spec: MountSystemSpec, engine: Engine, blk, P: dict) -> list[Ro
     for case in spec.cases():
         F = m * G0 * ca.DM(list(case.accel_g))
         load = ca.vertcat(F, cross(c, F) - case.torque_Nm * ca.DM([1.0, 0.0, 0.0]))
-        qs = ca.solve(blk.K, load)
+        qs = _SOLVE6(blk.K, load)
         t, rho = qs[0:3], qs[3:6]
         if spec.max_rotation is not None:
             lim = spec.max_rotation
@@ -623,3 +631,105 @@ def design_mount_system(engine: Engine, spec: MountSystemSpec, free: list[str] |
                         **kw) -> MountDesignResult:
     """Build and solve a :class:`MountDesignProblem`."""
     return MountDesignProblem(engine, spec, free, bounds, ties, **kw).solve()
+
+
+# -- inside the periodic design NLP -----------------------------------------------------
+def design_problem_rows(problem, p: ca.MX, extras) -> list:
+    """The rows of ``problem.spec.mount_system`` as
+    :class:`~mountopt.optimize.problem.Constraint` records of a
+    :class:`~mountopt.optimize.problem.DesignProblem` (its modes and load cases at the
+    nominal design ``p``); kept on the problem as ``mount_parts`` and ``mount_base``."""
+    from .problem import Constraint
+
+    spec: MountSystemSpec = problem.spec.mount_system
+    model = problem.model
+    if problem.engine.model.dof != "spatial":
+        raise MountoptInputError("modal and static mount-system limits: need a spatial "
+                                 "engine (model.dof = \"spatial\")")
+    M0, _, K0 = (np.array(a) for a in model.held(0.0, model.p0))
+    base = baseline_modes(M0, K0)
+    _check_labels(spec, base)
+    P = {k: p[i] for i, k in enumerate(model.param_keys)}
+    parts = mount_system_rows(spec, problem.engine, model.held, p, P, base, extras)
+    problem.mount_parts, problem.mount_base = parts, base
+    if parts.decouple is not None:
+        raise MountoptInputError("--target decouple: with a force target give the shares as "
+                                 "constraints (--constraint ke:DIR>=F)")
+    return [Constraint(r.label, r.expression, r.family) for r in parts.rows]
+
+
+def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
+                    shared: dict, free: list[str] | None, bounds: dict, ties: list,
+                    progress=None) -> MountDesignResult:
+    """Force targets at the periodic steady states with the modal and static rows of
+    ``spec`` in the same :class:`~mountopt.optimize.problem.DesignProblem`
+    (``shared``: the ``mountopt optimize`` options of :func:`mountopt.cli.common.
+    build_spec`). The optimum is re-checked by ``mountopt modes``, ``mountopt static``
+    and the periodic re-solve of :meth:`DesignProblem.result`."""
+    from ..cli.common import build_spec
+    from .problem import DesignProblem
+
+    t0 = _time.perf_counter()
+    variables, follow, eng = mount_variables(engine, free, bounds, ties)
+    if any(v.startswith("-") for v in follow.values()):
+        raise MountoptInputError("--tie with -KEY: only for modal/static designs (--target "
+                                 "decouple); with force targets ties are equalities")
+    opts = dict(shared, free=",".join(v.key for v in variables), bounds=())
+    extra = {"target": target} if target else {}
+    ospec = build_spec(eng, opts, **extra)
+    ospec.bounds = {v.key: (v.low, v.high) for v in variables}
+    ospec.follow = dict(follow)
+    ospec.mount_system = spec
+    problem = DesignProblem(eng, ospec, shared.get("intervals"))
+    runs = []
+    for xs in problem.start_points():
+        runs.append(problem.run(x0=xs))
+        if progress is not None:
+            progress.update(1)
+    good = [r for r in runs if r.success]
+    best = min(good, key=lambda r: r.f) if good else runs[0]
+    opt = problem.result(best, runs)
+    base = problem.mount_base
+    cases = spec.cases()
+    modes0 = engine_modes(eng)
+    res = MountDesignResult(
+        converged=opt.converged, status=opt.status, message=opt.message,
+        iterations=opt.iterations, target=opt.target,
+        objective_baseline=opt.objective_baseline, objective_optimum=opt.objective_optimum,
+        variables=problem.variables, follow=follow, design=opt.design,
+        engine_baseline=eng, engine_optimum=opt.engine_optimum, modes_baseline=modes0,
+        modes_optimum=None, tracking=None, static_baseline=static_cases(eng, cases),
+        static_optimum=None, constraint_report=opt.constraint_report, check=None,
+        solve_time=0.0, labels=base.label_names, periodic=opt)
+    if opt.converged:
+        e1 = opt.engine_optimum.with_values({k: opt.design[v] for k, v in follow.items()})
+        res.engine_optimum = e1
+        res.modes_optimum = engine_modes(e1)
+        res.static_optimum = static_cases(e1, cases)
+        phi = np.array(ca.Function("phi", [problem.x_sym], [problem.mount_parts.block.Phi])(
+            best.x))
+        mm = res.modes_optimum.matrices
+        res.tracking = track(base, phi, mm["M"], mm["K"])
+        res.check = check_design(spec, e1, base, res.tracking, res.modes_optimum,
+                                 res.static_optimum)
+        res.check += periodic_check(opt)
+        if not all(c["satisfied"] for c in res.check):
+            res.converged = False
+            res.message = "the independent check at the optimum fails: " + "; ".join(
+                c["constraint"] for c in res.check if not c["satisfied"])
+    res.solve_time = _time.perf_counter() - t0
+    return res
+
+
+def periodic_check(opt) -> list[dict]:
+    """The user constraints on periodic metrics, from the re-solved steady states
+    (``metrics_optimum``: ``compute_metrics`` of an independent periodic solve)."""
+    out = []
+    for name, sense, value in (opt.spec.constraints if opt.spec else []):
+        for rpm, m in zip(opt.speeds_rpm, opt.metrics_optimum, strict=True):
+            v = m[name]
+            s = max(abs(value), 1e-12)
+            ok = (v - value) / s <= 1e-6 if sense == "<=" else (value - v) / s <= 1e-6
+            out.append({"constraint": f"{name} {sense} {value:g} @ {rpm:g} r/min",
+                        "value": float(v), "limit": float(value), "satisfied": bool(ok)})
+    return out

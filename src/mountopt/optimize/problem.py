@@ -90,6 +90,9 @@ class OptimizationSpec:
     #: follower -> leader: parameters that follow another in every design (a derived
     #: value made explicit for a tolerance of its own, e.g. ``mounts.k_b`` -> ``mounts.k``).
     follow: dict[str, str] = field(default_factory=dict)
+    #: Modal and static requirements of a spatial mount system
+    #: (:class:`mountopt.optimize.mount_design.MountSystemSpec`), rows of the same NLP.
+    mount_system: object | None = None
 
     @property
     def free_names(self) -> list[str]:
@@ -412,8 +415,13 @@ class DesignProblem:
             constraints += self._isolation(p_s, tag) + self._damping(p_s, tag)
         objective, agg = self._robust(per_scenario, extras)
         constraints += agg
+        if spec.mount_system is not None:  # docs/optimize.md section 8
+            from .mount_design import design_problem_rows
+
+            constraints += design_problem_rows(self, p, extras)
         self.constraints = constraints
         x = ca.vertcat(*x_blocks, *extras.x)
+        self.x_sym = x
         self.x0 = np.concatenate(x0_blocks + [np.array(extras.x0)])
         geq = ca.vertcat(*residuals, *extras.eq)
         rows = [c.expression for c in constraints]
