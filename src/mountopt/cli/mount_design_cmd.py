@@ -233,8 +233,15 @@ def format_mount_result(res) -> str:
     active = [c["constraint"] for c in res.constraint_report if c["active"]]
     lines += ["", "active constraints: " + ("; ".join(active) if active else "none")]
     n_ok = sum(c["satisfied"] for c in res.check or [])
-    lines.append(f"independent check (mountopt modes, mountopt static): {n_ok}/"
-                 f"{len(res.check or [])} requirements met")
+    what = "mountopt modes, mountopt static" + (", periodic re-solve" if res.periodic else "")
+    lines.append(f"independent check ({what}): {n_ok}/{len(res.check or [])} requirements "
+                 "met")
+    if res.periodic is not None:
+        from .optimize_cmd import format_result
+
+        text = format_result(res.periodic).splitlines()
+        start = next((i for i, t in enumerate(text) if t.startswith("at ")), len(text))
+        lines += ["", *text[start:]]
     return "\n".join(lines)
 
 
