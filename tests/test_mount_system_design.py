@@ -123,3 +123,31 @@ def test_variables_patterns_ties_and_default_bounds():
                                     "--target", "decouple", "--free", "mount.engine.k_w",
                                     "--tie", "mount.transmission.k_w=mount.engine.k_w"])
     assert bad.exit_code == 2 and "first key must be a free variable" in bad.output
+
+
+def test_static_rows_equal_mountopt_static():
+    """The NLP's load-case rows (gravity, full torque 150 N m, a 3 g bump) at the
+    baseline reproduce ``mountopt static``'s mount deflections and block rotations."""
+    from mountopt.model.spatial.static import LoadCase, static_cases
+    from mountopt.optimize.mount_design import MountDesignProblem
+
+    engine = load_engine("inline4-transverse")
+    spec = MountSystemSpec(torque_Nm=150.0, load_cases=[LoadCase("bump", (0, 0, -3))],
+                           max_deflection=(0.01, 0.01, 0.01), max_rotation=0.05)
+    pb = MountDesignProblem(engine, spec, ["mount.engine.k_w"])
+    rows = {r["constraint"]: r["scaled_value"] for r in pb.report(pb.x0)}
+    res = static_cases(engine, spec.cases())
+    assert [r.case.name for r in res] == ["gravity", "full torque", "bump"]
+    n = 0
+    for r in res:
+        for i, a in enumerate(("rx", "ry", "rz")):
+            v = rows[f"static {a} <= 0.05 rad ({r.case.name})"]
+            assert 0.05 * math.sqrt(1 + v) == pytest.approx(abs(r.block[3 + i]), rel=1e-9)
+            n += 1
+        for name, d in r.mounts.items():
+            for i, a in enumerate("uvw"):
+                v = rows[f"static deflection {name} {a} <= 10 mm ({r.case.name})"]
+                want = abs(d["deflection_local_m"][i])
+                assert 0.01 * math.sqrt(1 + v) == pytest.approx(want, rel=1e-9, abs=1e-14)
+                n += 1
+    assert n == 3 * (3 + 9)
