@@ -15,7 +15,7 @@ from __future__ import annotations
 import fnmatch
 import math
 import time as _time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -505,11 +505,22 @@ class MountDesignProblem:
                         "active": bool(abs(v) < 1e-5), "satisfied": bool(v <= 1e-6)})
         return out
 
-    def solve(self, x0: np.ndarray | None = None) -> MountDesignResult:
+    def _ipopt(self, x0: np.ndarray | None = None) -> tuple[np.ndarray, dict, float]:
         sol = self.nlpsol(x0=self.x0 if x0 is None else x0, lbx=self.lbx, ubx=self.ubx,
                           lbg=self.lbg, ubg=self.ubg)
-        st = self.nlpsol.stats()
-        x = np.array(sol["x"]).ravel()
+        return np.array(sol["x"]).ravel(), self.nlpsol.stats(), float(sol["f"])
+
+    def feasible_start(self) -> tuple[dict[str, float], np.ndarray] | None:
+        """(design, tracked mode matrix) of a converged solve, or None: the starting
+        point of a combined design (phase 1, :func:`combined_design`)."""
+        x, st, _ = self._ipopt()
+        if st["return_status"] != "Solve_Succeeded":
+            return None
+        return self.design_of(x), np.array(self.mode_fn(x))
+
+    def solve(self, x0: np.ndarray | None = None) -> MountDesignResult:
+        x, st, f_opt = self._ipopt(x0)
+        sol = {"f": f_opt}
         ok = st["return_status"] == "Solve_Succeeded"
         report = self.report(x)
         message = "optimal" if ok else f"IPOPT: {st['return_status']}"
@@ -650,8 +661,9 @@ def design_problem_rows(problem, p: ca.MX, extras) -> list:
     base = baseline_modes(M0, K0)
     _check_labels(spec, base)
     P = {k: p[i] for i, k in enumerate(model.param_keys)}
+    offset = len(extras.x0)  # where the mode variables start in the auxiliaries
     parts = mount_system_rows(spec, problem.engine, model.held, p, P, base, extras)
-    problem.mount_parts, problem.mount_base = parts, base
+    problem.mount_parts, problem.mount_base, problem.mount_offset = parts, base, offset
     if parts.decouple is not None:
         raise MountoptInputError("--target decouple: with a force target give the shares as "
                                  "constraints (--constraint ke:DIR>=F)")
@@ -680,9 +692,26 @@ def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
     ospec.bounds = {v.key: (v.low, v.high) for v in variables}
     ospec.follow = dict(follow)
     ospec.mount_system = spec
+    # Phase 1: the modal/static rows alone (cheap, no steady state), maximising the
+    # smallest dominant share; its optimum, feasible for every row of the combined NLP,
+    # is the combined NLP's start (from the baseline IPOPT often wanders through mode
+    # crossings without finding a feasible point: docs/optimize.md 8.3).
+    phase1 = None
+    if any(True for _ in _spec_rows(spec)):
+        phase1 = MountDesignProblem(engine, replace(spec, decouple=True), free, bounds,
+                                    ties).feasible_start()
     problem = DesignProblem(eng, ospec, shared.get("intervals"))
+    starts = problem.start_points()
+    if phase1 is not None:
+        x1 = problem.start_at(phase1[0])
+        if x1 is not None:
+            i = problem.layout.nv + problem.layout.n_ops * problem.layout.n_w + \
+                problem.mount_offset
+            z = (phase1[1] / problem.mount_base.row_scale[:, None]).ravel(order="F")
+            x1[i:i + z.size] = z
+            starts = [x1, *starts[1:]]
     runs = []
-    for xs in problem.start_points():
+    for xs in starts:
         runs.append(problem.run(x0=xs))
         if progress is not None:
             progress.update(1)
@@ -719,6 +748,17 @@ def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
                 c["constraint"] for c in res.check if not c["satisfied"])
     res.solve_time = _time.perf_counter() - t0
     return res
+
+
+def _spec_rows(spec: MountSystemSpec):
+    """The kinds of rows ``spec`` asks for (empty: nothing modal or static)."""
+    if spec.frequency_window is not None:
+        yield "window"
+    if spec.min_separation:
+        yield "separation"
+    yield from (c[0] for c in spec.constraints)
+    if spec.static:
+        yield "static"
 
 
 def periodic_check(opt) -> list[dict]:
