@@ -34,13 +34,13 @@ import pandas as pd
 
 from mountopt.engine import load_engine
 from mountopt.model.spatial.static import LoadCase
+from mountopt.optimize.modal_nlp import modal_values
 from mountopt.optimize.mount_design import (
     MountDesignProblem,
     MountSystemSpec,
     combined_design,
     tied_parameters,
 )
-from mountopt.optimize.modal_nlp import modal_values
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "mount_system.csv"
 FREE15 = ["mount.*.k_?", "mount.*.rx", "mount.*.ry"]
