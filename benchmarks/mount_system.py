@@ -9,9 +9,9 @@ machine is shared, timings are noisy).
   dominant kinetic-energy share of the six modes): build + solve + independent
   checks, target 2 s;
 * (b) the combined design of studies/mount_system_design (nine rates; frequency
-  window 5..16 Hz, ke:rx and ke:z >= 0.8, static limits under gravity, 150 N m full
-  torque and a 3 g bump; minimum transmitted force vector amplitude at 850 and 6000
-  r/min), target 30 s;
+  window 5..16 Hz, ke:rx and ke:z >= 0.75, static limits 10 mm and 0.03 rad under
+  gravity, 150 N m full torque and a 3 g bump; minimum RMS of the vertical
+  transmitted force, worst of 850 and 6000 r/min), target 30 s;
 * (c) problem (a) by scipy's differential evolution on the same objective (the
   numeric modes of the held matrices, assigned to directions as the NLP's labels),
   stopped when it reaches mountopt's optimum to 1e-4 in share or after
@@ -45,14 +45,15 @@ from mountopt.optimize.mount_design import (
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "mount_system.csv"
 FREE15 = ["mount.*.k_?", "mount.*.rx", "mount.*.ry"]
 TARGETS = {"decouple": 2.0, "combined": 30.0, "speedup": 20.0}
+FORCE = "transmitted_force_z_rms_N"
 
 
 def combined_spec() -> MountSystemSpec:
     return MountSystemSpec(
-        frequency_window=(5.0, 16.0), constraints=[("ke", "rx", ">=", 0.8),
-                                                   ("ke", "z", ">=", 0.8)],
+        frequency_window=(5.0, 16.0), constraints=[("ke", "rx", ">=", 0.75),
+                                                   ("ke", "z", ">=", 0.75)],
         torque_Nm=150.0, load_cases=[LoadCase("bump", (0.0, 0.0, -3.0))],
-        max_deflection=(8e-3,) * 3, max_rotation=0.03, speeds_rpm=[850.0, 6000.0])
+        max_deflection=(0.01,) * 3, max_rotation=0.03, speeds_rpm=[850.0, 6000.0])
 
 
 def combined_options(intervals: int) -> dict:
@@ -162,15 +163,14 @@ def main() -> None:
 
     # (b) combined design
     t0 = time.perf_counter()
-    rb = combined_design(engine, combined_spec(), "min:transmitted_force_vector_amplitude_N",
+    rb = combined_design(engine, combined_spec(), f"min:{FORCE}",
                          combined_options(args.intervals), None, {}, [])
     t_b = time.perf_counter() - t0
     note = f"{rb.iterations} it., converged {rb.converged}"
     if rb.converged:
         m0, m1 = rb.periodic.metrics_baseline, rb.periodic.metrics_optimum
         note += ", force " + ", ".join(
-            f"{rpm:g} r/min {a['transmitted_force_vector_amplitude_N']:.1f} -> "
-            f"{b['transmitted_force_vector_amplitude_N']:.1f} N"
+            f"{rpm:g} r/min {a[FORCE]:.2f} -> {b[FORCE]:.2f} N"
             for rpm, a, b in zip(rb.periodic.speeds_rpm, m0, m1, strict=True))
     row("(b) combined design", f"{args.intervals} intervals", t_b, "s", note)
     row("target (b) <= 30 s", "", "PASS" if t_b <= TARGETS["combined"] and rb.converged

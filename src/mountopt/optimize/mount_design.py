@@ -691,13 +691,15 @@ def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
     ospec = build_spec(eng, opts, **extra)
     ospec.bounds = {v.key: (v.low, v.high) for v in variables}
     ospec.follow = dict(follow)
-    ospec.mount_system = spec
+    wanted = any(True for _ in _spec_rows(spec))
+    # Without modal or static rows the NLP holds no modes (nothing to track).
+    ospec.mount_system = spec if wanted else None
     # Phase 1: the modal/static rows alone (cheap, no steady state), maximising the
     # smallest dominant share; its optimum, feasible for every row of the combined NLP,
     # is the combined NLP's start (from the baseline IPOPT often wanders through mode
     # crossings without finding a feasible point: docs/optimize.md 8.3).
     phase1 = None
-    if any(True for _ in _spec_rows(spec)):
+    if wanted:
         phase1 = MountDesignProblem(engine, replace(spec, decouple=True), free, bounds,
                                     ties).feasible_start()
     problem = DesignProblem(eng, ospec, shared.get("intervals"))
@@ -718,7 +720,11 @@ def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
     good = [r for r in runs if r.success]
     best = min(good, key=lambda r: r.f) if good else runs[0]
     opt = problem.result(best, runs)
-    base = problem.mount_base
+    if wanted:
+        base = problem.mount_base
+    else:
+        M0, _, K0 = (np.array(a) for a in problem.model.held(0.0, problem.model.p0))
+        base = baseline_modes(M0, K0)
     cases = spec.cases()
     modes0 = engine_modes(eng)
     res = MountDesignResult(
@@ -735,12 +741,19 @@ def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
         res.engine_optimum = e1
         res.modes_optimum = engine_modes(e1)
         res.static_optimum = static_cases(e1, cases)
-        phi = np.array(ca.Function("phi", [problem.x_sym], [problem.mount_parts.block.Phi])(
-            best.x))
-        mm = res.modes_optimum.matrices
-        res.tracking = track(base, phi, mm["M"], mm["K"])
-        res.check = check_design(spec, e1, base, res.tracking, res.modes_optimum,
-                                 res.static_optimum)
+        res.check = []
+        if wanted:
+            phi = np.array(ca.Function("phi", [problem.x_sym],
+                                       [problem.mount_parts.block.Phi])(best.x))
+            mm = res.modes_optimum.matrices
+            res.tracking = track(base, phi, mm["M"], mm["K"])
+            res.check = check_design(spec, e1, base, res.tracking, res.modes_optimum,
+                                     res.static_optimum)
+        else:  # no modes in the NLP: each label's mode by the assignment at the optimum
+            mm = res.modes_optimum.matrices
+            num = baseline_modes(mm["M"], mm["K"])
+            order = [num.labels.index(lab) for lab in base.labels]
+            res.tracking = track(base, num.phi[:, order], mm["M"], mm["K"])
         res.check += periodic_check(opt)
         if not all(c["satisfied"] for c in res.check):
             res.converged = False
