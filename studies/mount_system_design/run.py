@@ -12,7 +12,8 @@ Four designs, the nine rates k_u, k_v, k_w of the three mounts free (0.2..5 x):
    and static limits (10 mm per mount axis, 0.03 rad) under gravity, the 150 N m
    full-torque reaction and a 3 g bump, in one NLP.
 
-For every design: the six frequencies and the share of each mode in its own
+For every design (``designs.csv``, ``<design>.toml``, ``<design>_modes.png`` the
+kinetic-energy heat map): the six frequencies and the share of each mode in its own
 direction (modes assigned to directions at that design, as the labels of
 docs/optimize.md 8.2), the static deflections of the three load cases, and the
 transmitted force at both speeds (periodic re-solve), in N and % of the baseline.
@@ -144,8 +145,11 @@ def main(argv: list[str] | None = None) -> int:
             table[f"{col} (%)"] = 100 * table[col] / b
     table.to_csv(args.out / "designs.csv", index=False)
     (args.out / "runs.json").write_text(json.dumps(notes, indent=2, default=float))
+    from mountopt.plotting.modes import plot_modes
+
     for k, e in designs.items():
         (args.out / f"{k}.toml").write_text(engine_to_toml(e))
+        plot_modes(engine_modes(e), args.out / f"{k}_modes.png", title=f"{k} design")
     with pd.option_context("display.width", 200, "display.max_columns", 50):
         print(table.T.to_string(header=False))
     print(json.dumps({k: {kk: v for kk, v in d.items() if kk != "design"}
