@@ -151,3 +151,35 @@ def test_static_rows_equal_mountopt_static():
                 assert 0.01 * math.sqrt(1 + v) == pytest.approx(want, rel=1e-9, abs=1e-14)
                 n += 1
     assert n == 3 * (3 + 9)
+
+
+def test_torque_roll_axis_alignment_and_elastic_decoupling():
+    """tra_angle <= 5 deg and tra_force <= 1 kN/rad (baseline 8.7 deg, 31.5 kN/rad),
+    rates and angles free: met, as `mountopt modes` recomputes them."""
+    from mountopt.optimize.mount_design import tra_force
+
+    engine = load_engine("inline4-transverse")
+    spec = MountSystemSpec(decouple=True, constraints=[("tra_force", None, "<=", 1000.0),
+                                                       ("tra_angle", None, "<=",
+                                                        math.radians(5.0))])
+    res = design_mount_system(engine, spec, ["mount.*.k_?", "mount.*.r?"])
+    assert res.converged, res.message
+    assert tra_force(res.modes_optimum) <= 1000.0 * (1 + 1e-6)
+    assert res.modes_optimum.roll_axis_angle_deg <= 5.0 * (1 + 1e-6)
+    assert all(c["satisfied"] for c in res.check)
+
+
+def test_bad_mount_system_requests_exit_2():
+    base = ["optimize", "--engine", "inline4-transverse", "--target", "decouple"]
+    for extra, text in ((["--load-case", "bump=0,0", "--max-deflection", "5mm"],
+                         "NAME=AX,AY,AZ"),
+                        (["--constraint", "ke:rz>=1.5"], "fraction in (0, 1)"),
+                        (["--constraint", "ke:roll>=0.5"], "not a mode label"),
+                        (["--frequency-window", "16:6"], "0 <= LO < HI"),
+                        (["--torque", "150"], "give the limits too"),
+                        (["--max-deflection", "-1mm"], "must be > 0")):
+        res = CliRunner().invoke(main, [*base, *extra])
+        assert res.exit_code == 2, (extra, res.output)
+        assert text in res.output, (extra, res.output)
+    planar = CliRunner().invoke(main, ["optimize", "--target", "decouple"])
+    assert planar.exit_code == 2 and "spatial engine" in planar.output

@@ -22,6 +22,7 @@ PARAMS = ("ties", "show_bounds", "frequency_window", "min_separation", "decouple
           "torque", "load_cases", "max_deflection", "max_rotation")
 MODAL_CONSTRAINT = re.compile(r"\s*(ke|freq):(\w+)\s*(<=|>=)\s*(\S+)\s*$")
 TRA_CONSTRAINT = re.compile(r"\s*tra_angle\s*(<=|>=)\s*([-+0-9.eE]+)\s*(deg|rad)?\s*$")
+TRA_FORCE = re.compile(r"\s*tra_force\s*<=\s*(\S+)\s*$")
 
 
 def mount_system_options(f: Callable) -> Callable:
@@ -63,7 +64,12 @@ def split_constraints(texts: tuple[str, ...]) -> tuple[list, list[str]]:
 
     modal, rest = [], []
     for text in texts:
-        if m := TRA_CONSTRAINT.match(text):
+        if m := TRA_FORCE.match(text):
+            v = parse_number(m.group(1), "--constraint", text)
+            if not v >= 0:
+                raise MountoptInputError(f"--constraint {text}: a force per radian >= 0")
+            modal.append(("tra_force", None, "<=", v))
+        elif m := TRA_CONSTRAINT.match(text):
             sense, raw, unit = m.groups()
             v = parse_number(raw, "--constraint", text)
             v = math.radians(v) if unit == "deg" else v
@@ -81,9 +87,9 @@ def split_constraints(texts: tuple[str, ...]) -> tuple[list, list[str]]:
                 raise MountoptInputError(f"--constraint {text}: a kinetic-energy share is a "
                                          "fraction in (0, 1)")
             modal.append((kind, d, sense, v))
-        elif text.strip().startswith(("ke", "freq", "tra_angle")):
+        elif text.strip().startswith(("ke", "freq", "tra_")):
             raise MountoptInputError(f"--constraint {text}: must be ke:DIR>=F, "
-                                     "freq:DIR<=HZ or tra_angle<=Xdeg")
+                                     "freq:DIR<=HZ, tra_angle<=Xdeg or tra_force<=N_PER_RAD")
         else:
             rest.append(text)
     return modal, rest
@@ -273,9 +279,7 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
     speeds = speeds_option(shared["speed_rpm"], engine)
     spec = build_mount_spec(opts, modal, speeds, decouple=target == "decouple")
     if target == "decouple":
-        if shared["constraints"] and any(not (MODAL_CONSTRAINT.match(c) or
-                                              TRA_CONSTRAINT.match(c))
-                                         for c in shared["constraints"]):
+        if shared["constraints"]:
             raise MountoptInputError("--target decouple: periodic-metric constraints need a "
                                      "force target (e.g. --target min-mount-force)")
         res = MountDesignProblem(engine, spec, free, bounds, ties).solve()

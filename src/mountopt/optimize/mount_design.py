@@ -40,7 +40,7 @@ DEFAULT_FREE = ["mount.*.k_u", "mount.*.k_v", "mount.*.k_w"]
 RATE_FACTORS = (0.2, 5.0)
 POSITION_RANGE = 0.05  # m either side of the baseline
 ANGLE_RANGE = math.radians(30.0)  # rad either side of the baseline
-MODAL_KINDS = ("ke", "freq", "tra_angle")
+MODAL_KINDS = ("ke", "freq", "tra_angle", "tra_force")
 _SOLVE6 = sx_solve(6)
 
 
@@ -50,9 +50,11 @@ class MountSystemSpec:
 
     ``constraints``: ``(kind, direction, sense, value)`` with kind ``ke`` (the
     dominant kinetic-energy share, a fraction, of the mode assigned to ``direction``),
-    ``freq`` (its frequency, Hz) or ``tra_angle`` (roll mode axis to torque roll axis,
-    rad; direction None). ``frequency_window`` (lo, hi) Hz for all six modes, hi None:
-    the lowest excitation order at the lowest speed / sqrt 2. ``max_deflection``:
+    ``freq`` (its frequency, Hz), ``tra_angle`` (roll mode axis to torque roll axis,
+    rad; direction None) or ``tra_force`` (the elastic decoupling of the torque roll
+    axis: the mounts' force per radian of rotation about it through the centre of mass,
+    N/rad, ``<=`` only; direction None). ``frequency_window`` (lo, hi) Hz for all six
+    modes, hi None: the lowest excitation order at the lowest speed / sqrt 2. ``max_deflection``:
     limits (m) of each mount's local (u, v, w) deflection in every load case;
     ``max_rotation`` (rad) of each block rotation component. Load cases: gravity, the
     full-torque reaction with gravity (``torque_Nm``), and ``load_cases``.
@@ -274,6 +276,13 @@ def mount_system_rows(spec: MountSystemSpec, engine: Engine, held: ca.Function,
                             f"({names[a]}) >= {sep:g} Hz",
                             (sep - (f[b] - f[a])) / max(sep, 1.0), "separation"))
     for kind, direction, sense, value in spec.constraints:
+        if kind == "tra_force":
+            T, Ti, _, _ = centre_transform(blk.M)
+            f_tra = (Ti.T @ blk.K @ Ti)[0:3, 3:6] @ q["tra"]
+            scale = max(value, 1.0) ** 2
+            rows.append(Row(f"tra_force <= {value:g} N/rad", (ca.sumsqr(f_tra) - value**2)
+                            / scale, "torque roll axis"))
+            continue
         if kind == "tra_angle":
             c = math.cos(value)
             axis, tra = q["roll_axis"], q["tra"]
@@ -573,7 +582,7 @@ def _check_labels(spec: MountSystemSpec, base: ModalBaseline) -> None:
         if d not in DIRECTIONS:
             raise MountoptInputError(f"--decouple-modes {d}: one of {', '.join(DIRECTIONS)}")
     for kind, d, _, _ in spec.constraints:
-        if kind != "tra_angle" and d not in DIRECTIONS:
+        if kind not in ("tra_angle", "tra_force") and d not in DIRECTIONS:
             raise MountoptInputError(f"--constraint {kind}:{d}: the mode label must be one "
                                      f"of {', '.join(DIRECTIONS)}")
 
@@ -611,6 +620,10 @@ def check_design(spec: MountSystemSpec, engine: Engine, base: ModalBaseline, tra
             add(f"separation mode {b + 1} - mode {a + 1} >= {spec.min_separation:g} Hz",
                 f[b] - f[a], spec.min_separation, ">=", max(spec.min_separation, 1.0))
     for kind, d, sense, value in spec.constraints:
+        if kind == "tra_force":
+            add(f"tra_force <= {value:g} N/rad", tra_force(modes), value, "<=",
+                max(value, 1.0))
+            continue
         if kind == "tra_angle":
             axis = tracking["phi"][3:, base.roll]
             tra = modes.torque_roll_axis
@@ -635,6 +648,18 @@ def check_design(spec: MountSystemSpec, engine: Engine, base: ModalBaseline, tra
                         add(f"static deflection {name} {a} <= {lim * 1e3:g} mm "
                             f"({res.case.name})", abs(d["deflection_local_m"][i]), lim, "<=")
     return out
+
+
+def tra_force(modes) -> float:
+    """Force (N/rad) of the mounts for a unit rotation about the torque roll axis through
+    the centre of mass (0: the elastic decoupling of the torque roll axis), from the
+    numeric matrices of ``mountopt modes``."""
+    from ..model.spatial.modes import _to_centre
+
+    T, _, _ = _to_centre(modes.matrices["M"], modes.coords)
+    Ti = np.linalg.inv(T)
+    KG = Ti.T @ modes.matrices["K"] @ Ti
+    return float(np.linalg.norm(KG[0:3, 3:6] @ modes.torque_roll_axis))
 
 
 def design_mount_system(engine: Engine, spec: MountSystemSpec, free: list[str] | None = None,
