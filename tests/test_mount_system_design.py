@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import json
 import math
+import re
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -97,6 +99,22 @@ def test_cli_decouple_json_and_table(tmp_path):
     assert all(6 - 1e-6 <= r["frequency_hz"] <= 16 + 1e-6 for r in d["modes_optimum"])
     assert all(c["satisfied"] for c in d["check"])
     assert len(d["static_baseline"]) == len(d["static_optimum"]) == 1  # gravity
+    # The README quotes this command's table (a selection, '...' for the rest).
+    table = CliRunner().invoke(main, args)
+    assert table.exit_code == 0, table.output
+    out = [_without_time(x) for x in table.output.rstrip("\n").splitlines()]
+    text = (ROOT / "README.md").read_text()
+    start = text.index("```\ntarget decouple") + 4
+    quoted = [_without_time(x) for x in text[start:text.index("```", start)].splitlines()
+              if x and x != "..."]
+    assert len(quoted) >= 10 and all(x in out for x in quoted)
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _without_time(line: str) -> str:
+    return re.sub(r", [0-9.]+ s$", ", T s", line)
 
 
 def test_variables_patterns_ties_and_default_bounds():

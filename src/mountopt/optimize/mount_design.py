@@ -40,6 +40,7 @@ DEFAULT_FREE = ["mount.*.k_u", "mount.*.k_v", "mount.*.k_w"]
 RATE_FACTORS = (0.2, 5.0)
 POSITION_RANGE = 0.05  # m either side of the baseline
 ANGLE_RANGE = math.radians(30.0)  # rad either side of the baseline
+#: kinds of ``MountSystemSpec.constraints``
 MODAL_KINDS = ("ke", "freq", "tra_angle", "tra_force")
 _SOLVE6 = sx_solve(6)
 
@@ -208,8 +209,9 @@ def bounds_table(variables: list[DesignVariable], follow: dict[str, str]) -> str
 # -- NLP rows -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Row:
-    """One scaled inequality ``expression <= 0`` with its label and how to recompute
-    the quantity independently (``check``: a function of the :class:`Check`)."""
+    """One scaled inequality row family ``expression <= 0`` (a column; the epigraph of
+    ``decouple`` has one row per mode) with its report label and family; the same
+    requirement is recomputed independently by :func:`check_design`."""
 
     label: str
     expression: ca.MX
@@ -529,7 +531,6 @@ class MountDesignProblem:
 
     def solve(self, x0: np.ndarray | None = None) -> MountDesignResult:
         x, st, f_opt = self._ipopt(x0)
-        sol = {"f": f_opt}
         ok = st["return_status"] == "Solve_Succeeded"
         report = self.report(x)
         message = "optimal" if ok else f"IPOPT: {st['return_status']}"
@@ -548,7 +549,7 @@ class MountDesignProblem:
             converged=ok, status=st["return_status"], message=message,
             iterations=int(st["iter_count"]), target=self.target,
             objective_baseline=self.base_objective,
-            objective_optimum=float(sol["f"]) if ok else None,
+            objective_optimum=f_opt if ok else None,
             variables=self.variables, follow=self.follow, design=design,
             engine_baseline=base_engine, engine_optimum=None, modes_baseline=modes0,
             modes_optimum=None, tracking=None, static_baseline=static0,
@@ -664,8 +665,9 @@ def tra_force(modes) -> float:
 
 def design_mount_system(engine: Engine, spec: MountSystemSpec, free: list[str] | None = None,
                         bounds: dict | None = None, ties: list | None = None,
-                        **kw) -> MountDesignResult:
-    """Build and solve a :class:`MountDesignProblem`."""
+                        **kw: float) -> MountDesignResult:
+    """Build and solve a :class:`MountDesignProblem` (``kw``: its ``tol``,
+    ``max_iter``)."""
     return MountDesignProblem(engine, spec, free, bounds, ties, **kw).solve()
 
 
