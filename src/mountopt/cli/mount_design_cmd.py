@@ -247,7 +247,8 @@ def format_mount_result(res) -> str:
 
         text = format_result(res.periodic).splitlines()
         start = next((i for i, t in enumerate(text) if t.startswith("at ")), len(text))
-        lines += ["", *text[start:]]
+        # The active constraints are listed above already.
+        lines += ["", *(t for t in text[start:] if not t.startswith("active constraints"))]
     return "\n".join(lines)
 
 
