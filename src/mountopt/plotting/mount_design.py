@@ -36,5 +36,6 @@ def plot_mount_design(result, path: str | Path) -> None:
         ax.set_yticklabels(DIRECTIONS)
         ax.set_title(f"{title}: kinetic energy (%) at the centre of mass", fontsize=10)
         ax.set_xlabel("mode (baseline label, frequency)")
+    fig.subplots_adjust(bottom=0.18, left=0.05, right=0.88, wspace=0.15)
     fig.colorbar(im, ax=fig.axes, label="kinetic energy (%)")
     fig.savefig(path, dpi=110)
