@@ -442,11 +442,14 @@ class DesignProblem:
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                 "ipopt.tol": spec.tol, "ipopt.max_iter": spec.max_iter,
                 "ipopt.acceptable_iter": 0, "ipopt.mu_strategy": "adaptive",
-                # AMD ordering for MUMPS: its automatic choice (AMF here) fills the
-                # KKT factor of the collocation NLP badly: 55 s against 2.8 s for the
+                # QAMD ordering for MUMPS: its automatic choice (AMF here) fills the
+                # KKT factor of the collocation NLP badly: 55 s against 1.1 s for the
                 # spatial four-cylinder engine (1465 unknowns, 14 iterations), 1.2 s
-                # against 0.75 s for the planar one (benchmarks/optimize.py).
-                "ipopt.mumps_pivot_order": 0}
+                # against 0.72 s for the planar one. (AMD is as fast, but its pivots
+                # lead IPOPT astray on the combined mount-system design:
+                # benchmarks/mount_system.py (b) 300 iterations unconverged, against
+                # 43 converged with QAMD.)
+                "ipopt.mumps_pivot_order": 6}
         if warm_start:  # a walk through neighbouring problems (Pareto fronts)
             opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
                          "ipopt.warm_start_bound_push": 1e-7,
