@@ -70,28 +70,30 @@ def reference(tmp_path_factory) -> pd.DataFrame:
 #: ``mountopt.periodic.newton.newton``) and sends SIGINT, as Ctrl-C
 #: would, writing the moment (time.monotonic) to ``$HOOK_STAMP``.
 HOOK = r"""
-import os, signal, sys, threading, time
+import os, signal, time
+from mountopt.periodic import collocation
 from mountopt.sweep import recorder
 
 after, kind = int(os.environ["HOOK_AFTER"]), os.environ["HOOK_SIGNAL"]
-main_thread = threading.main_thread().ident
-original, count = recorder.FileRecorder.add, [0]
+original, count, armed = recorder.FileRecorder.add, [0], [False]
+newton = collocation.newton
 
-def in_newton():
-    frame = sys._current_frames().get(main_thread)
-    while frame is not None:
-        code = frame.f_code
-        if code.co_name == "newton" and code.co_filename.endswith("newton.py"):
-            return True
-        frame = frame.f_back
-    return False
+def interrupted_newton(residual, *args, **kw):
+    # The next solve's first residual evaluation sends SIGINT to this process: the
+    # handler runs inside the Newton iteration, deterministically (a watcher thread
+    # polling for the solve missed it when the remaining solves were faster than the
+    # interpreter's thread switch interval).
+    if not armed[0]:
+        return newton(residual, *args, **kw)
+    armed[0] = False
 
-def interrupt_next_solve():
-    while not in_newton():
-        time.sleep(0.0005)
-    with open(os.environ["HOOK_STAMP"], "w") as fh:
-        fh.write(repr(time.monotonic()))
-    os.kill(os.getpid(), signal.SIGINT)
+    def residual_then_interrupt(w):
+        with open(os.environ["HOOK_STAMP"], "w") as fh:
+            fh.write(repr(time.monotonic()))
+        os.kill(os.getpid(), signal.SIGINT)
+        return residual(w)
+
+    return newton(residual_then_interrupt, *args, **kw)
 
 def add(self, rows, chunk_done=True):
     new = original(self, rows, chunk_done)
@@ -99,10 +101,11 @@ def add(self, rows, chunk_done=True):
     if before < after <= count[0]:
         if kind == "KILL":
             os.kill(os.getpid(), signal.SIGKILL)
-        threading.Thread(target=interrupt_next_solve, daemon=True).start()
+        armed[0] = True
     return new
 
 recorder.FileRecorder.add = add
+collocation.newton = interrupted_newton
 from mountopt.cli import main
 main()
 """
