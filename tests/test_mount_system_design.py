@@ -201,3 +201,16 @@ def test_bad_mount_system_requests_exit_2():
         assert text in res.output, (extra, res.output)
     planar = CliRunner().invoke(main, ["optimize", "--target", "decouple"])
     assert planar.exit_code == 2 and "spatial engine" in planar.output
+
+
+
+def test_free_key_pattern_goes_to_the_mount_system_design():
+    """`--free 'mount.*.k_w'` is a mount-system request (only that design expands key
+    patterns); a plain key list is not."""
+    from mountopt.cli import mount_design_cmd as mdc
+
+    none = {k: None for k in mdc.PARAMS}
+    assert mdc.wanted("min:transmitted_force_z_rms_N", none, [], "mount.*.k_w")
+    assert mdc.wanted(None, none, [], "mount.engine.k_?")
+    assert not mdc.wanted("min:transmitted_force_z_rms_N", none, [], "mount.engine.k_w")
+    assert not mdc.wanted(None, none, [], None)

@@ -189,10 +189,13 @@ def build_mount_spec(opts: dict[str, Any], modal: list, speeds: list[float],
                            max_rotation=rotation, speeds_rpm=speeds)
 
 
-def wanted(target: str | None, opts: dict[str, Any], modal: list) -> bool:
-    """Whether a request is a mount-system design."""
+def wanted(target: str | None, opts: dict[str, Any], modal: list,
+           free: str | None = None) -> bool:
+    """Whether a request is a mount-system design (also: ``--free`` with a key pattern
+    such as ``mount.*.k_?``, which only the mount-system design expands)."""
     given = any(opts[k] for k in PARAMS if k != "show_bounds")
-    return target == "decouple" or given or bool(modal) or opts["show_bounds"]
+    pattern = free is not None and any(ch in free for ch in "*?[")
+    return target == "decouple" or given or bool(modal) or opts["show_bounds"] or pattern
 
 
 # -- the readable table ----------------------------------------------------------------

@@ -81,7 +81,7 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, to
     ms = {k: shared.pop(k) for k in mdc.PARAMS}
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
     modal, other = mdc.split_constraints(shared["constraints"])
-    if mdc.wanted(target, ms, modal):
+    if mdc.wanted(target, ms, modal, shared.get("free")):
         shared["constraints"] = tuple(other)
         return mdc.run(engine, target, shared, ms, modal, as_json, out, plot)
     extra = {k: v for k, v in (("target", target), ("starts", starts), ("seed", seed))
