@@ -74,6 +74,9 @@ import os, signal, time
 from mountopt.periodic import collocation
 from mountopt.sweep import recorder
 
+# A terminal user's Ctrl-C: Python's own handler, even when this test runs as a
+# background job (whose children inherit SIGINT ignored, which the sweep respects).
+signal.signal(signal.SIGINT, signal.default_int_handler)
 after, kind = int(os.environ["HOOK_AFTER"]), os.environ["HOOK_SIGNAL"]
 original, count, armed = recorder.FileRecorder.add, [0], [False]
 newton = collocation.newton
