@@ -23,3 +23,15 @@ class MountoptInputError(ValueError):
 
 class NotConvergedError(RuntimeError):
     """A solve that did not converge was asked for an answer."""
+
+
+def finite_cell(cell: str, where: str) -> float:
+    """The number in a table cell, or :class:`MountoptInputError` naming ``where`` (file,
+    line and column: ``"datasheet d.csv, line 3: stiffness_N_per_m"``) and the cell."""
+    try:
+        v = float(cell)
+    except ValueError:
+        raise MountoptInputError(f"{where} = {cell!r}: not a number") from None
+    if v != v or v in (float("inf"), float("-inf")):
+        raise MountoptInputError(f"{where} = {cell}: must be a finite number")
+    return v

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MountoptInputError
+from .errors import MountoptInputError, finite_cell
 from .model.mount_models import MountModel, loss_angle_deg, parse_model
 
 REQUIRED = ("frequency_hz", "stiffness_N_per_m")
@@ -96,16 +96,8 @@ def read_datasheet(path: str | Path) -> Datasheet:
             raise MountoptInputError(f"datasheet {name}, line {r}: {len(row)} fields, the "
                                      f"header has {len(header)}")
         for c in cols:
-            cell = row[header.index(c)].strip()
-            try:
-                v = float(cell)
-            except ValueError:
-                raise MountoptInputError(f"datasheet {name}, line {r}: {c} = {cell!r}: not "
-                                         "a number") from None
-            if not math.isfinite(v):
-                raise MountoptInputError(f"datasheet {name}, line {r}: {c} = {cell}: must "
-                                         "be finite")
-            data[c].append(v)
+            data[c].append(finite_cell(row[header.index(c)].strip(),
+                                       f"datasheet {name}, line {r}: {c}"))
     f = np.array(data["frequency_hz"])
     K = np.array(data["stiffness_N_per_m"])
     if loss[0] == "loss_factor":

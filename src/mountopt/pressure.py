@@ -20,7 +20,6 @@ Several traces measured at different crank speeds and loads make a table
 from __future__ import annotations
 
 import csv
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -28,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .engine import read_text_file
-from .errors import MountoptInputError
+from .errors import MountoptInputError, finite_cell
 from .model.gas import gas_pressure
 
 #: Accepted pressure units of the ``pressure_<unit>`` column (factor to Pa).
@@ -109,15 +108,7 @@ def read_trace(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
             cell = row[i].strip() if i < len(row) else ""
             if not cell:
                 raise MountoptInputError(f"{where}: line {lineno}: empty {name}")
-            try:
-                v = float(cell)
-            except ValueError:
-                raise MountoptInputError(f"{where}: line {lineno}: {name} = {cell!r} is not a "
-                                 "number") from None
-            if not math.isfinite(v):
-                raise MountoptInputError(f"{where}: line {lineno}: {name} = {cell}: must be a "
-                                 "finite number (NaN or infinite)")
-            values.append(v)
+            values.append(finite_cell(cell, f"{where}: line {lineno}: {name}"))
         theta.append(values[0])
         p.append(values[1] * scale)
     if not theta:
