@@ -69,3 +69,17 @@ def test_orders_default_quantity_follows_the_model():
     res = cli("orders", *ENGINE, "--speed-rpm", "3000", "--intervals", "20", "--no-progress")
     assert res.exit_code == 0, res.output
     assert res.output.startswith("order map of transmitted_force_z (N)")
+
+
+def test_default_design_of_a_spatial_engine_is_every_mounts_vertical_rate_and_damper():
+    """`optimize`/`pareto` without --free on a spatial engine: k and c stand for each
+    mount's k_w and c_w (the planar default's meaning, one variable per mount)."""
+    from mountopt.engine import load_engine
+    from mountopt.optimize.design import resolve_free
+
+    engine = load_engine("inline4-transverse")
+    variables, _ = resolve_free(["k", "c", "flywheel"], engine, {})
+    names = [m.name for m in engine.mount]
+    assert [v.key for v in variables] == ([f"mount.{n}.k_w" for n in names]
+                                          + [f"mount.{n}.c_w" for n in names]
+                                          + ["masses.crank_flywheel_inertia"])

@@ -88,10 +88,18 @@ def resolve_free(names: list[str], engine: Engine, bounds: dict[str, tuple[float
     """Design variables for ``--free`` names; the engine with any pinned values set.
 
     Freeing only mount A (``k_a``/``c_a``) pins mount B at its baseline by setting
-    ``mounts.k_b``/``mounts.c_b`` explicitly; ``k``/``c`` keep both mounts equal.
+    ``mounts.k_b``/``mounts.c_b`` explicitly; ``k``/``c`` keep both mounts equal. On a
+    spatial engine ``k``/``c`` stand for every mount's ``k_w``/``c_w`` (one variable
+    each).
     """
     numeric = set(engine.numeric_keys()) | {"mounts.k_b", "mounts.c_b"}
     keys, pins = [], {}
+    if engine.model.dof == "spatial":
+        # ``k``/``c`` (the default design of the force targets): every mount's vertical
+        # rate and damper, each its own variable (the planar model's both-mounts pair).
+        names = [key for n in names for key in (
+            [f"mount.{m.name}.{n.strip()}_w" for m in engine.mount]
+            if n.strip() in ("k", "c") else [n])]
     for name in names:
         name = name.strip()
         if not name:
