@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
+from cli_checks import one_line_error
 from mountopt.cli import main
 from mountopt.engine import engine_to_toml, field_info, load_engine, parse_assignment
 from mountopt.schema import meaning_of
@@ -63,16 +64,6 @@ def run_cli(*args: str):
 def ok(result) -> str:
     assert result.exit_code == 0, (result.exit_code, result.output, result.exception)
     return result.stdout
-
-
-def one_line_error(result, *fragments: str) -> str:
-    err = result.stderr.strip()
-    assert result.exit_code == 2, (result.exit_code, result.output)
-    assert "Traceback" not in result.output
-    assert len(err.splitlines()) == 1 and err.startswith("mountopt: error: "), err
-    for fragment in fragments:
-        assert fragment in err, f"{fragment!r} not in {err!r}"
-    return err
 
 
 # -- the built-in engine is the paper's ----------------------------------------------

@@ -22,6 +22,7 @@ import pytest
 from click.testing import CliRunner
 
 import mountopt.cli.optimize_cmd as optimize_cmd
+from cli_checks import one_line_error
 from mountopt.cli import main
 from mountopt.engine import load_engine, parse_assignment
 from mountopt.model import build_model
@@ -43,14 +44,6 @@ def run(*args: str):
     except TypeError:  # click >= 8.2: stdout and stderr always kept apart
         runner = CliRunner()
     return runner.invoke(main, ["optimize", *args])
-
-
-def assert_one_line_error(result, code: int) -> str:
-    assert result.exit_code == code, (result.exit_code, result.output, result.stderr)
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mountopt: error: "), result.stderr
-    assert "Traceback" not in result.output + result.stderr
-    return lines[0]
 
 
 def run_recording(*args: str):
@@ -201,7 +194,7 @@ def test_unreachable_fluctuation_limit_is_reported_not_faked(tmp_path):
     assert compute_metrics(sol, spectra=False)["speed_fluctuation"] > 0.005
     out = tmp_path / "never.toml"
     result, recorded = run_recording(*INFEASIBLE_ARGS, "--json", "--out", str(out))
-    msg = assert_one_line_error(result, 1)
+    msg = one_line_error(result, code=1)
     assert "no optimum" in msg and "infeasible" in msg.lower()
     data = json.loads(result.stdout)
     assert data["converged"] is False and data["design"] is None
@@ -209,7 +202,7 @@ def test_unreachable_fluctuation_limit_is_reported_not_faked(tmp_path):
     assert "Infeasible" in data["status"]
     assert not out.exists()
     readable = run_replaying(recorded, *INFEASIBLE_ARGS)
-    assert_one_line_error(readable, 1)
+    one_line_error(readable, code=1)
     assert "NOT CONVERGED: no optimum is reported." in readable.stdout
     assert "design variable" not in readable.stdout
     assert "masses.crank_flywheel_inertia" not in readable.stdout  # no design row
@@ -228,7 +221,7 @@ def test_unreachable_fluctuation_limit_is_reported_not_faked(tmp_path):
      ["max/min metric", "<="]),
 ])
 def test_bad_requests_exit_2_with_one_line(args, words):
-    msg = assert_one_line_error(run(*args), 2)
+    msg = one_line_error(run(*args), code=2)
     for word in words:
         assert word in msg, msg
 

@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
+from cli_checks import one_line_error
 from mountopt.cli import main
 
 JSON_KEYS = {
@@ -41,13 +42,6 @@ def run(*args: str):
     except TypeError:  # click >= 8.2: stdout and stderr always kept apart
         runner = CliRunner()
     return runner.invoke(main, ["periodic", *args])
-
-
-def assert_one_line_error(result, code: int) -> None:
-    assert result.exit_code == code, result.output
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mountopt: error: "), result.stderr
-    assert "Traceback" not in result.output
 
 
 def numeric_values(d: dict) -> dict:
@@ -153,14 +147,14 @@ def test_shooting_method(tmp_path, at_3000):
 @pytest.mark.parametrize("value", ["-5", "abc", "5000:1000:3", "0", "nan", "1000:5000"])
 def test_bad_speed_values_exit_2_one_line(value):
     result = run(f"--speed-rpm={value}")
-    assert_one_line_error(result, 2)
+    one_line_error(result, code=2)
     assert "--speed-rpm" in result.stderr
     assert result.stdout == ""
 
 
 def test_speed_and_load_together_rejected():
     result = run("--speed-rpm", "3000", "--load-torque", "35")
-    assert_one_line_error(result, 2)
+    one_line_error(result, code=2)
 
 
 @pytest.mark.slow
@@ -172,7 +166,7 @@ def test_not_converged_exits_nonzero_without_metrics(as_json):
     """
     args = ["--load-torque", "500", "--intervals", "8"] + (["--json"] if as_json else [])
     result = run(*args)
-    assert_one_line_error(result, 1)
+    one_line_error(result, code=1)
     assert "did not converge" in result.stderr
     if as_json:
         data = json.loads(result.stdout)

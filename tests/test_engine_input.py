@@ -18,6 +18,7 @@ import pytest
 import tomli_w
 from click.testing import CliRunner
 
+from cli_checks import one_line_error
 from mountopt.cli import main
 from mountopt.engine import (
     _SECTION_CLASSES,
@@ -31,19 +32,6 @@ from mountopt.schema import range_of, unit_of
 
 def run_cli(*args: str):
     return CliRunner().invoke(main, list(args))
-
-
-def assert_one_line_error(result, *fragments: str) -> str:
-    """Exit 2, nothing on stdout, one stderr line naming every fragment; the line."""
-    err = result.stderr.strip()
-    assert result.exit_code == 2, (result.exit_code, result.output)
-    assert "Traceback" not in result.output
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("mountopt: error: "), err
-    assert result.stdout == ""
-    for fragment in fragments:
-        assert fragment in err, f"{fragment!r} not in {err!r}"
-    return err
 
 
 def builtin_data() -> dict:
@@ -100,23 +88,23 @@ BAD_SETS = {
 @pytest.mark.parametrize("assignment, fragments", list(BAD_SETS.values()),
                          ids=list(BAD_SETS))
 def test_bad_set_gives_one_line_error(assignment, fragments):
-    assert_one_line_error(run_cli("engine", "show", "--set", assignment), *fragments)
+    one_line_error(run_cli("engine", "show", "--set", assignment), *fragments, quiet_stdout=True)
 
 
 def test_boolean_for_number_is_rejected():
-    assert_one_line_error(run_cli("engine", "show", "--set", "mounts.k=true"),
-                          "mounts.k", "true", "number")
+    one_line_error(run_cli("engine", "show", "--set", "mounts.k=true"),
+                          "mounts.k", "true", "number", quiet_stdout=True)
 
 
 def test_bad_gas_unit_names_the_allowed_units_verbatim():
-    assert_one_line_error(run_cli("engine", "show", "--set", "gas.unit=psi"),
-                          "gas.unit", "psi", "'Pa', 'kPa' or 'bar'")
+    one_line_error(run_cli("engine", "show", "--set", "gas.unit=psi"),
+                          "gas.unit", "psi", "'Pa', 'kPa' or 'bar'", quiet_stdout=True)
 
 
 def test_bad_set_is_reported_by_every_engine_subcommand(tmp_path):
     for sub in (["show"], ["keys"], ["export", "--out", str(tmp_path / "x.toml")]):
         result = run_cli("engine", *sub, "--set", "mounts.k=-5")
-        assert_one_line_error(result, "mounts.k", "-5")
+        one_line_error(result, "mounts.k", "-5", quiet_stdout=True)
     assert not (tmp_path / "x.toml").exists()
 
 
@@ -169,7 +157,7 @@ BAD_FILES = {
 @pytest.mark.parametrize("spoil, fragments", list(BAD_FILES.values()), ids=list(BAD_FILES))
 def test_bad_engine_file_gives_one_line_error(tmp_path, spoil, fragments):
     path = write_engine(tmp_path, spoil(builtin_data()))
-    assert_one_line_error(run_cli("engine", "show", "--engine", path), *fragments)
+    one_line_error(run_cli("engine", "show", "--engine", path), *fragments, quiet_stdout=True)
 
 
 def _gas_engine(tmp_path: Path, csv_text: str) -> str:
@@ -181,20 +169,20 @@ def _gas_engine(tmp_path: Path, csv_text: str) -> str:
 
 def test_gas_file_with_missing_column(tmp_path):
     path = _gas_engine(tmp_path, "k,A_k\n0,1349.8\n1,1030.2\n2,801.0\n")
-    assert_one_line_error(run_cli("engine", "show", "--engine", path),
-                          "gas.file", "gas.csv", "'A_k', 'k'", "k, A_k, B_k")
+    one_line_error(run_cli("engine", "show", "--engine", path),
+                          "gas.file", "gas.csv", "'A_k', 'k'", "k, A_k, B_k", quiet_stdout=True)
 
 
 def test_gas_file_with_non_numeric_entry(tmp_path):
     path = _gas_engine(tmp_path, "k,A_k,B_k\n0,1349.8,\n1,abc,193.5\n")
-    assert_one_line_error(run_cli("engine", "show", "--engine", path),
-                          "gas.file", "gas.csv", "abc", "non-numeric")
+    one_line_error(run_cli("engine", "show", "--engine", path),
+                          "gas.file", "gas.csv", "abc", "non-numeric", quiet_stdout=True)
 
 
 def test_gas_file_with_k_out_of_order(tmp_path):
     path = _gas_engine(tmp_path, "k,A_k,B_k\n0,1349.8,\n2,1030.2,193.5\n")
-    assert_one_line_error(run_cli("engine", "show", "--engine", path),
-                          "gas.file", "gas.csv", "0, 1, 2")
+    one_line_error(run_cli("engine", "show", "--engine", path),
+                          "gas.file", "gas.csv", "0, 1, 2", quiet_stdout=True)
 
 
 def test_gas_file_resolved_beside_the_engine_file(tmp_path):
@@ -205,15 +193,15 @@ def test_gas_file_resolved_beside_the_engine_file(tmp_path):
 
 def test_nonexistent_engine_file(tmp_path):
     missing = str(tmp_path / "no_such_engine.toml")
-    assert_one_line_error(run_cli("engine", "show", "--engine", missing),
-                          "no_such_engine.toml", "no such file", "karabulut2012")
+    one_line_error(run_cli("engine", "show", "--engine", missing),
+                          "no_such_engine.toml", "no such file", "karabulut2012", quiet_stdout=True)
 
 
 def test_invalid_toml_syntax(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text("[mounts]\nk = = 250000\n")
-    err = assert_one_line_error(run_cli("engine", "show", "--engine", str(path)),
-                                "broken.toml", "not valid TOML", "line 2")
+    err = one_line_error(run_cli("engine", "show", "--engine", str(path)),
+                                "broken.toml", "not valid TOML", "line 2", quiet_stdout=True)
     assert "column" in err
 
 

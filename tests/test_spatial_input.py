@@ -6,20 +6,10 @@ from __future__ import annotations
 import pytest
 from click.testing import CliRunner
 
+from cli_checks import one_line_error as assert_one_line_error
 from mountopt.cli import main
 from mountopt.engine import load_engine
 from spatial_engines import builtin_data, write
-
-
-def assert_one_line_error(result, *fragments: str) -> str:
-    err = result.stderr.strip()
-    assert result.exit_code == 2, (result.exit_code, result.output)
-    assert "Traceback" not in result.output
-    assert len(err.splitlines()) == 1, err
-    assert err.startswith("mountopt: error: "), err
-    for fragment in fragments:
-        assert fragment in err, f"{fragment!r} not in {err!r}"
-    return err
 
 
 def show(*args: str):
