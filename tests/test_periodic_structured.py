@@ -74,18 +74,25 @@ def test_structured_jacobian_equals_generic(model, solver, mode):
             assert np.max(np.abs(a - b), initial=0.0) <= 1e-12 * scale, name
 
 
-def test_solve_equals_casadi_rootfinder(model, solver):
-    """The Newton solve and CasADi's rootfinder on the generic residual (the former
-    method) both stop at scaled residual <= 1e-10, with converging iterations: their
-    solutions agree to far better than the 1e-8 (relative to each unknown's typical
-    size) asserted."""
-    op = OperatingPoint.from_rpm(RPM)
+def _assert_same_as_rootfinder(model, solver, rpm: float):
+    """Newton's solution equals CasADi's rootfinder's (from the same guess) to 1e-8 of
+    each unknown's typical size; the Newton solution."""
+    op = OperatingPoint.from_rpm(rpm)
     sol = solver.solve(op).require_converged()
     rf = solver.mode("speed")[0]
     w0 = solver.initial_guess(op, model.p0)
     ref = np.array(rf(w0, np.concatenate([model.p0, [4 * np.pi / op.speed_rad_s]]))).ravel()
     assert rf.stats()["success"]
     assert np.max(np.abs(sol.raw - ref) / solver.variable_scale()) < 1e-8
+    return sol
+
+
+def test_solve_equals_casadi_rootfinder(model, solver):
+    """The Newton solve and CasADi's rootfinder on the generic residual (the former
+    method) both stop at scaled residual <= 1e-10, with converging iterations: their
+    solutions agree to far better than the 1e-8 (relative to each unknown's typical
+    size) asserted."""
+    sol = _assert_same_as_rootfinder(model, solver, RPM)
     assert sol.residual <= solver.tol
 
 
@@ -99,13 +106,7 @@ def test_same_answer_as_the_former_solver_on_other_meshes(n_intervals, degree, s
     converge quadratically near the end; asserted 1e-8 of each unknown's size."""
     model = build_model(load_engine())
     solver = CollocationSolver(model, n_intervals=n_intervals, degree=degree, scheme=scheme)
-    op = OperatingPoint.from_rpm(rpm)
-    sol = solver.solve(op).require_converged()
-    rf = solver.mode("speed")[0]
-    w0 = solver.initial_guess(op, model.p0)
-    ref = np.array(rf(w0, np.concatenate([model.p0, [4 * np.pi / op.speed_rad_s]]))).ravel()
-    assert rf.stats()["success"]
-    assert np.max(np.abs(sol.raw - ref) / solver.variable_scale()) < 1e-8
+    _assert_same_as_rootfinder(model, solver, rpm)
 
 
 def test_reused_factorisation_gives_the_same_answer(model, solver):
