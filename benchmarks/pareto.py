@@ -57,9 +57,9 @@ def instrumented(events: list[dict], expand: bool):
     t0 = time.perf_counter()
 
     class Timed(base):
-        def __init__(self, engine, spec, n_intervals=None, warm_start=False):
+        def __init__(self, engine, spec, n_intervals=None, warm_start=False, solver=None):
             start = time.perf_counter()
-            super().__init__(engine, spec, n_intervals, warm_start)
+            super().__init__(engine, spec, n_intervals, warm_start, solver=solver)
             self.role = ("front, warm-start options" if warm_start else
                          "front, cold-start options" if len(spec.constraints) else
                          f"anchor {spec.target}")
@@ -67,6 +67,12 @@ def instrumented(events: list[dict], expand: bool):
                            "load_avg_1min": os.getloadavg()[0],
                            "wall_s": time.perf_counter() - start, "nx": len(self.x0),
                            "ng": len(self.lbg)})
+
+        def with_warm_start(self, warm_start=True):
+            other = super().with_warm_start(warm_start)
+            other.role = ("front, warm-start options" if warm_start else
+                          "front, cold-start options")
+            return other
 
         def run(self, x0=None, constraint_values=None, warm=None):
             start = time.perf_counter()

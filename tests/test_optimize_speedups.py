@@ -69,3 +69,31 @@ def test_compiled_equals_interpreted(tmp_path, monkeypatch):
     # A second build loads the cached library instead of compiling.
     again = DesignProblem(engine, spec, n_intervals=8, jit=True)
     assert again.jit_notice is None and again.jit_compiled == 0
+
+
+def test_shared_solver_and_warm_start_copy_reuse_one_build():
+    """A Pareto walk's NLPs share one collocation solver, and its warm- and cold-start
+    IPOPT instances one NLP build: the same optimum as separately built problems; a
+    solver of another engine is refused."""
+    engine = load_engine()
+    spec = OptimizationSpec(free=["k", "c"], max_iter=100)
+    alone = DesignProblem(engine, spec, n_intervals=12)
+    other = DesignProblem(engine, OptimizationSpec(free=["k", "c"], max_iter=100,
+                                                   target="min-block-amplitude"),
+                          n_intervals=12)
+    shared = DesignProblem(engine, spec, n_intervals=12, solver=other.solver)
+    assert shared.solver is other.solver and shared.model is other.model
+    r_alone, r_shared = alone.run(), shared.run()
+    assert r_alone.success and r_shared.success
+    # Same NLP: the periodic baselines agree to the Newton tolerance (1e-10), so the
+    # optimum to IPOPT's (1e-8).
+    np.testing.assert_allclose(r_shared.x[:2], r_alone.x[:2], rtol=1e-7, atol=1e-9)
+    warm = shared.with_warm_start()
+    assert warm.nlpsol is not shared.nlpsol and warm.x0 is shared.x0
+    assert warm.warm_start and not shared.warm_start
+    again = warm.run(warm=r_shared)
+    assert again.success and again.iterations < r_shared.iterations
+    np.testing.assert_allclose(again.x[:2], r_shared.x[:2], rtol=1e-7, atol=1e-9)
+    with pytest.raises(ValueError, match="another engine"):
+        DesignProblem(engine.with_values({"mounts.k": 3.0e5}), spec, n_intervals=12,
+                      solver=other.solver)

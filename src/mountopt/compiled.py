@@ -1,14 +1,15 @@
 """CasADi Functions compiled to C, with a persistent on-disk cache of the libraries.
 
-:func:`compile_functions` generates the C code of each Function, hashes it (with the
-compiler, its flags and the CasADi version) and loads ``<name>_<hash>.so`` from the
+:func:`compile_functions` hashes each Function's CasADi serialisation (its whole
+expression graph, which determines the generated C) with the compiler, its flags and
+the CasADi version, and loads ``<name>_<hash>.so`` from the
 cache folder (``$MOUNTOPT_CACHE``, else ``~/.cache/mountopt``) with ``ca.external``,
 compiling it first if it is not there (``$CC``, else gcc, cc or clang; ``-O1``; the
 misses are compiled in parallel; a library another process is compiling is waited for,
 not compiled twice). The same code always maps to the same library, so a cached
-library is never stale; a cold first run pays the compiler (0.2-1 s per Function of
-the collocation solver), later runs only the code generation and the load
-(milliseconds).
+library is never stale; a cold first run pays the code generation and the compiler
+(0.2-1 s per Function of the collocation solver), later runs only the serialisation
+and the load (milliseconds).
 
 Compiled code evaluates the same operations as CasADi's virtual machine; results agree
 to rounding (the C compiler may contract or reorder floating-point operations at -O1
@@ -54,13 +55,19 @@ def find_compiler() -> str | None:
     return None
 
 
-def _library(fn: ca.Function, cc: str, folder: Path) -> tuple[str, Path, str]:
+def _library(fn: ca.Function, cc: str, folder: Path) -> tuple[ca.Function, Path, str]:
+    # Keyed by the Function's serialisation (its whole expression graph), which
+    # determines the generated C: a few ms, where generating the C to hash it took
+    # 15-20 ms per Function. The C is generated only to compile a miss.
+    key = hashlib.sha256("\0".join([fn.serialize(), os.path.basename(cc), *FLAGS,
+                                    ca.__version__]).encode()).hexdigest()[:20]
+    return fn, folder / f"{fn.name()}_{key}.so", key
+
+
+def _code(fn: ca.Function) -> str:
     cg = ca.CodeGenerator(f"{fn.name()}.c", {"with_header": False})
     cg.add(fn)
-    code = cg.dump()
-    key = hashlib.sha256("\0".join([code, os.path.basename(cc), *FLAGS,
-                                    ca.__version__]).encode()).hexdigest()[:20]
-    return code, folder / f"{fn.name()}_{key}.so", key
+    return cg.dump()
 
 
 def _compile(code: str, lib: Path, cc: str) -> None:
@@ -108,12 +115,12 @@ def compile_functions(functions: list[ca.Function]) -> tuple[list[ca.Function], 
         raise CompileError("no C compiler (gcc, cc or clang) on PATH")
     folder = cache_dir()
     libs = [_library(f, cc, folder) for f in functions]
-    todo = [(code, lib) for code, lib, _ in libs if not lib.exists()]
+    todo = [(fn, lib) for fn, lib, _ in libs if not lib.exists()]
     if todo:
         try:
             with ThreadPoolExecutor(max_workers=max(1, min(len(todo), os.cpu_count() or 1))
                                     ) as pool:
-                list(pool.map(lambda t: _compile(t[0], t[1], cc), todo))
+                list(pool.map(lambda t: _compile(_code(t[0]), t[1], cc), todo))
         except OSError as err:
             raise CompileError(f"cannot compile into {folder}: {err}") from None
     out = []

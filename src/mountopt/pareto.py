@@ -7,7 +7,7 @@ between them, ``min f1 subject to f2 <= eps`` for eps between f2 at the f1 optim
 step by step, so that every solution is feasible for the next eps; each solve is
 warm-started (primal and dual) from its neighbour. A point without a converged
 neighbour (the first, one after a failure, the first one left on a resume) starts
-from the f2 optimum in a second copy of the NLP with IPOPT's cold-start options
+from the f2 optimum with IPOPT's cold-start options (the same NLP)
 (the warm-start options -- small barrier parameter, tiny bound push -- make IPOPT
 declare a problem infeasible from a primal-only start), then from the baseline.
 Three objectives: a grid of (eps2, eps3) walked in snake order from the f1 optimum's
@@ -89,6 +89,7 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
     user = list(spec.constraints)  # the user's constraints hold everywhere
     user_values = np.array([v for _, _, v in user], float)
     n_end = len(names)
+    shared = None
     ends = [recorder.rows.get(i) for i in range(n_end)]
     resumed = all(r is not None and parse_bool(r["converged"]) for r in ends)
     anchors = {}
@@ -97,7 +98,9 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
                   for j, n in enumerate(rest)]
     else:  # one NLP per objective for the ends
         for name in names:
-            problem = DesignProblem(engine, _spec(spec, target=f"min:{name}"), n_intervals)
+            problem = DesignProblem(engine, _spec(spec, target=f"min:{name}"), n_intervals,
+                                    solver=shared)
+            shared = problem.solver  # one model and collocation solver for every NLP
             anchors[name] = (problem, problem.run())
         # An end that IPOPT did not solve from the baseline is tried again from each
         # other end's optimum (a flat objective, such as a block amplitude far above
@@ -129,11 +132,12 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
         df.attrs["collapsed"] = collapsed
         return df
     # The front's NLP carries the eps parameters (after the user's constraint values);
-    # a second copy with IPOPT's cold-start options for points without a neighbour.
+    # it is solved with IPOPT's warm-start options from a neighbour, with the cold-start
+    # ones for points without a neighbour.
     front_spec = _spec(spec, target=f"min:{first}",
                        constraints=user + [(n, "<=", 0.0) for n in rest])
-    front = DesignProblem(engine, front_spec, n_intervals, warm_start=True)
-    cold = DesignProblem(engine, front_spec, n_intervals)
+    cold = DesignProblem(engine, front_spec, n_intervals, solver=shared)
+    front = cold.with_warm_start()  # the same NLP, built once
     # Walk order: from the end whose optimum is feasible for every eps (two objectives:
     # the f2 optimum, eps loosening); three objectives: from the f1 optimum's corner.
     order = list(range(len(eps_grid)))

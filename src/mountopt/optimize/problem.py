@@ -15,6 +15,7 @@ vector's layout is :class:`DecisionLayout`, used by multi-start and Pareto alike
 
 from __future__ import annotations
 
+import copy
 import math
 import sys
 import time as _time
@@ -26,6 +27,7 @@ import numpy as np
 
 from ..engine import Engine
 from ..errors import MountoptInputError
+from ..heap import keep_freed_memory
 from ..metrics import (
     Metric,
     compute_metrics,
@@ -313,6 +315,13 @@ def robust_k(measure: str) -> float:
     return float(m.group(1))
 
 
+#: IPOPT options of a walk through neighbouring problems (Pareto fronts): the start's
+#: multipliers used, a small initial barrier parameter, the start kept off its bounds.
+WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
+                      "ipopt.warm_start_bound_push": 1e-7,
+                      "ipopt.warm_start_mult_bound_push": 1e-7}
+
+
 class DesignProblem:
     """The design NLP, built once; solved for one or many constraint values.
 
@@ -325,12 +334,14 @@ class DesignProblem:
     of the whole NLP). ``jit`` (default ``spec.jit``): evaluate the per-point
     derivative blocks by compiled C code cached on disk (:mod:`mountopt.compiled`);
     without a working C compiler a one-line notice is printed and the interpreted code
-    used (same results to rounding).
+    used (same results to rounding). ``solver``: a collocation solver to reuse (that of
+    another problem on the same engine and free variables, e.g. the ends and the front
+    of a Pareto walk), instead of building the model and solver again.
     """
 
     def __init__(self, engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
                  warm_start: bool = False, derivatives: str = "structured",
-                 jit: bool | None = None):
+                 jit: bool | None = None, solver: CollocationSolver | None = None):
         if derivatives not in ("structured", "generic"):
             raise ValueError(f"derivatives={derivatives!r}: must be structured or generic")
         check_spec(spec)
@@ -338,9 +349,14 @@ class DesignProblem:
         self.spec = spec
         self.variables, engine = resolve_free(spec.free_names, engine, spec.bounds)
         self.engine = engine
-        self.model = model = build_model(engine)
-        self.solver = solver = CollocationSolver(
-            model, **({"n_intervals": n_intervals} if n_intervals else {}))
+        if solver is None:
+            model = build_model(engine)
+            solver = CollocationSolver(
+                model, **({"n_intervals": n_intervals} if n_intervals else {}))
+        elif solver.model.engine != engine or (n_intervals and solver.N != n_intervals):
+            raise ValueError("bug: DesignProblem(solver=...) built on another engine, free "
+                             "variables or mesh")
+        self.model, self.solver = model, solver = solver.model, solver
         self.ops = [OperatingPoint.from_rpm(v) for v in spec.speeds_rpm]
         self.baseline = list(continuation(solver, self.ops))
         bad = [s for s in self.baseline if not s.converged]
@@ -450,10 +466,6 @@ class DesignProblem:
                 # benchmarks/mount_system.py (b) 300 iterations unconverged, against
                 # 43 converged with QAMD.)
                 "ipopt.mumps_pivot_order": 6}
-        if warm_start:  # a walk through neighbouring problems (Pareto fronts)
-            opts.update({"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-5,
-                         "ipopt.warm_start_bound_push": 1e-7,
-                         "ipopt.warm_start_mult_bound_push": 1e-7})
         self.derivatives = derivatives
         self.jit = bool(spec.jit if jit is None else jit)
         self.jit_notice, self.jit_compiled = None, 0
@@ -462,7 +474,9 @@ class DesignProblem:
             blocks = [(self.layout.offset(c), b, *self.shifts[si])
                       for c, (b, (si, _)) in enumerate(zip(residuals, self.cases, strict=True))]
             opts.update(self._structured(x, nlp, blocks, n_res))
-        self.nlpsol = ca.nlpsol("design", "ipopt", nlp, opts)
+        self._nlp, self._opts = nlp, opts
+        self.warm_start = warm_start
+        self.nlpsol = ca.nlpsol("design", "ipopt", nlp, self._ipopt_options(warm_start))
         self.objective_fn = ca.Function("objective", [x, self.eps], [objective])
         self.constraint_fn = ca.Function("constraints", [x, self.eps], [nlp["g"]])
         self.base_objective = float(self.objective_fn(self.x0, self.constraint_values))
@@ -643,19 +657,38 @@ class DesignProblem:
         return {"jac_g": jac_g, "hess_lag": hess}
 
     # -- solving -------------------------------------------------------------------------
+    def _ipopt_options(self, warm_start: bool) -> dict:
+        if not warm_start:
+            return dict(self._opts)
+        return {**self._opts, **WARM_START_OPTIONS}
+
+    def with_warm_start(self, warm_start: bool = True) -> DesignProblem:
+        """The same NLP with IPOPT's warm-start options on (or off): a copy that shares
+        this one's build (model, solver, baseline, derivative Functions) and has its own
+        IPOPT instance. A Pareto walk uses both, and builds the NLP once."""
+        other = copy.copy(self)
+        other.warm_start = warm_start
+        other.nlpsol = ca.nlpsol("design", "ipopt", self._nlp,
+                                 self._ipopt_options(warm_start))
+        return other
+
     @property
     def nv(self) -> int:
         return self.layout.nv
 
     def run(self, x0: np.ndarray | None = None, constraint_values=None,
             warm: RunResult | None = None) -> RunResult:
-        """One IPOPT solve; ``warm`` (a previous run) also seeds the multipliers."""
+        """One IPOPT solve; ``warm`` (a previous run) seeds the multipliers and, unless
+        ``x0`` is given, the primal point."""
         vals = self.constraint_values if constraint_values is None else np.asarray(
             constraint_values, float)
+        keep_freed_memory()  # MUMPS's work arrays reused, not re-mapped (mountopt.heap)
         args = dict(x0=self.x0 if x0 is None else x0, lbx=self.lbx, ubx=self.ubx,
                     lbg=self.lbg, ubg=self.ubg, p=vals)
-        if warm is not None:
-            args.update(x0=warm.x, lam_x0=warm.lam_x, lam_g0=warm.lam_g)
+        if warm is not None:  # x0, if given, replaces the warm start's primal point
+            args.update(lam_x0=warm.lam_x, lam_g0=warm.lam_g)
+            if x0 is None:
+                args["x0"] = warm.x
         sol = self.nlpsol(**args)
         st = self.nlpsol.stats()
         return RunResult(

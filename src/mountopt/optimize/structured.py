@@ -28,6 +28,7 @@ import casadi as ca
 import numpy as np
 
 from ..compiled import CompileError, compile_functions
+from ..fncache import cached
 from ..periodic import CollocationSolver
 from ..periodic.pointwise import point_derivatives, scatter
 from .design import DesignVariable, design_parameters
@@ -61,10 +62,16 @@ def point_functions(solver: CollocationSolver, variables: list[DesignVariable],
     mult, add = ca.SX.sym("mult", n_p), ca.SX.sym("add", n_p)
     p = design_parameters(model, variables, s, follow, base=p0) * mult + add
     phi = solver.point_residual()(zt * ca.DM(zscale), theta, lt * lscale, p)
-    pd = point_derivatives(phi, ca.vertcat(zt, lt, s), [zt, theta, lt, s, mult, add],
-                           ["zt", "theta", "lt", "s", "mult", "add"], "colloc",
-                           hessian=True)
-    return pd.phi, pd.jac, pd.hess, pd.jac_sparsity, pd.hess_sparsity
+    args, names = [zt, theta, lt, s, mult, add], ["zt", "theta", "lt", "s", "mult", "add"]
+
+    def derive() -> list:
+        pd = point_derivatives(phi, ca.vertcat(zt, lt, s), args, names, "colloc",
+                               hessian=True)
+        return [pd.phi, pd.jac, pd.hess, pd.jac_sparsity, pd.hess_sparsity]
+
+    # Keyed by phi as a function of the point's inputs: the model, the design
+    # variables and their bounds, the scaling (fncache).
+    return tuple(cached("colloc_point", [ca.Function("colloc_key", args, [phi])], derive))
 
 
 class CollocationDerivatives:
@@ -161,20 +168,32 @@ def rest_derivatives(x: ca.MX, p: ca.MX, f: ca.MX, g_rest: ca.MX, lam_f: ca.MX,
     output at a sample is nearly linear in the interpolated states), so it took
     ~120 ms per Hessian and ~90 ms per Jacobian (one speed, k and c free). Expanded
     to SX and differentiated symbolically they cost ~1-2 ms each, same values to
-    rounding; the expansion and differentiation cost ~0.7 s once per NLP build. If the
+    rounding; the expansion and differentiation cost ~0.4 s once per NLP build, kept in
+    the disk cache of :mod:`mountopt.fncache` (a rebuild of the same NLP loads them in
+    ~0.14 s). If the
     graph cannot be expanded (a node without an SX form), CasADi's MX derivatives are
     used.
     """
+    rest = ca.Function("nlp_rest", [x, p], [f, g_rest])
+
+    def derive() -> list:
+        sx = rest.expand()
+        xs, ps = ca.SX.sym("x", x.shape[0]), ca.SX.sym("p", p.shape[0])
+        fs, gs = sx(xs, ps)
+        lf, lg = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", gs.shape[0])
+        # No CSE here: it would cost ~0.9 s per build to save ~1 ms per IPOPT iteration.
+        jac = ca.Function("nlp_rest_jac", [xs, ps], [ca.jacobian(gs, xs)])
+        hess = ca.Function("nlp_rest_hess", [xs, ps, lf, lg],
+                           [ca.triu(ca.hessian(lf * fs + ca.dot(lg, gs), xs)[0])])
+        return [jac, hess]
+
     try:
-        rest = ca.Function("nlp_rest", [x, p], [f, g_rest]).expand()
+        source = rest.serialize()
+    except RuntimeError:  # a node CasADi cannot serialise: derived afresh, not cached
+        source = None
+    try:
+        jac, hess = derive() if source is None else cached("nlp_rest", [source], derive)
     except RuntimeError:
         L = lam_f * f + ca.dot(lam_g, g_rest)
         return ca.jacobian(g_rest, x), ca.triu(ca.hessian(L, x)[0])
-    xs, ps = ca.SX.sym("x", x.shape[0]), ca.SX.sym("p", p.shape[0])
-    fs, gs = rest(xs, ps)
-    lf, lg = ca.SX.sym("lam_f"), ca.SX.sym("lam_g", gs.shape[0])
-    # No CSE here: it would cost ~0.9 s per build to save ~1 ms per IPOPT iteration.
-    jac = ca.Function("nlp_rest_jac", [xs, ps], [ca.jacobian(gs, xs)])
-    hess = ca.Function("nlp_rest_hess", [xs, ps, lf, lg],
-                       [ca.triu(ca.hessian(lf * fs + ca.dot(lg, gs), xs)[0])])
     return jac(x, p), hess(x, p, lam_f, lam_g)

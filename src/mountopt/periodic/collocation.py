@@ -41,11 +41,12 @@ import scipy.sparse as sps
 
 from ..compiled import Bound, maybe_compiled
 from ..errors import MountoptInputError
+from ..fncache import cached
 from ..model import EngineModel
 from .base import GUESS_OUTPUTS, GUESS_SAMPLES, PeriodicSolver
 from .linalg import Blocks, Factorisation, StructuredSolver
 from .newton import newton
-from .pointwise import point_derivatives, scatter, split_fixed
+from .pointwise import PointDerivatives, point_derivatives, scatter, split_fixed
 from .solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_INTERVALS = 60
@@ -227,20 +228,30 @@ class CollocationSolver(PeriodicSolver):
         coef = ca.DM(self.h / self.residual_scale)
         phi = -coef * ca.vertcat(xdot[1:], 1) / z[self.speed_row]
         args, names = [z, theta, load, p], ["z", "theta", "load", "p"]
-        f = ca.Function("point_residual", args, [phi], names, ["phi"], {"cse": True})
-        # The per-point blocks d phi / d (z, load) (jacobian_matrix).
-        plain = point_derivatives(phi, ca.vertcat(z, load), args, names, "colloc_point")
-        # Newton's: what depends only on the point's crank angle and the parameters
-        # (the kinematics and gas forces, ~90 % of the transcendental operations) once
-        # per solve, the rest per residual and Jacobian (pointwise.split_fixed).
-        fixed = split_fixed(phi, [z, load], [theta, p])
-        pre = ca.Function("newton_fixed", [theta, p], [fixed.pre], ["theta", "p"],
-                          ["fixed"], {"cse": True})
-        post = point_derivatives(fixed.post, ca.vertcat(z, load), [z, load, fixed.symbols],
-                                 ["z", "load", "fixed"], "newton_point")
-        if post.jac_sparsity != plain.jac_sparsity:
-            raise RuntimeError("bug: hoisting changed the point Jacobian's sparsity")
-        return f, plain, (pre, post)
+
+        def derive() -> list:
+            f = ca.Function("point_residual", args, [phi], names, ["phi"], {"cse": True})
+            # The per-point blocks d phi / d (z, load) (jacobian_matrix).
+            plain = point_derivatives(phi, ca.vertcat(z, load), args, names, "colloc_point")
+            # Newton's: what depends only on the point's crank angle and the parameters
+            # (the kinematics and gas forces, ~90 % of the transcendental operations)
+            # once per solve, the rest per residual and Jacobian (pointwise.split_fixed).
+            fixed = split_fixed(phi, [z, load], [theta, p])
+            pre = ca.Function("newton_fixed", [theta, p], [fixed.pre], ["theta", "p"],
+                              ["fixed"], {"cse": True})
+            post = point_derivatives(fixed.post, ca.vertcat(z, load),
+                                     [z, load, fixed.symbols], ["z", "load", "fixed"],
+                                     "newton_point")
+            if post.jac_sparsity != plain.jac_sparsity:
+                raise RuntimeError("bug: hoisting changed the point Jacobian's sparsity")
+            return [f, plain.phi, plain.jac, plain.jac_sparsity, pre, post.phi, post.jac,
+                    post.jac_sparsity]
+
+        # Derived once per model and mesh, then loaded (mountopt.fncache).
+        f, phi_f, jac_f, sp, pre, post_phi, post_jac, post_sp = cached(
+            "newton_point", [ca.Function("newton_key", args, [phi])], derive)
+        return (f, PointDerivatives(phi_f, jac_f, sp),
+                (pre, PointDerivatives(post_phi, post_jac, post_sp)))
 
     def point_residual(self) -> ca.Function:
         """``phi(z, theta, load, p)``: the nonlinear rows of one collocation point.
