@@ -6,11 +6,15 @@ default constraints but the speed-fluctuation bound, the default 60-interval mes
 Run as ``python benchmarks/pareto.py`` (a few minutes; ``--points N`` and
 ``--intervals N`` for a smaller run, ``--expand`` to also time the same front with
 CasADi's ``expand`` option, i.e. the NLP's functions rewritten as SX expressions,
-``--jit`` with the compiled per-point derivative code).
+``--jit`` with the compiled per-point derivative code, ``--jobs N`` also the front cut
+into N chains on N processes, ``mountopt pareto --jobs N``). NLP builds load their
+derived Functions from ``mountopt.fncache`` when the same problem was built before (the
+first run after a code change derives them: about 0.3 s more per build).
 
 Every NLP build, IPOPT solve (with CasADi's per-function timings) and recorded row is
 timed by wrapping ``DesignProblem`` and the front's recorder; nothing in the library
-is changed. Writes ``results/benchmarks/pareto.csv``: one row per NLP build
+is changed. With several chains only this process's builds and solves are timed (the
+workers' are not seen), and the front's time is the wall time after the ends. Writes ``results/benchmarks/pareto.csv``: one row per NLP build
 (``kind = build``), per IPOPT solve (``solve``), per front point (``point``: the wall
 time from the previous row to this one -- every attempt, the periodic re-solve and
 the CSV write, less any NLP build in between) and one ``total`` row per run, with the
@@ -114,8 +118,8 @@ def instrumented(events: list[dict], expand: bool):
         problem_mod.ca.nlpsol = nlpsol
 
 
-def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False
-        ) -> list[dict]:
+def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False,
+        jobs: int = 1) -> list[dict]:
     events: list[dict] = []
     engine = load_engine()
     load = os.getloadavg()[0]
@@ -123,10 +127,11 @@ def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False
         t0 = time.perf_counter()
         df = pareto.pareto_front(engine, ["mount-force", "block-amplitude"], spec(jit),
                                  points=points, out=Path(tmp) / "front.csv",
-                                 n_intervals=n_intervals)
+                                 n_intervals=n_intervals, jobs=jobs)
         total = time.perf_counter() - t0
+    chains = int(df.attrs.get("chains", 1))  # the chains the walk was cut into
     case = (f"{points} points, {n_intervals or 60} intervals" + (", expand" if expand else "")
-            + (", jit" if jit else ""))
+            + (", jit" if jit else "") + (f", jobs {jobs}" if jobs > 1 else ""))
     rows = []
     for e in events:
         rows.append({"case": case, **e})
@@ -134,7 +139,7 @@ def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False
     builds = [e for e in events if e["kind"] == "build"]
     last_t = None
     for e in events:
-        if e["kind"] != "row":
+        if e["kind"] != "row" or chains > 1:  # other chains' rows arrive in batches
             continue
         if e["role"] != "front":
             last_t = e["t"]
@@ -161,7 +166,11 @@ def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False
         "builds": len(builds), "build_s": sum(e["wall_s"] for e in builds),
         "anchor_solve_s": sum(e["wall_s"] for e in anchors),
         "anchor_iterations": sum(e["iterations"] for e in anchors),
-        "front_s": sum(r["wall_s"] for r in front_pts),
+        "jobs": jobs, "chains": chains,
+        # the front: everything after the ends (all chains, the NLP build included)
+        "front_s": (sum(r["wall_s"] for r in front_pts) if chains == 1 else
+                    total - max(e["t"] for e in events if e["kind"] == "row"
+                                and e["role"] != "front") if front_solves else None),
         "per_point_s": float(np.mean([r["wall_s"] for r in front_pts])) if front_pts else None,
         "per_point_s_median": (float(np.median([r["wall_s"] for r in front_pts]))
                                if front_pts else None),
@@ -191,32 +200,42 @@ def main() -> None:
     parser.add_argument("--jit", action="store_true",
                         help="also time the front with compiled per-point derivatives "
                              "(OptimizationSpec.jit; the compiled code is cached on disk)")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="also time the front (with --jit: the jit front) cut into this "
+                             "many chains on as many processes (mountopt.pareto_chains)")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     common = {"date": str(date.today()), "machine": platform.machine(),
               "cpus": os.cpu_count(), "casadi": ca.__version__}
     rows: list[dict] = []
-    variants = [(False, False)] + ([(True, False)] if args.expand else []) + (
-        [(False, True)] if args.jit else [])
-    for expand, jit in variants:
-        rows += run(args.points, args.intervals, expand, jit)
+    variants = [(False, False, 1)] + ([(True, False, 1)] if args.expand else []) + (
+        [(False, True, 1)] if args.jit else [])
+    if args.jobs > 1:
+        variants.append((False, args.jit, args.jobs))
+    for expand, jit, jobs in variants:
+        rows += run(args.points, args.intervals, expand, jit, jobs)
         pd.DataFrame([{**common, **r} for r in rows]).to_csv(args.out, index=False)
         s = rows[-1]
         print(f"{s['case']}: {s['wall_s']:.1f} s total ({s['verdict']} the {TARGET_S:.0f} s "
               f"target; load {s['load_avg_1min']:.1f})\n"
-              f"  NLP builds {s['build_s']:.1f} s ({s['builds']} NLPs); anchors "
-              f"{s['anchor_solve_s']:.1f} s "
+              f"  NLP builds {s['build_s']:.1f} s ({s['builds']} NLPs in this process); "
+              f"anchors {s['anchor_solve_s']:.1f} s "
               f"({s['anchor_iterations']} IPOPT iterations); front {s['front_s']:.1f} s for "
-              f"{s['points'] - 2} points = {s['per_point_s']:.2f} s per point (median "
-              f"{s['per_point_s_median']:.2f} s), {s['iterations_per_point']:.1f} IPOPT "
-              f"iterations per point (median {s['iterations_per_point_median']:.0f}), "
-              f"{s['front_retries']} retries\n"
-              f"  IPOPT {s['ipopt_s']:.1f} s, of which Hessian {s['hess_s']:.1f} s "
-              f"({s['hess_ms_per_call']:.0f} ms/call) and Jacobian {s['jac_s']:.1f} s "
-              f"({s['jac_ms_per_call']:.0f} ms/call): {100 * s['hess_jac_share_of_ipopt']:.0f} %;"
-              f" {s['converged_points']}/{s['points']} converged, {s['on_front']} on the front",
-              flush=True)
+              f"{s['points'] - 2} points", end="", flush=True)
+        if s["chains"] == 1:
+            print(f" = {s['per_point_s']:.2f} s per point (median "
+                  f"{s['per_point_s_median']:.2f} s), {s['iterations_per_point']:.1f} IPOPT "
+                  f"iterations per point (median {s['iterations_per_point_median']:.0f}), "
+                  f"{s['front_retries']} retries")
+        else:
+            print(f" in {s['chains']} chains ({s['front_solves']} IPOPT solves in this "
+                  "process's chain)")
+        print(f"  IPOPT in this process {s['ipopt_s']:.1f} s, of which Hessian "
+              f"{s['hess_s']:.1f} s ({s['hess_ms_per_call']:.0f} ms/call) and Jacobian "
+              f"{s['jac_s']:.1f} s ({s['jac_ms_per_call']:.0f} ms/call): "
+              f"{100 * s['hess_jac_share_of_ipopt']:.0f} %; {s['converged_points']}/"
+              f"{s['points']} converged, {s['on_front']} on the front", flush=True)
     print(f"wrote {args.out}")
 
 

@@ -21,6 +21,7 @@ the failed ones).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -35,18 +36,23 @@ from .errors import MountoptInputError, NotConvergedError
 from .metrics import objective_metric
 from .optimize.design import resolve_free
 from .optimize.problem import DesignProblem, OptimizationSpec
+from .pareto_chains import ChainWorkers, solve_chain, split
 from .periodic.collocation import DEFAULT_INTERVALS
 from .progress import Progress, progress_bar
 from .sweep.plan import metric_columns, model_code_hash
 from .sweep.recorder import MemoryRecorder, TableSpec, open_recorder, parse_bool
 
+#: Fewest front points still to solve per chain when the walk is cut (``jobs``): below
+#: it the cold start of a chain costs more than its share of the walk saves.
+MIN_CHAIN = 4
 #: Plan format version, stored in the sidecar ``<out>.plan.json``.
 PLAN_FORMAT = "mountopt-pareto/1"
+
 
 def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
                  points: int = 25, out: str | Path | None = None,
                  n_intervals: int | None = None, progress: bool = False, *,
-                 retry_failed: bool = False) -> pd.DataFrame:
+                 retry_failed: bool = False, jobs: int = 1) -> pd.DataFrame:
     """The Pareto front of two or three metrics; one row per point.
 
     ``spec`` supplies the free variables, bounds, speeds and the practitioner
@@ -56,8 +62,13 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     objectives, every metric, ``dominated``, ``pareto_rank`` (0 on the front, 1
     dominated, -1 failed). ``out`` (``.csv`` or ``.parquet``) is written row by row
     and resumed by the same call; ``retry_failed`` solves its failed rows again;
-    ``progress`` shows a bar on stderr.
+    ``progress`` shows a bar on stderr. ``jobs``: processes for the front (its walk cut
+    into that many warm-started chains, :mod:`mountopt.pareto_chains`; at least
+    :data:`MIN_CHAIN` points each, else fewer chains); the rows agree with one
+    process's to IPOPT's tolerance.
     """
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or jobs < 1:
+        raise MountoptInputError(f"--jobs {jobs}: must be an integer >= 1")
     if len(objectives) not in (2, 3) or len(set(objectives)) != len(objectives):
         raise MountoptInputError(f"--objectives {','.join(objectives)}: give two or three "
                          "different metrics, e.g. mount-force,block-amplitude")
@@ -75,19 +86,46 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     try:
         with progress_bar(points, "pareto", enabled=progress, initial=len(recorder.rows),
                           compiling=spec.jit and len(recorder.rows) < points) as bar:
-            return _walk(engine, names, spec, points, n_intervals, recorder, bar)
+            return _walk(engine, names, spec, points, n_intervals, recorder, bar, int(jobs))
     finally:
         recorder.close()  # the lock, also on an error
 
 
 def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
-          n_intervals: int | None, recorder: MemoryRecorder, bar: Progress
+          n_intervals: int | None, recorder: MemoryRecorder, bar: Progress, jobs: int = 1
           ) -> pd.DataFrame:
-    """The ends, then the front's walk (see the module docstring), recorded row by row."""
+    """The ends, then the front's walk (see the module docstring), recorded row by row;
+    with ``jobs > 1`` the front in that many chains (:mod:`mountopt.pareto_chains`),
+    whose worker processes build the front NLP while the ends are solved."""
+    first, *rest = names
+    n_end = len(names)
+    # The front's NLP carries the eps parameters (after the user's constraint values).
+    front_spec = _spec(spec, target=f"min:{first}",
+                       constraints=list(spec.constraints) + [(n, "<=", 0.0) for n in rest])
+    n_todo = sum(not recorder.done(n_end + i) for i in range(points - n_end))
+    workers = None
+    if jobs > 1 and n_todo >= 2 * MIN_CHAIN:
+        n_chains = min(jobs, n_todo // MIN_CHAIN)
+        workers = ChainWorkers(n_chains - 1, engine, front_spec, n_intervals,
+                               functools.partial(_front_row, names=names))
+    try:
+        return _walk_front(engine, names, spec, points, n_intervals, recorder, bar,
+                           front_spec, workers)
+    finally:
+        if workers is not None:
+            workers.close()
+
+
+def _front_row(point: int, eps: dict, res, names: list[str]) -> dict:
+    return _row(point, "front", eps, res, names)
+
+
+def _walk_front(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
+                n_intervals: int | None, recorder: MemoryRecorder, bar: Progress,
+                front_spec: OptimizationSpec, workers: ChainWorkers | None) -> pd.DataFrame:
     complete = (lambda df: flag_dominated(df, names))  # noqa: E731
     first, *rest = names
-    user = list(spec.constraints)  # the user's constraints hold everywhere
-    user_values = np.array([v for _, _, v in user], float)
+    user_values = np.array([v for _, _, v in spec.constraints], float)
     n_end = len(names)
     shared = None
     ends = [recorder.rows.get(i) for i in range(n_end)]
@@ -131,11 +169,6 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
         df = recorder.finish(complete)
         df.attrs["collapsed"] = collapsed
         return df
-    # The front's NLP carries the eps parameters (after the user's constraint values);
-    # it is solved with IPOPT's warm-start options from a neighbour, with the cold-start
-    # ones for points without a neighbour.
-    front_spec = _spec(spec, target=f"min:{first}",
-                       constraints=user + [(n, "<=", 0.0) for n in rest])
     cold = DesignProblem(engine, front_spec, n_intervals, solver=shared)
     front = cold.with_warm_start()  # the same NLP, built once
     # Walk order: from the end whose optimum is feasible for every eps (two objectives:
@@ -150,33 +183,30 @@ def _walk(engine: Engine, names: list[str], spec: OptimizationSpec, points: int,
     else:
         origin_run = anchors[names[origin]][1]
         origin_x = cold.transfer(origin_run) if origin_run.success else None
-    warm = None
-    for i in order:
-        point, eps = len(names) + i, eps_grid[i]
-        if recorder.done(point):
-            warm = None  # the neighbour's solution is not stored
-            continue
-        values = np.concatenate([user_values, eps])
-        attempts = []  # (NLP, start): the first that converges is kept
-        if warm is not None:
-            attempts += [(front, {"warm": warm}), (cold, {"x0": warm.x})]
-        if origin_x is not None:
-            attempts.append((cold, {"x0": origin_x}))
-        attempts.append((cold, {"x0": None}))  # the baseline design
-        iterations = 0
-        for problem, start in attempts:
-            run = problem.run(constraint_values=values, **start)
-            iterations += run.iterations
-            if run.success:
-                break
-        res = problem.result(run)
-        res.iterations = iterations  # all attempts
-        recorder.add([_row(point, "front", dict(zip(rest, eps, strict=True)), res, names)])
-        warm = run if run.success else None
-        bar.update()
+    done = set(recorder.done_points)
+    jobs = 1 + (len(workers.procs) if workers is not None else 0)
+    chains = split(order, done, n_end, jobs)
+
+    def record(rows: list[dict]) -> None:
+        for _ in recorder.add(rows):
+            bar.update()
+
+    def emit(point: int, eps: dict, res) -> None:
+        record([_front_row(point, eps, res, names)])
+        if workers is not None:
+            record(workers.poll())  # the other chains' rows as they come
+
+    if workers is not None:
+        workers.start([(rest, eps_grid, c, n_end, done, user_values, origin_x)
+                       for c in chains[1:]] + [None] * (jobs - len(chains)))
+    solve_chain(cold, front, rest, eps_grid, chains[0], n_end, done, user_values, origin_x,
+                emit)
+    if workers is not None:
+        workers.finish(record)
     bar.close()
     df = recorder.finish(complete)
     df.attrs["collapsed"] = None
+    df.attrs["chains"] = len(chains)
     return df
 
 

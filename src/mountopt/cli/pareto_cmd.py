@@ -36,6 +36,9 @@ DEFAULT_POINTS = 25
 @click.option("--out", type=OutputFile([".csv", ".parquet"]), required=True,
               metavar="FILE.csv|FILE.parquet",
               help="CSV or Parquet, written row by row; re-running resumes.")
+@click.option("--jobs", type=Integer(1, 256), default=1, show_default=True,
+              help="Processes for the front: its walk cut into this many warm-started "
+                   "chains (at least 4 points each).")
 @click.option("--retry-failed", is_flag=True,
               help="On a resume, solve the points recorded as failed again.")
 @click.option("--progress/--no-progress", default=True, show_default=True,
@@ -43,7 +46,7 @@ DEFAULT_POINTS = 25
 @click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
               help="Figure of the front (the first two objectives) with the ends and the "
                    "baseline design.")
-def pareto_cmd(objectives, points, out, retry_failed, progress, plot, **shared):
+def pareto_cmd(objectives, points, out, jobs, retry_failed, progress, plot, **shared):
     """Trade-off front between transmitted force, static roll, block motion and speed
     fluctuation."""
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
@@ -54,7 +57,7 @@ def pareto_cmd(objectives, points, out, retry_failed, progress, plot, **shared):
     warn_outside_traces(engine, spec.speeds_rpm)
     df = pareto_front(engine, names, spec, points=points, out=out,
                       n_intervals=shared["intervals"], progress=progress,
-                      retry_failed=retry_failed)
+                      retry_failed=retry_failed, jobs=jobs)
     ok = df[df["converged"]]
     click.echo(f"{len(df)} points: {int((df['pareto_rank'] == 0).sum())} on the front, "
                f"{int((df['pareto_rank'] == 1).sum())} dominated, "
