@@ -7,7 +7,9 @@ compiled derivative code). Prints a table and writes
 (amplitude of F_A + F_B, normalised by its baseline value), the default constraints
 unless stated:
 
-* (a) ``k, c`` free at 3000 r/min -- target 1 s (issue 12);
+* (a) ``k, c`` free at 3000 r/min, run with the JIT off and on (``--jit``: on only)
+  -- target 1 s with the JIT (issue 12: its targets are "JIT on unless stated"), 2 s
+  without (the earlier target);
 * (b) five variables ``k, c, cw_mass, cw_angle, flywheel`` at 3000 r/min -- target 5 s;
 * (c) the five variables at 1200, 2000, 3000, 4000 r/min (``aggregate="max"``) --
   target 20 s; with ``--alternatives`` also with ``aggregate="sum"`` and with a
@@ -48,6 +50,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pandas as pd
+from timing import derived_files
 
 from mountopt.compiled import cache_dir
 from mountopt.engine import load_engine
@@ -60,7 +63,9 @@ from mountopt.periodic.continuation import continuation
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "optimize.csv"
 FIVE = ["k", "c", "cw_mass", "cw_angle", "flywheel"]
 SPEEDS = [1200.0, 2000.0, 3000.0, 4000.0]
-TARGETS = {"a": 1.0, "b": 5.0, "c": 20.0}  # a: issue 12 (was 2 s)
+#: a: 1 s with the JIT (issue 12: "JIT on unless stated"), 2 s without (the earlier
+#: target); b, c: JIT as run.
+TARGETS = {"a": 2.0, "a-jit": 1.0, "b": 5.0, "c": 20.0}
 TARGET_RATIO = 20.0
 NM_REL_TOL = 1e-4
 NM_MAX_EVALS = 300
@@ -118,8 +123,12 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
           f", mesh {n_intervals or 'default'}, max_iter {spec.max_iter} "
           f"(load average {load:.2f})", flush=True)
     pre = baseline_setup(engine, spec, n_intervals)
+    before = derived_files()
     with Clock() as cb:
         problem = DesignProblem(engine, spec, n_intervals)
+    derived = len(derived_files() - before)
+    print(f"  derived Functions: {derived} derived now (0: all loaded from "
+          "mountopt.fncache)")
     if spec.jit:
         print(f"  jit: {problem.jit_compiled} Function(s) compiled now (0: all from the cache"
               f" in {cache_dir()})" + (f"; {problem.jit_notice}" if problem.jit_notice else ""))
@@ -137,7 +146,7 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
         "free": ",".join(spec.free), "speeds_rpm": ",".join(f"{v:g}" for v in spec.speeds_rpm),
         "aggregate": spec.aggregate, "n_intervals": problem.solver.N,
         "nlp_variables": int(problem.x0.size), "nlp_constraints": int(problem.lbg.size),
-        "max_iter": spec.max_iter, "status": run.status,
+        "max_iter": spec.max_iter, "status": run.status, "derived_now": derived,
         "converged": bool(result.converged), "iterations": run.iterations,
         "periodic_solves": np.nan,
         "build_wall_s": cb.wall, "build_cpu_s": cb.cpu,
@@ -300,10 +309,12 @@ def main(argv=None) -> int:
     t_all = time.perf_counter()
     common = dict(target="min-mount-force", max_iter=args.max_iter, jit=args.jit)
     if "a" in cases:
-        row, *_ = run_ipopt("a", "k and c, 3000 r/min", engine,
-                            OptimizationSpec(free=["k", "c"], **common))
-        lines.append(verdict(row, TARGETS["a"]))
-        rows.append(row)
+        for jit in ([False, True] if not args.jit else [True]):
+            row, *_ = run_ipopt("a", f"k and c, 3000 r/min, JIT {'on' if jit else 'off'}",
+                                engine, OptimizationSpec(free=["k", "c"],
+                                                         **{**common, "jit": jit}))
+            lines.append(verdict(row, TARGETS["a-jit" if jit else "a"]))
+            rows.append(row)
     if "b" in cases:
         row, *_ = run_ipopt("b", "five variables, 3000 r/min", engine,
                             OptimizationSpec(free=FIVE, **common))

@@ -14,11 +14,12 @@ first run after a code change derives them: about 0.3 s more per build).
 Every NLP build, IPOPT solve (with CasADi's per-function timings) and recorded row is
 timed by wrapping ``DesignProblem`` and the front's recorder; nothing in the library
 is changed. With several chains only this process's builds and solves are timed (the
-workers' are not seen), and the front's time is the wall time after the ends. Writes ``results/benchmarks/pareto.csv``: one row per NLP build
-(``kind = build``), per IPOPT solve (``solve``), per front point (``point``: the wall
-time from the previous row to this one -- every attempt, the periodic re-solve and
-the CSV write, less any NLP build in between) and one ``total`` row per run, with the
-verdict against the target (a 25-point front in <= 10 s on this machine, issue 12); ``t`` is
+workers' are not seen), and the front's time is the wall time after the ends.
+Writes ``results/benchmarks/pareto.csv``: one row per NLP build (``kind = build``),
+per IPOPT solve (``solve``), per front point (``point``: the wall time from the
+previous row to this one -- every attempt, the periodic re-solve and the CSV write,
+less any NLP build in between) and one ``total`` row per run, with the verdict against
+the target (a 25-point front in <= 10 s on this machine, issue 12); ``t`` is
 the time of an event from the start of the run, s.
 """
 
@@ -184,8 +185,9 @@ def run(points: int, n_intervals: int | None, expand: bool, jit: bool = False,
         "hess_ms_per_call": 1e3 * hess / n_hess if n_hess else None,
         "jac_ms_per_call": 1e3 * jac / n_jac if n_jac else None,
         "hess_jac_share_of_ipopt": (hess + jac) / ipopt if ipopt else None,
-        "load_avg_1min": load, "target_s": TARGET_S,
-        "verdict": "PASS" if total <= TARGET_S else "MISS",
+        # issue 12's targets are "JIT on unless stated" (mountopt pareto's default)
+        "load_avg_1min": load, "target_s": TARGET_S if jit else None,
+        "verdict": ("PASS" if total <= TARGET_S else "MISS") if jit else "-",
     }
     rows.append(summary)
     return rows
@@ -217,8 +219,10 @@ def main() -> None:
         rows += run(args.points, args.intervals, expand, jit, jobs)
         pd.DataFrame([{**common, **r} for r in rows]).to_csv(args.out, index=False)
         s = rows[-1]
-        print(f"{s['case']}: {s['wall_s']:.1f} s total ({s['verdict']} the {TARGET_S:.0f} s "
-              f"target; load {s['load_avg_1min']:.1f})\n"
+        verdict = (f"{s['verdict']} the {TARGET_S:.0f} s target" if s["target_s"] else
+                   "no target: the targets are with the JIT")
+        print(f"{s['case']}: {s['wall_s']:.1f} s total ({verdict}; load "
+              f"{s['load_avg_1min']:.1f})\n"
               f"  NLP builds {s['build_s']:.1f} s ({s['builds']} NLPs in this process); "
               f"anchors {s['anchor_solve_s']:.1f} s "
               f"({s['anchor_iterations']} IPOPT iterations); front {s['front_s']:.1f} s for "

@@ -22,6 +22,15 @@ def load_avg() -> float:
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
 
 
+def derived_files() -> set[str]:
+    """The files of the derived-Function cache (mountopt.fncache) now: the difference
+    before and after a build says how many derivations it ran (the rest it loaded)."""
+    from mountopt import fncache
+
+    return {p.name for p in fncache.folder().glob("*.casadi.z")} if fncache.enabled() \
+        else set()
+
+
 def median_time(f, repeats: int) -> float:
     """Median wall time of ``repeats`` calls of ``f()``, s."""
     times = []

@@ -16,7 +16,8 @@ a loaded Function is the same expression graph, so its values are bit for bit th
 a freshly built one: ``tests/test_fncache.py``).
 
 Files: ``$MOUNTOPT_CACHE/functions/<name>_<key>.casadi.z`` (zlib-compressed
-serialisation, about 1 MB for the largest), written atomically; the folder is kept
+serialisation, up to about 10 MB: results above :data:`MAX_INSTRUCTIONS` are not
+stored), written atomically; the folder is kept
 under :data:`MAX_BYTES` by deleting the least recently used files, and may be
 deleted at any time. ``MOUNTOPT_FUNCTION_CACHE=off`` turns the cache off (every build
 derives afresh). A file that cannot be read is derived again and rewritten (with a
@@ -40,6 +41,11 @@ from .jitcache import cache_dir
 
 #: Least-recently-used files beyond this total size are deleted after a write.
 MAX_BYTES = 256 * 2**20
+#: Results with more SX instructions than this are not stored: serialising them
+#: costs about as much as a later load saves (the combined mount-system design's
+#: NLP derivatives, ~5 M instructions: 400 MB of serialisation), and they would crowd
+#: the folder. The default optimisation's largest result has 0.14 M (1.2 MB on disk).
+MAX_INSTRUCTIONS = 1_000_000
 FORMAT = "mountopt-fncache-1"
 
 Item = ca.Function | ca.Sparsity | str
@@ -100,6 +106,8 @@ def cached(name: str, sources: Sequence[ca.Function | str], build: Callable[[], 
                 pass
             return items
     items = build()
+    if _instructions(items) > MAX_INSTRUCTIONS:
+        return items  # storing would cost about what a later load saves
     try:
         _store(path, items)
         _evict(path.parent)
@@ -107,6 +115,11 @@ def cached(name: str, sources: Sequence[ca.Function | str], build: Callable[[], 
         warnings.warn(f"mountopt: cannot write the function cache in {path.parent} ({err}); "
                       "continuing without it", RuntimeWarning, stacklevel=2)
     return items
+
+
+def _instructions(items: list[Item]) -> int:
+    return sum(f.n_instructions() for f in items
+               if isinstance(f, ca.Function) and f.is_a("SXFunction"))
 
 
 def _load(path: Path) -> list[Item]:

@@ -335,7 +335,10 @@ def table_spec(engine: Engine, names: list[str], spec: OptimizationSpec, points:
     columns += [m for m in metric_columns(engine) if m not in columns]
     columns += ["dominated", "pareto_rank"]
     parts = {"engine": engine_to_toml(engine), "objectives": names,
-             "spec": {**asdict(spec), "free": spec.free_names},
+             # jit left out: compiled code gives the rows to rounding, so a table
+             # resumes with or without it
+             "spec": {**{k: v for k, v in asdict(spec).items() if k != "jit"},
+                      "free": spec.free_names},
              "points": points, "n_intervals": n_intervals or DEFAULT_INTERVALS,
              "model code": model_code_hash()}
     part_hashes = {k: _hash(v) for k, v in parts.items()}

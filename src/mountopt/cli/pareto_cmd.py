@@ -48,11 +48,12 @@ DEFAULT_POINTS = 25
                    "baseline design.")
 def pareto_cmd(objectives, points, out, jobs, retry_failed, progress, plot, **shared):
     """Trade-off front between transmitted force, static roll, block motion and speed
-    fluctuation."""
+    fluctuation. (--jit defaults to auto here, i.e. on: a front solves many NLPs.)"""
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
     spec = build_spec(engine, shared)
-    if shared["jit"] == "auto":  # a front repays the compile
-        spec.jit = True
+    source = click.get_current_context().get_parameter_source("jit")
+    if shared["jit"] == "auto" or source == click.core.ParameterSource.DEFAULT:
+        spec.jit = True  # a front repays the compile: auto, the default here
     names = check_objectives(objectives, points, spec.force_metric, optimiser_metrics(engine))
     warn_outside_traces(engine, spec.speeds_rpm)
     df = pareto_front(engine, names, spec, points=points, out=out,
