@@ -1,6 +1,7 @@
 """A Pareto walk cut into chains on several processes (mountopt.pareto_chains): the
 same rows as one process's walk, balanced contiguous chains, a failing worker raised as
-a bug, and no worker outliving its parent (not even one killed with SIGKILL)."""
+a bug, and no worker outliving its parent (not even one killed with SIGKILL), whose
+table the same call then resumes."""
 
 from __future__ import annotations
 
@@ -134,3 +135,10 @@ def test_killed_parent_takes_its_workers(tmp_path):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+    # The same command again resumes the killed run's table to a complete front.
+    done = len(out.read_text().splitlines()) - 1
+    df = pareto.pareto_front(load_engine(), ["mount-force", "block-amplitude"],
+                             OptimizationSpec(**SPEC), points=40, n_intervals=20, out=out,
+                             jobs=2)
+    assert 4 <= done < 40 and len(df) == 40 and df["converged"].all()
+    assert sorted(df["point"]) == list(range(40))
