@@ -39,8 +39,8 @@ from mountopt.optimize.mount_design import (
     MountDesignProblem,
     MountSystemSpec,
     combined_design,
-    tied_parameters,
 )
+from mountopt.optimize.mount_variables import tied_parameters
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "mount_system.csv"
 FREE15 = ["mount.*.k_?", "mount.*.rx", "mount.*.ry"]

@@ -22,11 +22,8 @@ from click.testing import CliRunner
 
 from mountopt.cli import main
 from mountopt.engine import load_engine
-from mountopt.optimize.mount_design import (
-    MountSystemSpec,
-    design_mount_system,
-    mount_variables,
-)
+from mountopt.optimize.mount_design import MountSystemSpec, design_mount_system
+from mountopt.optimize.mount_variables import mount_variables
 from spatial_engines import decoupled_data, engine_from
 
 B, H, K_P, K_Q = 0.2, 0.05, 3.0e5, 1.0e5  # half track, depth below G (m), k_w, k_v (N/m)

@@ -260,12 +260,8 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
         modal: list, as_json: bool, out: str | None, plot: str | None) -> None:
     """A mount-system request of ``mountopt optimize`` (see the module doc)."""
     from ..engine import engine_to_toml
-    from ..optimize.mount_design import (
-        MountDesignProblem,
-        bounds_table,
-        mount_variables,
-        parse_tie,
-    )
+    from ..optimize.mount_design import MountDesignProblem
+    from ..optimize.mount_variables import bounds_table, mount_variables, parse_tie
     from . import NotConverged
     from .common import echo_json, parse_bound, speeds_option
     from .engine_cmd import write_text

@@ -2,7 +2,8 @@
 torque-roll-axis alignment and static limits (docs/optimize.md section 8).
 
 Design variables are any mount keys (``mount.<name>.k_u``, ``c_w``, ``x``, ``rz``, ...;
-shell patterns such as ``mount.*.k_?`` expand), ties make several keys one variable.
+shell patterns such as ``mount.*.k_?`` expand), ties make several keys one variable
+(:mod:`mountopt.optimize.mount_variables`).
 The modes are NLP variables (:mod:`mountopt.optimize.modal_nlp`), the static load
 cases closed-form expressions of the mount stiffness. Without force targets the NLP
 holds no periodic steady state (:class:`MountDesignProblem`); the same rows join the
@@ -12,7 +13,6 @@ periodic design NLP of :class:`~mountopt.optimize.problem.DesignProblem` through
 
 from __future__ import annotations
 
-import fnmatch
 import math
 import time as _time
 from dataclasses import dataclass, field, replace
@@ -25,7 +25,7 @@ from ..errors import MountoptInputError
 from ..model.spatial.frame import cross, rotation
 from ..model.spatial.modes import DIRECTIONS, engine_modes
 from ..model.spatial.static import G0, LoadCase, static_cases
-from .design import DesignVariable, design_parameters, resolve_free
+from .design import DesignVariable
 from .modal_nlp import (
     ModalBaseline,
     baseline_modes,
@@ -34,12 +34,8 @@ from .modal_nlp import (
     sx_solve,
     track,
 )
+from .mount_variables import mount_variables, tied_parameters, tied_value
 
-#: Default free variables of the decoupling target: the nine rates of three mounts.
-DEFAULT_FREE = ["mount.*.k_u", "mount.*.k_v", "mount.*.k_w"]
-RATE_FACTORS = (0.2, 5.0)
-POSITION_RANGE = 0.05  # m either side of the baseline
-ANGLE_RANGE = math.radians(30.0)  # rad either side of the baseline
 #: kinds of ``MountSystemSpec.constraints``
 MODAL_KINDS = ("ke", "freq", "tra_angle", "tra_force")
 _SOLVE6 = sx_solve(6)
@@ -82,128 +78,6 @@ class MountSystemSpec:
     @property
     def static(self) -> bool:
         return self.max_deflection is not None or self.max_rotation is not None
-
-
-# -- design variables ---------------------------------------------------------------
-def default_bounds(key: str, baseline: float) -> tuple[float, float] | None:
-    """Default bounds of a mount key: rates and dampings 0.2..5 x the baseline,
-    positions +-50 mm, angles +-30 deg about the baseline; None for other keys."""
-    if not key.startswith("mount."):
-        return None
-    name = key.rsplit(".", 1)[1]
-    if name[:2] in ("k_", "c_"):
-        if baseline <= 0:
-            return None
-        return RATE_FACTORS[0] * baseline, RATE_FACTORS[1] * baseline
-    if name in ("x", "y", "z"):
-        return baseline - POSITION_RANGE, baseline + POSITION_RANGE
-    if name in ("rx", "ry", "rz"):
-        return baseline - ANGLE_RANGE, baseline + ANGLE_RANGE
-    return None
-
-
-def expand_free(names: list[str], engine: Engine) -> list[str]:
-    """``--free`` names with shell patterns (``mount.*.k_w``) expanded over the
-    engine's numeric keys (in the engine's key order within a pattern), each once."""
-    keys = engine.numeric_keys()
-    out: list[str] = []
-    for name in names:
-        name = name.strip()
-        if any(ch in name for ch in "*?["):
-            hit = [k for k in keys if fnmatch.fnmatchcase(k, name)]
-            if not hit:
-                raise MountoptInputError(f"--free {name}: matches no numeric engine key")
-            out += [k for k in hit if k not in out]
-        elif name not in out:
-            out.append(name)
-    return out
-
-
-def parse_tie(text: str) -> tuple[str, list[str]]:
-    """``LEADER=FOLLOWER[=FOLLOWER...]``: one variable, several keys; a follower
-    written ``-KEY`` takes the negated value (mirror-image angles and positions)."""
-    parts = [t.strip() for t in text.split("=")]
-    if len(parts) < 2 or not all(parts):
-        raise MountoptInputError(f"--tie {text}: must be KEY=KEY[=KEY...], e.g. "
-                                 "mount.FL.k_w=mount.FR.k_w")
-    return parts[0], parts[1:]
-
-
-def mount_variables(engine: Engine, free: list[str] | None,
-                    bounds: dict[str, tuple[float, float]],
-                    ties: list[tuple[str, list[str]]]
-                    ) -> tuple[list[DesignVariable], dict[str, str], Engine]:
-    """Design variables (mount keys with the default bounds of :func:`default_bounds`),
-    followers (follower -> leader; a leader ``-KEY``: the negated value) and the
-    engine (ties applied to its baseline: followers take the leader's value)."""
-    names = free if free is not None else DEFAULT_FREE
-    keys = expand_free(names, engine)
-    explicit = {n.strip() for n in names}
-    numeric = set(engine.numeric_keys())
-    follow: dict[str, str] = {}
-    for leader, followers in ties:
-        signs = {k.lstrip("-"): ("-" if k.startswith("-") else "") for k in followers}
-        followers = list(signs)
-        for k in [leader, *followers]:
-            if k not in numeric:
-                raise MountoptInputError(f"--tie {leader}={'='.join(followers)}: {k} is not "
-                                         "a numeric engine key (see `mountopt engine keys`)")
-        if leader not in keys:
-            raise MountoptInputError(f"--tie {leader}=...: the first key must be a free "
-                                     f"variable (free: {', '.join(keys)})")
-        for k in followers:
-            if k in explicit:
-                raise MountoptInputError(f"--tie {leader}={k}: {k} follows {leader}; "
-                                         "free only the first key of a tie")
-            if k in keys:  # matched by a pattern of --free: it follows instead
-                keys.remove(k)
-            if k in follow or k == leader:
-                raise MountoptInputError(f"--tie {leader}={k}: {k} is tied twice")
-            follow[k] = signs[k] + leader
-    if follow:
-        engine = engine.with_values({k: _tied(engine.get(v.lstrip("-")), v)
-                                     for k, v in follow.items()})
-    full = dict(bounds)
-    for k in keys:
-        if k not in full and k in numeric:
-            b = default_bounds(k, float(engine.get(k)))
-            if b is not None:
-                full[k] = b
-    try:
-        variables, engine = resolve_free(keys, engine, full)
-    except ValueError as err:
-        raise MountoptInputError(str(err)) from None
-    return variables, follow, engine
-
-
-def _tied(value, leader: str):
-    """A follower's value from its leader's (negated for a ``-KEY`` leader)."""
-    return -value if leader.startswith("-") else value
-
-
-def tied_parameters(keys, variables: list[DesignVariable], s, follow: dict[str, str]):
-    """:func:`design_parameters` with the ties, negated ones included."""
-    plain = {k: v for k, v in follow.items() if not v.startswith("-")}
-    p = design_parameters(keys, variables, s, plain)
-    neg = {k: v[1:] for k, v in follow.items() if v.startswith("-")}
-    if not neg:
-        return p
-    symbolic = isinstance(p, ca.MX | ca.SX)
-    entries = ca.vertsplit(p) if symbolic else list(p)
-    for k, lead in neg.items():
-        entries[keys.param_index(k)] = -entries[keys.param_index(lead)]
-    return ca.vertcat(*entries) if symbolic else np.array(entries, float)
-
-
-def bounds_table(variables: list[DesignVariable], follow: dict[str, str]) -> str:
-    """``--show-bounds``: every design variable, its baseline, bounds and followers."""
-    lines = [f"{'design variable':<32}{'baseline':>14}{'low':>14}{'high':>14}  ties"]
-    for v in variables:
-        tied = ", ".join((k if lead == v.key else "-" + k) for k, lead in follow.items()
-                         if lead.lstrip("-") == v.key)
-        lines.append(f"{v.key:<32}{v.baseline:>14.6g}{v.low:>14.6g}{v.high:>14.6g}  "
-                     f"{tied}")
-    return "\n".join(lines)
 
 
 # -- NLP rows -------------------------------------------------------------------------
@@ -557,7 +431,7 @@ class MountDesignProblem:
             solve_time=0.0, labels=self.base.label_names)
         if ok:
             values = dict(design)
-            values.update({k: _tied(design[lead.lstrip("-")], lead)
+            values.update({k: tied_value(design[lead.lstrip("-")], lead)
                            for k, lead in self.follow.items()})
             try:
                 eng = base_engine.with_values(values)
