@@ -35,11 +35,8 @@ import pandas as pd
 from mountopt.engine import load_engine
 from mountopt.model.spatial.static import LoadCase
 from mountopt.optimize.modal_nlp import modal_values
-from mountopt.optimize.mount_design import (
-    MountDesignProblem,
-    MountSystemSpec,
-    combined_design,
-)
+from mountopt.optimize.mount_design import MountDesignProblem, combined_design
+from mountopt.optimize.mount_rows import MountSystemSpec
 from mountopt.optimize.mount_variables import tied_parameters
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "mount_system.csv"

@@ -22,7 +22,8 @@ from click.testing import CliRunner
 
 from mountopt.cli import main
 from mountopt.engine import load_engine
-from mountopt.optimize.mount_design import MountSystemSpec, design_mount_system
+from mountopt.optimize.mount_design import design_mount_system
+from mountopt.optimize.mount_rows import MountSystemSpec
 from mountopt.optimize.mount_variables import mount_variables
 from spatial_engines import decoupled_data, engine_from
 

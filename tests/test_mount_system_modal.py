@@ -20,7 +20,8 @@ from mountopt.model.params import parameter_keys
 from mountopt.model.spatial.assemble import build_held
 from mountopt.model.spatial.modes import engine_modes
 from mountopt.optimize.modal_nlp import baseline_modes, modal_function
-from mountopt.optimize.mount_design import MountSystemSpec, design_mount_system
+from mountopt.optimize.mount_design import design_mount_system
+from mountopt.optimize.mount_rows import MountSystemSpec
 
 KEYS = ["mount.engine.k_w", "mount.torque_rod.k_u", "mount.transmission.k_v",
         "mount.transmission.x", "mount.engine.z", "mount.torque_rod.ry",

@@ -40,11 +40,8 @@ from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
 from mountopt.model.spatial.modes import DIRECTIONS, engine_modes
 from mountopt.model.spatial.static import LoadCase, static_cases
-from mountopt.optimize.mount_design import (
-    MountDesignProblem,
-    MountSystemSpec,
-    combined_design,
-)
+from mountopt.optimize.mount_design import MountDesignProblem, combined_design
+from mountopt.optimize.mount_rows import MountSystemSpec
 from mountopt.periodic import CollocationSolver, OperatingPoint
 
 ROOT = Path(__file__).resolve().parents[2]

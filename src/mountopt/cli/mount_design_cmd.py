@@ -126,7 +126,7 @@ def _angle(text: str, option: str) -> float:
 def build_mount_spec(opts: dict[str, Any], modal: list, speeds: list[float],
                      decouple: bool):
     """The :class:`~mountopt.optimize.mount_design.MountSystemSpec` of the options."""
-    from ..optimize.mount_design import MountSystemSpec
+    from ..optimize.mount_rows import MountSystemSpec
 
     window = None
     if opts["frequency_window"] is not None:

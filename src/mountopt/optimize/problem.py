@@ -93,7 +93,7 @@ class OptimizationSpec:
     #: value made explicit for a tolerance of its own, e.g. ``mounts.k_b`` -> ``mounts.k``).
     follow: dict[str, str] = field(default_factory=dict)
     #: Modal and static requirements of a spatial mount system
-    #: (:class:`mountopt.optimize.mount_design.MountSystemSpec`), rows of the same NLP.
+    #: (:class:`mountopt.optimize.mount_rows.MountSystemSpec`), rows of the same NLP.
     mount_system: object | None = None
 
     @property

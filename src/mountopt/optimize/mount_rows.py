@@ -1,0 +1,213 @@
+"""The requirements of a mount-system design and their rows in an NLP (docs/optimize.md
+sections 8.3 and 8.6): :class:`MountSystemSpec` (decoupling, frequency window and
+separation, kinetic-energy shares, torque-roll-axis alignment, static deflection and
+rotation limits in load cases) and :func:`mount_system_rows`, which writes them as
+scaled inequality rows on the modal variables of :mod:`mountopt.optimize.modal_nlp`
+and the closed-form static solutions. Used by the modal/static NLP and by the periodic
+design NLP (:mod:`mountopt.optimize.mount_design`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..engine import Engine
+from ..errors import MountoptInputError
+from ..model.spatial.frame import cross, rotation
+from ..model.spatial.modes import DIRECTIONS
+from ..model.spatial.static import G0, LoadCase
+from .modal_nlp import (
+    ModalBaseline,
+    centre_transform,
+    modal_block,
+    sx_solve,
+)
+
+#: kinds of ``MountSystemSpec.constraints``
+MODAL_KINDS = ("ke", "freq", "tra_angle", "tra_force")
+_SOLVE6 = sx_solve(6)
+
+
+@dataclass
+class MountSystemSpec:
+    """Modal and static requirements (SI units; frequencies Hz, angles rad).
+
+    ``constraints``: ``(kind, direction, sense, value)`` with kind ``ke`` (the
+    dominant kinetic-energy share, a fraction, of the mode assigned to ``direction``),
+    ``freq`` (its frequency, Hz), ``tra_angle`` (roll mode axis to torque roll axis,
+    rad; direction None) or ``tra_force`` (the elastic decoupling of the torque roll
+    axis: the mounts' force per radian of rotation about it through the centre of mass,
+    N/rad, ``<=`` only; direction None). ``frequency_window`` (lo, hi) Hz for all six
+    modes, hi None: the lowest excitation order at the lowest speed / sqrt 2. ``max_deflection``:
+    limits (m) of each mount's local (u, v, w) deflection in every load case;
+    ``max_rotation`` (rad) of each block rotation component. Load cases: gravity, the
+    full-torque reaction with gravity (``torque_Nm``), and ``load_cases``.
+    """
+
+    decouple: bool = False
+    decouple_modes: list[str] | None = None
+    frequency_window: tuple[float, float | None] | None = None
+    min_separation: float | None = None
+    constraints: list[tuple[str, str | None, str, float]] = field(default_factory=list)
+    torque_Nm: float | None = None
+    load_cases: list[LoadCase] = field(default_factory=list)
+    max_deflection: tuple[float, float, float] | None = None
+    max_rotation: float | None = None
+    speeds_rpm: list[float] = field(default_factory=lambda: [3000.0])
+
+    def cases(self) -> list[LoadCase]:
+        """Every static load case the limits apply to."""
+        out = [LoadCase("gravity", (0.0, 0.0, -1.0), 0.0)]
+        if self.torque_Nm is not None:
+            out.append(LoadCase("full torque", (0.0, 0.0, -1.0), float(self.torque_Nm)))
+        return out + list(self.load_cases)
+
+    @property
+    def static(self) -> bool:
+        return self.max_deflection is not None or self.max_rotation is not None
+
+
+# -- NLP rows -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Row:
+    """One scaled inequality row family ``expression <= 0`` (a column; the epigraph of
+    ``decouple`` has one row per mode) with its report label and family; the same
+    requirement is recomputed independently by :func:`check_design`."""
+
+    label: str
+    expression: ca.MX
+    family: str
+
+
+@dataclass
+class Rows:
+    """What :func:`mount_system_rows` adds to an NLP."""
+
+    block: object
+    rows: list[Row]
+    decouple: ca.MX | None  # the smallest dominant share (epigraph variable)
+
+
+def excitation_limit_hz(engine: Engine, speeds_rpm: list[float]) -> float:
+    """Lowest excitation order at the lowest speed / sqrt 2 (Hz)."""
+    from ..model.excitation import lowest_excitation_order
+
+    order = lowest_excitation_order(engine)
+    return order * min(speeds_rpm) / 60.0 / math.sqrt(2)
+
+
+def window_of(spec: MountSystemSpec, engine: Engine) -> tuple[float, float] | None:
+    if spec.frequency_window is None:
+        return None
+    lo, hi = spec.frequency_window
+    if hi is None:
+        hi = excitation_limit_hz(engine, spec.speeds_rpm)
+    if not (0 <= lo < hi):
+        raise MountoptInputError(f"--frequency-window {lo:g}:{hi:g}: need 0 <= LO < HI (Hz)")
+    return float(lo), float(hi)
+
+
+def mount_system_rows(spec: MountSystemSpec, engine: Engine, held: ca.Function,
+                      p: ca.MX, P: dict, base: ModalBaseline, extras) -> Rows:
+    """Modal variables and equations (into ``extras``) and the scaled inequality rows
+    of ``spec`` at the parameter vector ``p`` (``P``: engine key -> entry of ``p``)."""
+    blk = modal_block(held, p, base)
+    extras.x.append(blk.z)
+    extras.x0.extend(float(v) for v in blk.z0)
+    extras.eq.append(blk.residual)
+    q = blk.q
+    E, lam, f = q["energy"], q["lam"], q["freq_hz"]
+    names = base.label_names
+    rows: list[Row] = []
+    window = window_of(spec, engine)
+    if window is not None:
+        lo, hi = window
+        for j in range(6):
+            tag = f"mode {j + 1} ({names[j]})"
+            if lo > 0:
+                rows.append(Row(f"frequency {tag} >= {lo:g} Hz",
+                                ((2 * math.pi * lo) ** 2 - lam[j]) / (2 * math.pi * lo) ** 2,
+                                "frequency window"))
+            rows.append(Row(f"frequency {tag} <= {hi:.4g} Hz",
+                            (lam[j] - (2 * math.pi * hi) ** 2) / (2 * math.pi * hi) ** 2,
+                            "frequency window"))
+    if spec.min_separation:
+        sep = float(spec.min_separation)
+        order = np.argsort(base.lam)
+        for a, b in zip(order[:-1], order[1:], strict=True):
+            rows.append(Row(f"separation mode {b + 1} ({names[b]}) - mode {a + 1} "
+                            f"({names[a]}) >= {sep:g} Hz",
+                            (sep - (f[b] - f[a])) / max(sep, 1.0), "separation"))
+    for kind, direction, sense, value in spec.constraints:
+        if kind == "tra_force":
+            T, Ti, _, _ = centre_transform(blk.M)
+            f_tra = (Ti.T @ blk.K @ Ti)[0:3, 3:6] @ q["tra"]
+            scale = max(value, 1.0) ** 2
+            rows.append(Row(f"tra_force <= {value:g} N/rad", (ca.sumsqr(f_tra) - value**2)
+                            / scale, "torque roll axis"))
+            continue
+        if kind == "tra_angle":
+            c = math.cos(value)
+            axis, tra = q["roll_axis"], q["tra"]
+            # cos^2 form: smooth where the angle is zero (arccos is not).
+            g = c**2 * ca.sumsqr(axis) - ca.dot(axis, tra) ** 2
+            if sense == ">=":
+                g = -g
+            rows.append(Row(f"tra_angle {sense} {math.degrees(value):g} deg",
+                            g / ca.DM(float(np.sum(base.phi[3:, base.roll] ** 2))),
+                            "torque roll axis"))
+            continue
+        j = base.mode_of(direction)
+        if kind == "ke":
+            expr, scale = E[DIRECTIONS.index(direction), j], 1.0
+            text = f"ke:{direction} {sense} {value:g}"
+        else:
+            expr, scale = f[j], max(abs(value), 1.0)
+            text = f"freq:{direction} {sense} {value:g} Hz"
+        g = (expr - value) if sense == "<=" else (value - expr)
+        rows.append(Row(text, g / scale, "modal"))
+    decouple = None
+    if spec.decouple:
+        modes = [base.mode_of(d) for d in (spec.decouple_modes or names)]
+        shares = [E[base.labels[j], j] for j in modes]
+        t = extras.variable("decouple", float(min(base.energy[base.labels[j], j]
+                                                  for j in modes)))
+        rows.append(Row("decouple epigraph", ca.vertcat(*[t - s for s in shares]),
+                        "decouple"))
+        decouple = t
+    if spec.static:
+        rows += _static_rows(spec, engine, blk, P)
+    return Rows(blk, rows, decouple)
+
+
+def _static_rows(spec: MountSystemSpec, engine: Engine, blk, P: dict) -> list[Row]:
+    """Mount deflections (local u, v, w) and block rotations in every load case:
+    ``K q = (F, c x F - T e_x)`` as in :mod:`mountopt.model.spatial.static`."""
+    _, _, m, c = centre_transform(blk.M)
+    rows = []
+    for case in spec.cases():
+        F = m * G0 * ca.DM(list(case.accel_g))
+        load = ca.vertcat(F, cross(c, F) - case.torque_Nm * ca.DM([1.0, 0.0, 0.0]))
+        qs = _SOLVE6(blk.K, load)
+        t, rho = qs[0:3], qs[3:6]
+        if spec.max_rotation is not None:
+            lim = spec.max_rotation
+            for i, a in enumerate(("rx", "ry", "rz")):
+                rows.append(Row(f"static {a} <= {lim:g} rad ({case.name})",
+                                (rho[i] ** 2 - lim**2) / lim**2, "static"))
+        if spec.max_deflection is not None:
+            for mt in engine.mount:
+                pre = f"mount.{mt.name}."
+                r = ca.vertcat(*[P[pre + a] for a in "xyz"])
+                A = rotation(*[P[pre + f"r{a}"] for a in "xyz"])
+                d = A.T @ (t + cross(rho, r))
+                for i, (a, lim) in enumerate(zip("uvw", spec.max_deflection, strict=True)):
+                    if lim is None:
+                        continue
+                    rows.append(Row(f"static deflection {mt.name} {a} <= {lim * 1e3:g} mm "
+                                    f"({case.name})", (d[i] ** 2 - lim**2) / lim**2, "static"))
+    return rows
