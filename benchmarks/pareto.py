@@ -62,11 +62,10 @@ def instrumented(events: list[dict], expand: bool):
     t0 = time.perf_counter()
 
     class Timed(base):
-        def __init__(self, engine, spec, n_intervals=None, warm_start=False, solver=None):
+        def __init__(self, engine, spec, n_intervals=None, solver=None):
             start = time.perf_counter()
-            super().__init__(engine, spec, n_intervals, warm_start, solver=solver)
-            self.role = ("front, warm-start options" if warm_start else
-                         "front, cold-start options" if len(spec.constraints) else
+            super().__init__(engine, spec, n_intervals, solver=solver)
+            self.role = ("front, cold-start options" if len(spec.constraints) else
                          f"anchor {spec.target}")
             events.append({"kind": "build", "role": self.role, "t": start - t0,
                            "load_avg_1min": os.getloadavg()[0],

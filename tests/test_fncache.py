@@ -59,6 +59,9 @@ def test_damaged_file_is_rebuilt_and_off_writes_nothing(tmp_path, monkeypatch):
         out = fncache.cached("probe", [_source(2.0)], lambda: _derive(_source(2.0), calls))
     assert len(calls) == 2 and isinstance(out[0], ca.Function)
     assert fncache._load(path)[2] == "note", "rewritten"
+    monkeypatch.setenv("MOUNTOPT_FUNCTION_CACHE", "bogus")
+    with pytest.raises(fncache.MountoptInputError, match="MOUNTOPT_FUNCTION_CACHE=bogus"):
+        fncache.cached("probe", [_source(2.0)], lambda: _derive(_source(2.0), calls))
     monkeypatch.setenv("MOUNTOPT_FUNCTION_CACHE", "off")
     monkeypatch.setenv("MOUNTOPT_CACHE", str(tmp_path / "off"))
     fncache.cached("probe", [_source(2.0)], lambda: _derive(_source(2.0), calls))

@@ -97,3 +97,15 @@ def test_shared_solver_and_warm_start_copy_reuse_one_build():
     with pytest.raises(ValueError, match="another engine"):
         DesignProblem(engine.with_values({"mounts.k": 3.0e5}), spec, n_intervals=12,
                       solver=other.solver)
+
+
+def test_heap_setting_is_checked(monkeypatch):
+    """MOUNTOPT_MALLOC: default leaves glibc alone, anything but tuned is refused."""
+    from mountopt import heap
+
+    monkeypatch.setattr(heap, "_done", False)
+    monkeypatch.setenv("MOUNTOPT_MALLOC", "default")
+    assert heap.keep_freed_memory() is False
+    monkeypatch.setenv("MOUNTOPT_MALLOC", "fast")
+    with pytest.raises(heap.MountoptInputError, match="MOUNTOPT_MALLOC=fast"):
+        heap.keep_freed_memory()

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from .errors import MountoptInputError
 from .jitcache import cache_dir
 
 #: Least-recently-used files beyond this total size are deleted after a write.
@@ -52,9 +53,14 @@ Item = ca.Function | ca.Sparsity | str
 
 
 def enabled() -> bool:
-    """Whether the cache is on (``MOUNTOPT_FUNCTION_CACHE`` not ``off``/``0``/``no``)."""
-    return os.environ.get("MOUNTOPT_FUNCTION_CACHE", "on").strip().lower() not in (
-        "off", "0", "no", "false")
+    """Whether the cache is on: ``MOUNTOPT_FUNCTION_CACHE`` unset or on/1/yes/true;
+    off/0/no/false turn it off; anything else is refused (a one-line error)."""
+    value = os.environ.get("MOUNTOPT_FUNCTION_CACHE", "on").strip().lower()
+    if value in ("on", "1", "yes", "true", ""):
+        return True
+    if value in ("off", "0", "no", "false"):
+        return False
+    raise MountoptInputError(f"MOUNTOPT_FUNCTION_CACHE={value}: must be on or off")
 
 
 def folder() -> Path:

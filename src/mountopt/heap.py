@@ -11,7 +11,8 @@ s; benchmarks/pareto.py). Raising glibc's mmap and trim thresholds to
 instead of returned at once.
 
 :func:`keep_freed_memory` does this once per process (``mallopt``); elsewhere (macOS,
-musl, Windows) it does nothing. ``MOUNTOPT_MALLOC=default`` leaves the allocator alone.
+musl, Windows) it does nothing. ``MOUNTOPT_MALLOC=default`` leaves the allocator alone
+(``tuned``, the same as unset, raises the thresholds).
 Results do not depend on it: only where the memory comes from changes.
 """
 
@@ -19,6 +20,8 @@ from __future__ import annotations
 
 import ctypes
 import os
+
+from .errors import MountoptInputError
 
 #: glibc's ``mallopt`` parameter numbers (malloc.h).
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
@@ -33,8 +36,12 @@ def keep_freed_memory() -> bool:
     global _done
     if _done:
         return True
-    if os.environ.get("MOUNTOPT_MALLOC", "").strip().lower() == "default":
+    value = os.environ.get("MOUNTOPT_MALLOC", "").strip().lower()
+    if value == "default":
         return False
+    if value not in ("", "tuned"):
+        raise MountoptInputError(f"MOUNTOPT_MALLOC={value}: must be default (glibc's "
+                                 "own thresholds) or tuned (the default)")
     try:
         libc = ctypes.CDLL(None)
         mallopt = libc.mallopt

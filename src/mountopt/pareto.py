@@ -124,7 +124,7 @@ def _walk_front(engine: Engine, names: list[str], spec: OptimizationSpec, points
                 n_intervals: int | None, recorder: MemoryRecorder, bar: Progress,
                 front_spec: OptimizationSpec, workers: ChainWorkers | None) -> pd.DataFrame:
     complete = (lambda df: flag_dominated(df, names))  # noqa: E731
-    first, *rest = names
+    rest = names[1:]
     user_values = np.array([v for _, _, v in spec.constraints], float)
     n_end = len(names)
     shared = None

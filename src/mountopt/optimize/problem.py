@@ -340,8 +340,8 @@ class DesignProblem:
     """
 
     def __init__(self, engine: Engine, spec: OptimizationSpec, n_intervals: int | None = None,
-                 warm_start: bool = False, derivatives: str = "structured",
-                 jit: bool | None = None, solver: CollocationSolver | None = None):
+                 derivatives: str = "structured", jit: bool | None = None,
+                 solver: CollocationSolver | None = None):
         if derivatives not in ("structured", "generic"):
             raise ValueError(f"derivatives={derivatives!r}: must be structured or generic")
         check_spec(spec)
@@ -475,8 +475,9 @@ class DesignProblem:
                       for c, (b, (si, _)) in enumerate(zip(residuals, self.cases, strict=True))]
             opts.update(self._structured(x, nlp, blocks, n_res))
         self._nlp, self._opts = nlp, opts
-        self.warm_start = warm_start
-        self.nlpsol = ca.nlpsol("design", "ipopt", nlp, self._ipopt_options(warm_start))
+        #: IPOPT's warm-start options in use (:meth:`with_warm_start` for a copy with them)
+        self.warm_start = False
+        self.nlpsol = ca.nlpsol("design", "ipopt", nlp, self._ipopt_options(False))
         self.objective_fn = ca.Function("objective", [x, self.eps], [objective])
         self.constraint_fn = ca.Function("constraints", [x, self.eps], [nlp["g"]])
         self.base_objective = float(self.objective_fn(self.x0, self.constraint_values))
