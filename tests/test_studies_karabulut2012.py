@@ -79,6 +79,34 @@ def results(modules, tmp_path_factory):
     return out, {name: modules[name].main(out, quick=True) for name in STUDIES}
 
 
+#: CVODES tolerances are tightened by this factor for the a-posteriori error estimate.
+TIGHTEN = 100.0
+#: An error estimate ``|q(tol) - q(tol / TIGHTEN)|`` is the run's own global error to
+#: about 1 % (CVODES's error scales about linearly with its tolerance); another machine's
+#: run (other rounding, so other steps) lies within that error of the true value too,
+#: so two runs differ by at most about twice it; 3 leaves room for the estimate's error.
+SAFETY = 3.0
+
+
+@pytest.fixture(scope="module")
+def tight_results(modules, results, tmp_path_factory):
+    """Each study's ``main`` result again, with the start-up transients at CVODES
+    tolerances TIGHTEN times tighter (the periodic solutions are shared, unchanged)."""
+    common = sys.modules["common"]
+    rtol, atol = common.TRANSIENT_TOLERANCES
+    out = tmp_path_factory.mktemp("karabulut2012_tight")
+    with common.transient_tolerances(rtol / TIGHTEN, atol / TIGHTEN):
+        return {name: modules[name].main(out, quick=True) for name in STUDIES}
+
+
+def transient_tolerance(now: float, tight: float) -> float:
+    """The absolute tolerance for comparing ``now`` with a committed number: the
+    periodic solver's (rel 1e-6, far above Newton's 1e-10; abs 1e-10 for round-off-level
+    quantities), or the start-up transient's estimated global error (SAFETY times
+    ``|now - tight|``) where the number comes from a transient."""
+    return max(1e-6 * abs(now), 1e-10, SAFETY * abs(now - tight))
+
+
 def _check_files(res: dict, outdir: Path) -> None:
     for kind, magic in (("png", b"\x89PNG"), ("csv", None)):
         path = Path(res[kind])
@@ -137,12 +165,14 @@ def test_validation_doc_is_rendered_from_the_results(modules):
 
 
 @pytest.mark.slow
-def test_committed_results_are_the_current_models(results):
+def test_committed_results_are_the_current_models(results, tight_results):
     """Every summary number of results/karabulut2012/summary.csv that ``--quick`` does
-    not change, recomputed now. The computations are deterministic (same meshes,
-    Newton to 1e-10, CVODES at fixed tolerances); rel 1e-6 covers warm-start
-    differences of the quick sweeps, abs 1e-10 the round-off-level quantities (orders
-    that vanish, ~1e-11 N). Any change of the model moves them by far more."""
+    not change, recomputed now. Periodic numbers are compared at rel 1e-6 (Newton to
+    1e-10; warm-start differences of the quick sweeps), round-off-level quantities
+    (orders that vanish, ~1e-11 N) at abs 1e-10, and numbers read off the start-up
+    transient at its own estimated global error (:func:`transient_tolerance`): CVODES
+    takes other steps on other machines' rounding, within its error control, not
+    within 1e-6. Any change of the model moves them by far more."""
     _, res = results
     committed = pd.read_csv(RESULTS / "summary.csv", dtype=str)
     checked = 0
@@ -158,14 +188,16 @@ def test_committed_results_are_the_current_models(results):
             if isinstance(now, bool) or text in ("True", "False"):
                 assert str(now) == text, (name, quantity)
             else:
-                assert now == pytest.approx(float(text), rel=1e-6, abs=1e-10), (
-                    f"{name}.{quantity}: committed {text}, now {now}: rerun run_all.py")
+                tol = transient_tolerance(now, tight_results[name]["summary"][quantity])
+                assert abs(now - float(text)) <= tol, (
+                    f"{name}.{quantity}: committed {text}, now {now} (tolerance {tol:.3g}):"
+                    " rerun run_all.py")
             checked += 1
     assert checked > 150  # 192 when written: the loop did compare
 
 
 @pytest.mark.slow
-def test_readings_comparison(results, modules):
+def test_readings_comparison(results, tight_results, modules):
     """The eq (19) / (23) comparison (docs/validation.md, "Reading eqs (19) and (23)").
 
     Its first column is the model itself (the same numbers as the figure studies, which
@@ -192,6 +224,9 @@ def test_readings_comparison(results, modules):
     assert abs(df.loc["bounce_mean", "eq23_absolute"] / df.loc["bounce_mean", "model"]
                - 1) > 0.03
     committed = pd.read_csv(RESULTS / "readings.csv").set_index("key")
+    tight = tight_results["readings"]["table"].set_index("key")
     for name, *_ in rd.VARIANTS:
-        np.testing.assert_allclose(df[name].astype(float), committed[name], rtol=1e-6,
-                                   err_msg=name)
+        for key in df.index:
+            now = float(df.loc[key, name])
+            tol = transient_tolerance(now, float(tight.loc[key, name]))
+            assert abs(now - committed.loc[key, name]) <= tol, (name, key, now, tol)

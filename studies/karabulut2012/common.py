@@ -170,9 +170,34 @@ class StartupRun:
         return self.table[(a >= window[0]) & (a <= window[1])]
 
 
+#: CVODES tolerances (relative, absolute) of the start-up run: the Simulator's defaults.
+#: :func:`transient_tolerances` tightens them, for an a-posteriori estimate of the run's
+#: global error (tests/test_studies_karabulut2012.py).
+TRANSIENT_TOLERANCES = (1e-8, 1e-10)
+
+
+@contextmanager
+def transient_tolerances(rtol: float, atol: float) -> Iterator[None]:
+    """Run the start-up transients at other CVODES tolerances inside the ``with`` block
+    (the cached runs are dropped on entry and exit; periodic solutions are kept: they do
+    not depend on CVODES)."""
+    global TRANSIENT_TOLERANCES
+    saved = TRANSIENT_TOLERANCES
+    TRANSIENT_TOLERANCES = (float(rtol), float(atol))
+    _simulator.cache_clear()
+    _startup_run.cache_clear()
+    try:
+        yield
+    finally:
+        TRANSIENT_TOLERANCES = saved
+        _simulator.cache_clear()
+        _startup_run.cache_clear()
+
+
 @cache
 def _simulator(reading: Reading = None) -> Simulator:
-    return Simulator(model(reading=reading))
+    rtol, atol = TRANSIENT_TOLERANCES
+    return Simulator(model(reading=reading), rtol=rtol, atol=atol)
 
 
 def startup_run(load_torque: float | None = None, reading: Reading = None) -> StartupRun:
