@@ -31,13 +31,14 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 
 from . import mount_keys
-from .schema import meaning_of, quantity, range_of, unit_of
+from .schema import meaning_of, quantity, range_of, type_error_text, unit_of
 
 if TYPE_CHECKING:
     from .engine import Engine
 
 PI = math.pi
-_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True,
+                     strict=True)
 _AXES = ("x", "y", "z")
 #: Independent entries of the symmetric inertia tensor, as engine-key suffixes.
 INERTIA_ENTRIES = {"xx": (0, 0), "yy": (1, 1), "zz": (2, 2), "xy": (0, 1), "xz": (0, 2),
@@ -105,8 +106,8 @@ class _Entry(BaseModel):
         if isinstance(data, dict):
             for name, value in data.items():
                 field = cls.model_fields.get(name)
-                if field is not None and isinstance(value, bool) and field.annotation in (
-                        float, float | None):
+                if field is not None and isinstance(value, bool) and field.annotation not in (
+                        bool, bool | None):
                     raise ValueError(f"{name} = {str(value).lower()}: must be a number, "
                                      "not a boolean")
         return data
@@ -276,6 +277,9 @@ def _entry_error(section: str, name: str, err: ValidationError) -> str:
     key = f"{section}.{name}.{loc}"
     if e["type"] == "missing":
         return f"{key}: missing; a required key (docs/engine_format.md)"
+    typed = type_error_text(e["type"], value)
+    if typed is not None:
+        return f"{key} = {value!r}: {typed}"
     field = LIST_SECTIONS[section].model_fields.get(str(e["loc"][0]))
     if e["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal") \
             and field is not None:
@@ -299,6 +303,10 @@ def prepare(data: Any) -> Any:
         if not isinstance(body, list) or not all(isinstance(e, dict) for e in body):
             raise ValueError(f"[[{section}]]: must be a list of tables ([[{section}]] in "
                              "TOML)")
+        if not body:
+            # An empty table is a slip, not "none": leave the section out for that.
+            raise ValueError(f"{section} = []: an empty [[{section}]] table; give at least "
+                             f"one [[{section}]] entry or leave the key out")
         entries, seen = [], set()
         for i, entry in enumerate(body):
             entry = dict(entry)
@@ -440,11 +448,16 @@ def _check_mass_split(engine: Engine, cyls: list[dict]) -> None:
 def _check_cylinders(engine: Engine, cyls: list[dict]) -> None:
     g = engine.geometry
     for c in cyls:
-        R = c.get("crank_radius") or g.crank_radius
-        l = c.get("conrod_length") or g.conrod_length
+        # Name the keys the two values come from: the cylinder's own or geometry's.
+        own_r, own_l = c.get("crank_radius") is not None, c.get("conrod_length") is not None
+        R = c["crank_radius"] if own_r else g.crank_radius
+        l = c["conrod_length"] if own_l else g.conrod_length
         if l <= R:
-            raise ValueError(f"cylinder.{c['name']}: conrod length {l} m must be greater "
-                             f"than the crank radius {R} m")
+            r_key = f"cylinder.{c['name']}.crank_radius" if own_r else "geometry.crank_radius"
+            l_key = (f"cylinder.{c['name']}.conrod_length" if own_l
+                     else "geometry.conrod_length")
+            raise ValueError(f"{r_key} = {R:g}: must be less than {l_key} = {l:g} m "
+                             f"(cylinder {c['name']}'s crank radius and conrod length)")
         # A cylinder fires at its own top dead centre: where its pin points along its
         # axis, theta = pin_angle + bank_angle (mod 2 pi).
         d = (c["firing_angle"] - c["pin_angle"] - c["bank_angle"]) / (2 * PI)

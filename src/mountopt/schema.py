@@ -45,3 +45,40 @@ def range_of(field: FieldInfo) -> str:
             if v is not None:
                 parts.append(f"{sym} {v:g}")
     return " and ".join(parts)
+
+
+def _kind(value: Any) -> str:
+    """What a TOML value is, in the words of an error message."""
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "an empty array" if not value else "an array"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, int | float):
+        return "a number"
+    return f"a {type(value).__name__}"
+
+
+#: What a value of each strict pydantic type error must be.
+_EXPECTED = {"float_type": "a number", "int_type": "a whole number",
+             "int_from_float": "a whole number", "bool_type": "true or false",
+             "string_type": "a string", "list_type": "an array",
+             "literal_error": None, "model_type": "a table", "dict_type": "a table",
+             "model_attributes_type": "a table"}
+
+
+def type_error_text(error_type: str, value: Any) -> str | None:
+    """``"must be a number, not a string ..."`` for a pydantic type error (strict mode:
+    a TOML string is never read as a number), or None for other errors."""
+    expected = _EXPECTED.get(error_type)
+    if expected is None:
+        return None
+    hint = ""
+    if expected == "a number" and isinstance(value, str):
+        hint = " (write the number without quotes)"
+    if error_type in ("int_from_float", "int_type") and isinstance(value, float):
+        return f"must be a whole number, not {value!r}"
+    return f"must be {expected}, not {_kind(value)}{hint}"
