@@ -41,7 +41,7 @@ from .engine_spatial import (
     Powertrain,
 )
 from .errors import MountoptInputError
-from .schema import meaning_of, quantity, range_of, unit_of
+from .schema import meaning_of, quantity, range_of, type_error_text, unit_of
 
 BUILTIN_ENGINES = ("karabulut2012", "karabulut2012-spatial", "inline4-transverse")
 DEFAULT_ENGINE = "karabulut2012"
@@ -51,7 +51,8 @@ class EngineError(MountoptInputError):
     """A bad engine description or override; the message is one line for the user."""
 
 
-_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True)
+_STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True,
+                     strict=True)
 
 
 class _Section(BaseModel):
@@ -552,6 +553,12 @@ def _set_value(data: dict, key: str, value: Any) -> None:
     """Apply ``key = value`` to raw engine data (in place), checking the key."""
     section, name = _split_key(key)
     _check_known(section, name)
+    # numpy numbers (sweep plans, design vectors) as the plain values the strict schema
+    # reads; a numpy integer is not a Python int.
+    if isinstance(value, np.generic):
+        value = value.item()
+    elif isinstance(value, np.ndarray):
+        value = value.tolist()
     if section in engine_spatial.SPATIAL_SECTIONS:
         engine_spatial.set_value(data, section, name, value)
     else:
@@ -612,6 +619,9 @@ def _format_error(err: ValidationError, data: dict) -> str:
         return f"{name}: missing; a required {what} (docs/engine_format.md)"
     if isinstance(value, dict):
         return f"[{loc}]: {msg}"
+    typed = type_error_text(e["type"], value)
+    if typed is not None:
+        return f"{loc} = {_shown(value)}: {typed}"
     field = _field_at(e["loc"])
     if e["type"] in _RANGE_ERRORS and field is not None:
         unit = unit_of(field)
@@ -619,6 +629,12 @@ def _format_error(err: ValidationError, data: dict) -> str:
         return (f"{loc} = {value!r}: outside the plausible range {range_of(field)}{unit} "
                 f"({meaning_of(field)})")
     return f"{loc} = {value!r}: {msg[:1].lower() + msg[1:]}"
+
+
+def _shown(value: Any) -> str:
+    """A value as an error message quotes it: TOML-like, cut at 60 characters."""
+    text = toml_value(value) if isinstance(value, bool | str | list | dict) else repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _validate(data: dict, source_dir: str | None) -> Engine:
@@ -732,6 +748,11 @@ def load_engine(source: str | Path | None = None, overrides: dict[str, Any] | No
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise EngineError(f"{label}: not valid TOML ({err})") from None
+    if not data:
+        raise EngineError(f"{label}: empty (no sections); an engine file needs at least "
+                          "[geometry], [masses], [counterweights], [friction], [gas] and "
+                          "[operation] (docs/engine_format.md; `mountopt engine export` "
+                          "writes a complete one to start from)")
     for key, value in (overrides or {}).items():
         _set_value(data, key, value)
     return _validate(data, source_dir)
