@@ -664,9 +664,11 @@ def _validate(data: dict, source_dir: str | None) -> Engine:
 
 def read_text_file(path: Path, what: str,
                    error: type[MountoptInputError] = EngineError) -> str:
-    """The UTF-8 text of a regular file; an ``error`` naming ``what`` (e.g.
-    ``"engine = 'x.toml'"``) if it is missing, a directory, not a regular file,
-    unreadable or not UTF-8 (with the byte offset of the first bad byte)."""
+    """The UTF-8 text of a regular file, without a leading byte-order mark (Excel's
+    "CSV UTF-8" writes one); an ``error`` naming ``what`` (e.g. ``"engine = 'x.toml'"``)
+    if it is missing, a directory, not a regular file, unreadable or not UTF-8 (with
+    the byte offset of the first bad byte). Line ends are kept (CRLF too: the
+    readers split with ``str.splitlines``, TOML allows both)."""
     if path.is_dir():
         raise error(f"{what}: is a directory, not a file")
     if not path.exists():
@@ -678,7 +680,7 @@ def read_text_file(path: Path, what: str,
     except OSError as err:
         raise error(f"{what}: cannot be read ({err.strerror or err})") from None
     try:
-        return raw.decode("utf-8")
+        return raw.decode("utf-8-sig")  # a leading BOM (EF BB BF) is dropped
     except UnicodeDecodeError as err:
         raise error(f"{what}: not UTF-8 text (byte 0x{raw[err.start]:02x} at byte "
                     f"offset {err.start})") from None

@@ -68,7 +68,7 @@ def read_datasheet(path: str | Path) -> Datasheet:
     :class:`MountoptInputError` naming the file, row and column otherwise."""
     name = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")  # with or without a BOM
     except (OSError, UnicodeDecodeError) as err:
         raise MountoptInputError(f"datasheet {name}: cannot be read ({err})") from None
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]

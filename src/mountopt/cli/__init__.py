@@ -10,6 +10,12 @@ registers itself on :data:`main`. Exit status, the same for every command:
 * 2: bad input (:class:`mountopt.errors.MountoptInputError`, or an option the parser
   rejects): one line ``mountopt: error: ...`` on stderr, before any work starts.
 * 3: a bug in mountopt: any other exception, shown with its traceback.
+* 130: interrupted (Ctrl-C, SIGINT): one line ``mountopt: error: interrupted``, no
+  traceback; the same during start-up (imports, :mod:`mountopt.__main__`).
+
+Before a command runs, :class:`_Command` refuses a call whose output file is one of
+its inputs or another of its outputs (:func:`mountopt.cli.common.check_file_collisions`,
+from the parameters' types: every command gets it).
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ from __future__ import annotations
 import importlib
 import sys
 import traceback
+from typing import NoReturn
 
 import click
 
@@ -30,6 +37,31 @@ SUBCOMMAND_MODULES = (
 
 #: Exit status of a bug (an exception that is neither bad input nor a failed solve).
 EXIT_BUG = 3
+#: Exit status of an interrupt (Ctrl-C): 128 + SIGINT, as a shell reports it.
+EXIT_INTERRUPTED = 130
+
+
+class Interrupted(Exception):
+    """A Ctrl-C inside a command, passed up past click (which would make it an
+    ``Abort`` and print a blank line) to :meth:`_Group.main`: exit status 130."""
+
+
+def is_interrupt(err: BaseException) -> bool:
+    """A Ctrl-C, also as CasADi reports one that arrived inside its own code (a
+    ``RuntimeError`` whose text names the ``KeyboardInterrupt``)."""
+    return isinstance(err, KeyboardInterrupt | Interrupted) or (
+        isinstance(err, RuntimeError) and "KeyboardInterrupt" in str(err))
+
+
+class _Command(click.Command):
+    """Every mountopt command: after parsing, before any work, refuse an output file
+    that is an input or another output of the same call (one line, exit 2)."""
+
+    def invoke(self, ctx: click.Context):
+        from .common import check_file_collisions
+
+        check_file_collisions(ctx)
+        return super().invoke(ctx)
 
 
 class NotConverged(click.ClickException):
@@ -75,6 +107,13 @@ class _Group(click.Group):
     one-line descriptions, and applying the exit-status rules of the module doc."""
 
     group_class = type  # sub-groups (engine, pressure) are _Group too
+    command_class = _Command
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt:
+            raise Interrupted from None
 
     def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
         rows = []
@@ -115,7 +154,11 @@ class _Group(click.Group):
         except click.ClickException as err:  # NotConverged
             err.show()
             sys.exit(err.exit_code)
-        except click.Abort:
+        except Interrupted:
+            interrupted()
+        except click.Abort as err:
+            if isinstance(err.__cause__, KeyboardInterrupt):  # Ctrl-C while parsing
+                interrupted()
             error_line("aborted")
             sys.exit(1)
         except MountoptInputError as err:
@@ -124,13 +167,23 @@ class _Group(click.Group):
         except NotConvergedError as err:
             error_line(str(err))
             sys.exit(1)
-        except Exception:  # a bug: show it as one
+        except Exception as err:
+            if is_interrupt(err):
+                interrupted()
+            # a bug: show it as one
             traceback.print_exc()
             click.echo(f"mountopt: internal error (exit status {EXIT_BUG}): this is a bug "
                        "in mountopt, not a problem with the input; please report it with "
                        "the traceback above", err=True)
             sys.exit(EXIT_BUG)
         sys.exit(rv if isinstance(rv, int) else 0)
+
+
+def interrupted() -> NoReturn:
+    """Ctrl-C: one line on stderr, exit status 130 (:mod:`mountopt.__main__` also
+    ignores a second Ctrl-C while the process exits)."""
+    error_line("interrupted")
+    sys.exit(EXIT_INTERRUPTED)
 
 
 @click.group("mountopt", cls=_Group,

@@ -6,6 +6,10 @@ loaded, before any solve: bad input is one line ``mountopt: error: ...`` (exit 2
 
 Output paths (``--out``, ``--plot``): the directory must exist and be writable; mountopt
 creates no directories (a typing error in a path is refused, not silently created).
+No output may be a file the call reads (an input file, the ``--engine`` file or a
+pressure file it names) or another output of the call: :func:`check_file_collisions`,
+run for every command from the parameters' types (``file_role`` of :class:`InputFile`,
+:class:`OutputFile`, :class:`EngineSource`), so a new command gets it for free.
 """
 
 from __future__ import annotations
@@ -169,6 +173,7 @@ class OutputFile(click.ParamType):
     """A file to write: checked when the command line is parsed (see the module doc)."""
 
     name = "file"
+    file_role = "output"
 
     def __init__(self, suffixes: Sequence[str] | None = None):
         self.suffixes = tuple(suffixes) if suffixes else None
@@ -224,6 +229,7 @@ class InputFile(click.ParamType):
     """An existing, readable regular file (a trace, a table)."""
 
     name = "file"
+    file_role = "input"
 
     def convert(self, value, param, ctx):
         check_input_file(str(value), option_name(param))
@@ -243,12 +249,132 @@ def check_input_file(path: str, name: str) -> None:
         raise MountoptInputError(f"{where}: not readable (permission denied)")
 
 
+class EngineSource(click.ParamType):
+    """``--engine FILE|NAME``: a built-in engine name or an engine TOML file, passed on
+    as given (:func:`mountopt.engine.load_engine` checks it, with its own message).
+    The file and the pressure files it names are inputs of the call
+    (:func:`engine_files`)."""
+
+    name = "file|name"
+    file_role = "input"
+
+    def convert(self, value, param, ctx):
+        return str(value)
+
+    def files(self, value: str | None, param: click.Parameter, ctx: click.Context
+              ) -> list[tuple[str, str]]:
+        return engine_files(value, ctx.params.get("assignments") or ())
+
+
+# -- no output over an input or another output ----------------------------------------
+def engine_files(source: str | None, assignments: Sequence[str] = ()
+                 ) -> list[tuple[str, str]]:
+    """``(what, path)`` of the files an engine reads: its TOML file (unless built in)
+    and the existing pressure files it names (``gas.file``, ``gas.traces[i].file``,
+    ``--set gas.file=...``), resolved as :func:`~mountopt.engine.load_engine` resolves
+    them. Only what is cheap to know: a file that does not parse gives what it can (the
+    command reports the error itself, before writing anything)."""
+    import tomllib
+    from importlib import resources
+
+    from ..engine import BUILTIN_ENGINES, DEFAULT_ENGINE
+
+    found: list[tuple[str, str]] = []
+    try:
+        if source is None or source in BUILTIN_ENGINES:
+            name = DEFAULT_ENGINE if source is None else source
+            text = (resources.files("mountopt.data") / f"{name}.toml").read_text()
+            base = Path.cwd()  # a built-in engine's relative gas.file: here first
+        else:
+            found.append(("--engine", source))
+            text = Path(source).read_text(encoding="utf-8-sig")
+            base = Path(source).parent
+        data = tomllib.loads(text)
+    except (OSError, UnicodeError, tomllib.TOMLDecodeError):
+        return found
+    gas = data.get("gas") if isinstance(data.get("gas"), dict) else {}
+    names = {"gas.file": gas.get("file")}
+    traces = gas.get("traces")
+    for i, entry in enumerate(traces if isinstance(traces, list) else []):
+        if isinstance(entry, dict):
+            names[f"gas.traces[{i}].file"] = entry.get("file")
+    for text in assignments:
+        with contextlib.suppress(MountoptInputError):  # reported by the command
+            key, value = parse_assignment(text)
+            if key == "gas.file":
+                names[key] = value
+    for key, name in names.items():
+        if isinstance(name, str) and name.strip():
+            path = Path(name) if Path(name).is_absolute() else base / name
+            if path.is_file():
+                found.append((f"{key} of the engine", str(path)))
+    return found
+
+
+def call_files(ctx: click.Context) -> tuple[list[tuple[str, str]], list[tuple[str, str]]]:
+    """``(inputs, outputs)`` of a parsed call, each ``(option, path)``: every parameter
+    whose type has a ``file_role`` (``"input"`` or ``"output"``), one entry per value
+    (``nargs=-1`` and ``multiple`` too), defaults included; a type with a ``files``
+    method names its files itself (the ``--engine`` file and what it reads)."""
+    inputs: list[tuple[str, str]] = []
+    outputs: list[tuple[str, str]] = []
+    for param in ctx.command.params:
+        role = getattr(param.type, "file_role", None)
+        value = ctx.params.get(param.name) if param.name else None
+        if role is None:
+            continue
+        if hasattr(param.type, "files"):
+            named = param.type.files(value, param, ctx)
+        else:
+            values = value if isinstance(value, tuple | list) else (value,)
+            label = option_name(param)
+            if isinstance(param, click.Argument):  # DATASHEET.csv, TRACE...: DATASHEET
+                label = label.split(".")[0]
+            named = [(label, str(v)) for v in values if v is not None]
+        (outputs if role == "output" else inputs).extend(named)
+    return inputs, outputs
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """``a`` and ``b`` name one file: the same resolved path (``./x``, ``x``,
+    ``d/../x`` and a symlink to ``x`` are one), or one existing file (a hard link)."""
+    pa, pb = Path(a), Path(b)
+    try:
+        if pa.resolve() == pb.resolve():
+            return True
+        return pa.exists() and pb.exists() and os.path.samefile(pa, pb)
+    except (OSError, RuntimeError):  # a symlink loop: check_output_path refuses it
+        return False
+
+
+def check_file_collisions(ctx: click.Context) -> None:
+    """Refuse (one line naming both options and the path) an output of the call that is
+    one of its inputs or another of its outputs, before any work: writing it would
+    destroy the input, or the first output. A resumable command reopening its own
+    ``--out`` is not a collision (that table is an output only)."""
+    inputs, outputs = call_files(ctx)
+    for i, (option, path) in enumerate(outputs):
+        for other, other_path in inputs:
+            if same_file(path, other_path):
+                also = "" if other_path == path else f" ({other_path})"
+                raise MountoptInputError(
+                    f"{option} = {path}: is the input {other}{also}; writing it would "
+                    "destroy the input: give another file name")
+        for other, other_path in outputs[:i]:
+            if same_file(path, other_path):
+                also = "" if other_path == path else f" ({other_path})"
+                raise MountoptInputError(
+                    f"{option} = {path}: the same file as {other}{also}; give each "
+                    "output its own file name")
+
+
 # -- engine selection ---------------------------------------------------------------
 def engine_options(f: Callable) -> Callable:
     """Add ``--engine FILE|NAME`` and repeatable ``--set section.key=value``."""
     f = click.option("--set", "assignments", multiple=True, metavar="SECTION.KEY=VALUE",
                      help="Override one engine value (repeatable), e.g. mounts.k=5e5.")(f)
-    f = click.option("--engine", "engine_source", default=None, metavar="FILE|NAME",
+    f = click.option("--engine", "engine_source", type=EngineSource(), default=None,
+                     metavar="FILE|NAME",
                      help="Engine TOML file or built-in name (default karabulut2012).")(f)
     return f
 

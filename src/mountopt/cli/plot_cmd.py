@@ -18,13 +18,14 @@ import pandas as pd
 from ..errors import MountoptInputError
 from ..sweep.recorder import EXACT_FLOATS
 from . import main
-from .common import InputFile, check_output_path, plot_path
+from .common import InputFile, check_output_path, plot_path, same_file
 
 
 def read_any_table(path: str | Path) -> pd.DataFrame:
     """A CSV or Parquet table as pandas reads it (no kind-specific typing).
 
-    A file pandas cannot read (not CSV, not UTF-8, not Parquet) is bad input: one
+    A CSV is UTF-8 with or without a byte-order mark (Excel's "CSV UTF-8"), any line
+    ends. A file pandas cannot read (not CSV, not UTF-8, not Parquet) is bad input: one
     line naming it.
     """
     path = Path(path)
@@ -34,7 +35,8 @@ def read_any_table(path: str | Path) -> pd.DataFrame:
     try:
         if suffix == ".parquet":
             return pd.read_parquet(path)
-        return pd.read_csv(path, keep_default_na=False, na_values=[""], **EXACT_FLOATS)
+        return pd.read_csv(path, keep_default_na=False, na_values=[""],
+                           encoding="utf-8-sig", **EXACT_FLOATS)  # a BOM or none
     except ImportError as err:
         raise MountoptInputError(f"TABLE = {path}: reading Parquet needs pyarrow "
                                  f"({err})") from None
@@ -139,6 +141,11 @@ def plot_cmd(table, x, y, z, wheres, out):
     out_path = Path(out) if out else path.with_suffix(".png")
     if not out:
         check_output_path(str(out_path), "--out (default: TABLE as .png)")
+        if same_file(out_path, path):  # TABLE.png a link to TABLE (an explicit --out:
+            # check_file_collisions, before this runs)
+            raise MountoptInputError(f"--out (default: TABLE as .png) = {out_path}: is "
+                                     f"the input TABLE ({path}); writing it would destroy the "
+                                     "input: give another file name with --out")
     where = dict(parse_where(w) for w in wheres)
     df = read_any_table(path)
     kind = table_kind(df, path)
