@@ -142,7 +142,7 @@ CASES = [
     ("engine: implausible value", "engine show --engine {engine_huge_k_toml}",
      "plausible range > 0 and <= 1e+12 N/m"),
     ("engine: text for a number", "engine show --engine {engine_text_k_toml}",
-     "mounts.k = 'abc'"),
+     'mounts.k = "abc"'),
     ("engine: gas file missing", "engine show --engine {engine_missing_gas_toml}",
      "gas.file = 'no_gas.csv': file not found"),
     ("engine: gas file columns", "engine show --engine {engine_gas_columns_toml}",
