@@ -476,7 +476,20 @@ def _check_cylinders(engine: Engine, cyls: list[dict]) -> None:
 
 
 def _check_mount_set(engine: Engine) -> None:
-    """The mounts must hold every rigid-body motion: K (6 x 6) positive definite."""
+    """The mounts must hold every rigid-body motion: K (6 x 6) positive definite, and
+    not ill-conditioned beyond what a physical mount set gives.
+
+    With the rotations scaled by the mounts' spread L, the softest direction of the
+    scaled K must have at least ``1e-7`` of the stiffest one's eigenvalue
+    (docs/engine_format.md, "Mounts"): per-direction rates of real mounts span about
+    1e3 N/m (a torque rod's soft directions) to 1e7 N/m, every block direction is held
+    by rubber mounts of at least ~1e4 N/m, and a layout whose mounts lie at least a
+    tenth of L off any line keeps its rotational stiffness within 1e-2 of k L^2: a
+    physical set of up to four mounts is above ~1e4 / (4 * 1e7) * 1e-2 = 2.5e-6,
+    25 times the bound. Below it the
+    mounts in effect leave a motion free (e.g. two of three mounts at 1e-3 N/m: 2.6e-9,
+    and a static deflection of hundreds of km).
+    """
     K = mount_stiffness_matrix(engine)
     # Rotations scaled by the mounts' spread, so translations and rotations compare.
     pos = np.array([[m.x, m.y, m.z] for m in engine.mount])
@@ -484,14 +497,25 @@ def _check_mount_set(engine: Engine) -> None:
     S = np.diag([1, 1, 1, 1 / L, 1 / L, 1 / L])
     Ks = S @ K @ S
     lam, vec = np.linalg.eigh(Ks)
+    v = vec[:, 0]
+    names = ("x", "y", "z", "rx", "ry", "rz")
+    dominant = names[int(np.argmax(np.abs(v)))]
     if lam[-1] <= 0 or lam[0] < 1e-9 * lam[-1]:
-        v = vec[:, 0]
-        names = ("x", "y", "z", "rx", "ry", "rz")
-        dominant = names[int(np.argmax(np.abs(v)))]
         raise ValueError(
             f"[[mount]]: the {len(engine.mount)} mount(s) leave a rigid-body motion without "
             f"stiffness (mostly {dominant}); need at least three mounts not on one line, "
             "with nonzero rates holding every direction")
+    if lam[0] < 1e-7 * lam[-1]:
+        rates = [(float(getattr(m, f"k_{a}")), f"mount.{m.name}.k_{a}")
+                 for m in engine.mount for a in "uvw"]
+        rates = [(k, key) for k, key in rates if k > 0]
+        (k_lo, key_lo), (k_hi, key_hi) = min(rates), max(rates)
+        raise ValueError(
+            f"[[mount]]: the mount set's stiffness is ill-conditioned: its softest "
+            f"rigid-body motion (mostly {dominant}) has {lam[0] / lam[-1]:.2g} of the "
+            f"stiffest one's stiffness (rotations scaled by the mounts' spread "
+            f"{L:.3g} m); must be at least 1e-7 (physical mount sets: above ~2.5e-6); "
+            f"softest rate {key_lo} = {k_lo:g} N/m, stiffest {key_hi} = {k_hi:g} N/m")
 
 
 def mount_axes(rx: float, ry: float, rz: float) -> np.ndarray:

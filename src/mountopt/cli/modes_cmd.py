@@ -23,7 +23,9 @@ from .engine_cmd import write_text
               help="Crank angle at which the crank is held (0: cylinder 1 at TDC).")
 @click.option("--json", "as_json", is_flag=True, help="Print the modes as JSON.")
 @click.option("--out", type=OutputFile(), default=None, metavar="FILE.csv",
-              help="CSV with one row per mode.")
+              help="CSV with one row per mode; an over-damped mode (column overdamped "
+                   "True) has an empty damped_frequency_hz and its two real roots in "
+                   "root_1_real_per_s, root_2_real_per_s.")
 @click.option("--plot", type=plot_path(), default=None, metavar="FILE.png",
               help="PNG of the kinetic-energy table as a heat map with the frequencies.")
 @engine_options
@@ -79,20 +81,29 @@ def format_augmented(a) -> str:
         lines.append(f"  {r['kind']:<6} {r['damped_frequency_hz']:12.3f} "
                      f"{r['undamped_frequency_hz']:14.3f} {r['damping_ratio']:14.3f} "
                      f"{r['block_share']:12.2f}")
-    taus = a.to_dict()["relaxation_time_constants_s"]
-    if taus:
-        lines.append("  relaxation time constants (s): " + ", ".join(f"{t:.3g}" for t in taus))
+    relax = a.relaxation_table()
+    if relax:
+        lines.append("  relaxation time constants (s; real roots; block: an over-damped block "
+                     "mode): " + ", ".join(f"{r['time_constant_s']:.3g} ({r['kind']})"
+                                           for r in relax))
     return "\n".join(lines)
 
 
 def format_modes(m: Modes) -> str:
-    """The readable table: one column per mode, the energy shares in percent."""
+    """The readable table: one column per mode, the energy shares in percent.
+
+    An over-damped mode (a pair of real roots, no damped frequency) shows ``overdamp``
+    in the damped-frequency row and its damping ratio (> 1); its real roots follow the
+    table."""
     head = f"{'':<22}" + "".join(f"{j + 1:>9}" for j in range(m.n))
+    damped = "".join(f"{'overdamp':>9}" if o else f"{f:9.3f}"
+                     for f, o in zip(m.damped_frequencies_hz, m.overdamped, strict=True))
     lines = [f"rigid-body modes ({m.model} model, crank held at {m.crank_angle:g} rad)",
              head,
              f"{'frequency (Hz)':<22}" + "".join(f"{f:9.3f}" for f in m.frequencies_hz),
-             f"{'damped (Hz)':<22}" + "".join(f"{f:9.3f}" for f in m.damped_frequencies_hz),
-             f"{'damping ratio':<22}" + "".join(f"{z:9.3f}" for z in m.damping_ratios),
+             f"{'damped (Hz)':<22}" + damped,
+             f"{'damping ratio':<22}" + "".join(  # no "-0.000" from a rounding-level Re
+                 f"{z if abs(z) >= 5e-4 else 0.0:9.3f}" for z in m.damping_ratios),
              f"{'dominant':<22}" + "".join(f"{d['direction']:>9}" for d in m.dominant()),
              "kinetic energy (%) at the centre of mass:"]
     present = sorted(m.coords)
@@ -109,4 +120,9 @@ def format_modes(m: Modes) -> str:
         e = m.elastic_centre
         lines.append(f"elastic centre ({e[0]:.4g}, {e[1]:.4g}, {e[2]:.4g}) m "
                      f"(coupling residual {m.elastic_centre_residual:.2g})")
+    for j in range(m.n):
+        if m.overdamped[j]:
+            r1, r2 = m.roots_per_s[j].real
+            lines.append(f"mode {j + 1} over-damped (no damped frequency): real roots "
+                         f"{r1:.4g} and {r2:.4g} 1/s, damping ratio {m.damping_ratios[j]:.3f}")
     return "\n".join(lines)

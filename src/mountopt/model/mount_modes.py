@@ -17,7 +17,9 @@ the augmented state matrix, the complex pairs as damped natural frequency
 ``|lambda| / 2 pi``, each with the share of its eigenvector in the block coordinates
 (states scaled to mm and mrad: a mode with a share near 1 is a block mode, near 0 a
 mount's own internal mode, e.g. the fluid in a hydromount's inertia track), and the real
-eigenvalues as relaxation time constants ``-1 / lambda``.
+eigenvalues as relaxation time constants ``-1 / lambda``, each labelled by the same
+share: "block" (>= 0.5: a root of an over-damped block mode, e.g. under heavy mount
+damping) or "mount" (a Maxwell branch, an over-damped track).
 """
 
 from __future__ import annotations
@@ -65,11 +67,24 @@ class AugmentedModes:
                          "block_share": float(self.block_share[i])})
         return rows
 
+    def relaxation_table(self) -> list[dict]:
+        """The real eigenvalues (decaying ones, slowest first): root (1/s), time constant
+        ``-1 / lambda`` (s), block share and kind ("block": over-damped block motion,
+        "mount": a mount's internal state)."""
+        rows = []
+        for i in self.relaxation:
+            lam = float(self.eigenvalues[i].real)
+            if lam < 0:
+                rows.append({"kind": "block" if self.block_share[i] >= 0.5 else "mount",
+                             "root_per_s": lam, "time_constant_s": -1 / lam,
+                             "block_share": float(self.block_share[i])})
+        return rows
+
     def to_dict(self) -> dict:
+        relax = self.relaxation_table()
         return {"oscillatory": self.table(),
-                "relaxation_time_constants_s": [float(-1 / self.eigenvalues[i].real)
-                                                for i in self.relaxation
-                                                if self.eigenvalues[i].real < 0],
+                "relaxation_time_constants_s": [r["time_constant_s"] for r in relax],
+                "relaxation": relax,
                 "n_block_coordinates": self.n_block, "n_internal_states": self.n_internal}
 
 

@@ -11,7 +11,9 @@ crank train), ``share_i = phi_i (M phi)_i / phi^T M phi`` (products of inertia m
 some shares negative; every column sums to 100 %); each mode's dominant direction;
 the torque roll axis ``I^-1 e_x`` (direction; ``I`` the assembly's inertia tensor at
 its centre of mass) and its angle to the roll mode's rotation axis; the elastic
-centre; with damping the damped frequencies and damping ratios.
+centre; with damping the damped frequencies and damping ratios, each state-space root
+matched to its undamped mode by shape (mass-weighted MAC, :func:`_damped`), over-damped
+modes reported as such (two real roots, damping ratio > 1, no damped frequency).
 """
 
 from __future__ import annotations
@@ -33,6 +35,13 @@ class Modes:
     spatial model; (rx, z) or (rx, z, y) for the planar one). ``mode_shapes`` (6, n):
     mass-normalised (``phi^T M phi = 1``) at the centre of mass, largest entry
     positive; rows of absent directions are zero, as in ``kinetic_energy_percent``.
+
+    Damping (per undamped mode, matched by shape, :func:`_damped`): ``overdamped`` (a
+    pair of real roots); ``damped_frequencies_hz`` (NaN where over-damped: there is no
+    damped frequency, and every output says so explicitly instead of printing it);
+    ``damping_ratios`` (> 1 where over-damped); ``roots_per_s`` (n, 2) complex, the
+    mode's two roots of the state matrix (1/s); ``damped_shape_mac`` the MAC of the
+    match (1: the damped mode has the undamped shape).
     """
 
     model: str
@@ -43,6 +52,9 @@ class Modes:
     kinetic_energy_percent: np.ndarray
     damped_frequencies_hz: np.ndarray
     damping_ratios: np.ndarray
+    overdamped: np.ndarray
+    roots_per_s: np.ndarray
+    damped_shape_mac: np.ndarray
     mass: float
     centre_of_mass: np.ndarray
     inertia: np.ndarray | None
@@ -82,10 +94,17 @@ class Modes:
             "torque_roll_axis": vec(self.torque_roll_axis),
             "roll_axis_angle_deg": self.roll_axis_angle_deg,
             "mode_shapes": mat(self.mode_shapes),
-            "damped_frequencies_hz": [None if not np.isfinite(v) else float(v)
-                                      for v in self.damped_frequencies_hz],
-            "damping_ratios": [None if not np.isfinite(v) else float(v)
-                               for v in self.damping_ratios],
+            "damped_frequencies_hz": [None if o else float(v) for v, o in
+                                      zip(self.damped_frequencies_hz, self.overdamped,
+                                          strict=True)],
+            "damping_ratios": vec(self.damping_ratios),
+            "overdamped": [bool(o) for o in self.overdamped],
+            "real_roots_per_s": [[float(r.real) for r in rr] if o else None
+                                 for rr, o in zip(self.roots_per_s, self.overdamped,
+                                                  strict=True)],
+            "roots_per_s": [[[float(r.real), float(r.imag)] for r in rr]
+                            for rr in self.roots_per_s],
+            "damped_shape_mac": vec(self.damped_shape_mac),
             "mass_kg": self.mass, "centre_of_mass_m": vec(self.centre_of_mass),
             "inertia_kg_m2": None if self.inertia is None else mat(self.inertia),
             "elastic_centre_m": vec(self.elastic_centre),
@@ -93,12 +112,22 @@ class Modes:
         }
 
     def table(self) -> list[dict]:
-        """One row per mode (the ``--out`` CSV)."""
+        """One row per mode (the ``--out`` CSV): ``damped_frequency_hz`` is None (an
+        empty cell) for an over-damped mode, which ``overdamped`` says; its two real
+        roots are ``root_1_real_per_s``, ``root_2_real_per_s`` (``root_imag_per_s`` 0);
+        an oscillating mode's pair is ``root_1_real_per_s +- i root_imag_per_s`` (the
+        two real columns equal)."""
         rows = []
         for j, d in enumerate(self.dominant()):
+            over = bool(self.overdamped[j])
+            r1, r2 = self.roots_per_s[j]
             row = {"mode": j + 1, "frequency_hz": self.frequencies_hz[j],
-                   "damped_frequency_hz": self.damped_frequencies_hz[j],
-                   "damping_ratio": self.damping_ratios[j], "dominant": d["direction"]}
+                   "overdamped": over,
+                   "damped_frequency_hz": None if over else self.damped_frequencies_hz[j],
+                   "damping_ratio": self.damping_ratios[j],
+                   "root_1_real_per_s": r1.real, "root_2_real_per_s": r2.real,
+                   "root_imag_per_s": abs(r1.imag),
+                   "damped_shape_mac": self.damped_shape_mac[j], "dominant": d["direction"]}
             row.update({f"energy_{a}_percent": self.kinetic_energy_percent[i, j]
                         for i, a in enumerate(DIRECTIONS)})
             row.update({f"shape_{a}": self.mode_shapes[i, j]
@@ -162,7 +191,7 @@ def modes_from_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, coords: tup
         share = v * (MG @ v) / (v @ MG @ v) * 100
         shapes[list(coords), j] = v
         energy[list(coords), j] = share
-    fd, zeta = _damped(M, C, K, freqs)
+    damped = _damped(M, C, K, Ti @ (vec / np.sqrt(np.einsum("ij,ij->j", vec, MG @ vec))))
     rot = [k for k, i in enumerate(coords) if i >= 3]
     inertia, tra, angle = None, np.array([1.0, 0.0, 0.0]), None
     if len(rot) == 3:
@@ -177,7 +206,9 @@ def modes_from_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, coords: tup
         ec, res = elastic_centre(K)
     return Modes(model=model, crank_angle=crank_angle, coords=tuple(coords),
                  frequencies_hz=freqs, mode_shapes=shapes, kinetic_energy_percent=energy,
-                 damped_frequencies_hz=fd, damping_ratios=zeta, mass=mass,
+                 damped_frequencies_hz=damped["fd"], damping_ratios=damped["zeta"],
+                 overdamped=damped["overdamped"], roots_per_s=damped["roots"],
+                 damped_shape_mac=damped["mac"], mass=mass,
                  centre_of_mass=c, inertia=inertia, torque_roll_axis=tra,
                  roll_axis_angle_deg=angle, elastic_centre=ec, elastic_centre_residual=res,
                  matrices={"M": M, "C": C, "K": K})
@@ -192,19 +223,78 @@ def _generalized_eig(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return lam, Li.T @ w
 
 
-def _damped(M, C, K, freqs) -> tuple[np.ndarray, np.ndarray]:
-    """Damped frequencies (Hz) and damping ratios, matched to the undamped modes in
-    order of |lambda|; NaN for a mode without a complex pair (overdamped)."""
+def _damped(M: np.ndarray, C: np.ndarray, K: np.ndarray, phi: np.ndarray) -> dict:
+    """The roots of ``M q'' + C q' + K q = 0`` matched to the undamped modes by shape.
+
+    ``phi`` (n, n): the undamped mode shapes (columns) in the coordinates of ``M``.
+    Every eigenvector of the state matrix ``[[0, I], [-M^-1 K, -M^-1 C]]`` is compared
+    with every mode by the mass-weighted MAC of its displacement part ``x``,
+    ``|phi_j^T M x|^2 / ((phi_j^T M phi_j)(x^H M x))`` (in [0, 1]; the MACs of one
+    eigenvector with all modes sum to 1). A mode takes either one complex pair (an
+    oscillating mode) or two real roots (an over-damped one); the assignment maximises
+    the summed MAC (a real pair counts the mean of its two): with p complex pairs,
+    every choice of the n - p over-damped modes is tried, each with an optimal
+    assignment (:func:`scipy.optimize.linear_sum_assignment`) of the pairs and of the
+    real roots.
+
+    Returns arrays per mode: ``fd`` damped frequency (Hz; NaN where over-damped),
+    ``zeta`` damping ratio (``-Re(lambda)/|lambda|``; over-damped ``-(l1 + l2) /
+    (2 sqrt(l1 l2))`` > 1), ``overdamped`` (bool), ``roots`` (n, 2) complex, the two
+    roots (1/s; the pair ``lambda``, ``conj(lambda)``, or the real roots, slower
+    first), ``mac`` (the match's MAC; a real pair: the smaller of its two).
+    """
+    from itertools import combinations
+
+    from scipy.optimize import linear_sum_assignment
+
     n = M.shape[0]
     Mi = np.linalg.inv(M)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Mi @ K, -Mi @ C]])
-    lam = np.linalg.eigvals(A)
-    pairs = sorted([v for v in lam if v.imag > 1e-9 * max(abs(v), 1e-300)], key=abs)
-    fd, zeta = np.full(n, np.nan), np.full(n, np.nan)
-    for j, v in enumerate(pairs[:n]):
-        fd[j] = v.imag / (2 * np.pi)
-        zeta[j] = -v.real / abs(v)
-    return fd, zeta
+    lam, V = np.linalg.eig(A)
+    X = V[:n]  # displacement parts
+    Ms = 0.5 * (M + M.T)
+    num = np.abs(phi.T @ Ms @ X) ** 2
+    den = np.outer(np.einsum("ij,ij->j", phi, Ms @ phi),
+                   np.real(np.einsum("ij,ij->j", X.conj(), Ms @ X)))
+    mac = num / np.maximum(den, 1e-300)  # (mode, eigenvalue)
+    is_real = np.abs(lam.imag) <= 1e-9 * np.abs(lam)
+    cplx = np.flatnonzero(~is_real & (lam.imag > 0))
+    real = np.flatnonzero(is_real)
+    k = n - len(cplx)  # over-damped modes (2 n eigenvalues: 2 k real roots)
+    if k < 0 or len(real) != 2 * k:  # cannot happen for real matrices; be explicit
+        raise RuntimeError(f"state matrix: {len(cplx)} complex pairs and {len(real)} "
+                           f"real roots for {n} modes")
+    best = None
+    for od in combinations(range(n), k):
+        osc = [j for j in range(n) if j not in od]
+        r1, c1 = linear_sum_assignment(mac[np.ix_(osc, cplx)], maximize=True)
+        slots = [j for j in od for _ in range(2)]
+        r2, c2 = linear_sum_assignment(mac[np.ix_(slots, real)], maximize=True)
+        score = (mac[np.ix_(osc, cplx)][r1, c1].sum()
+                 + 0.5 * mac[np.ix_(slots, real)][r2, c2].sum())
+        if best is None or score > best[0] + 1e-12:
+            best = (score, {osc[a]: [cplx[b]] for a, b in zip(r1, c1, strict=True)},
+                    [(slots[a], real[b]) for a, b in zip(r2, c2, strict=True)])
+    _, match, reals = best
+    for j, i in reals:
+        match.setdefault(j, []).append(i)
+    fd, zeta = np.full(n, np.nan), np.zeros(n)
+    over, roots, quality = np.zeros(n, bool), np.zeros((n, 2), complex), np.zeros(n)
+    for j in range(n):
+        idx = match[j]
+        if len(idx) == 1:
+            v = lam[idx[0]]
+            fd[j] = v.imag / (2 * np.pi)
+            zeta[j] = -v.real / abs(v)
+            roots[j] = (v, v.conjugate())
+            quality[j] = mac[j, idx[0]]
+        else:
+            l1, l2 = sorted(lam[idx].real, reverse=True)  # slower (closer to 0) first
+            over[j] = True
+            zeta[j] = -(l1 + l2) / (2 * np.sqrt(l1 * l2))
+            roots[j] = (l1, l2)
+            quality[j] = min(mac[j, i] for i in idx)
+    return {"fd": fd, "zeta": zeta, "overdamped": over, "roots": roots, "mac": quality}
 
 
 def elastic_centre(K: np.ndarray) -> tuple[np.ndarray, float]:

@@ -64,9 +64,9 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
                  model=None) -> list[StaticResult]:
     """Solve every load case (crank held at TDC); one model build for all of them."""
     if engine.model.dof != "spatial":
-        raise EngineError("mountopt static: needs a spatial engine (model.dof = "
-                          "\"spatial\"); the planar model's static roll under load is "
-                          "mountopt.model.modal.static_deflection")
+        raise EngineError(f"model.dof = \"{engine.model.dof}\": static load cases need a "
+                          "spatial engine (model.dof = \"spatial\"); the planar model's "
+                          "static roll under load is mountopt.model.modal.static_deflection")
     from ..params import parameter_keys, parameter_values
 
     keys = model.param_keys if model is not None else parameter_keys(engine)
@@ -85,6 +85,10 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
         F = mass * G0 * np.asarray(case.accel_g, float)
         load = np.concatenate([F, np.cross(c, F) - case.torque_Nm * np.array([1.0, 0, 0])])
         q = np.linalg.solve(K, load)
+        if not np.all(np.isfinite(q)):  # cannot pass the engine checks; params may not
+            raise EngineError(f"static case {case.name!r}: the block displacement is not "
+                              "finite (the mounts' stiffness at these parameters is "
+                              "singular or the load overflows)")
         t, rho = q[:3], q[3:]
         per = {}
         for m in engine.mount:
