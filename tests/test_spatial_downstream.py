@@ -83,3 +83,17 @@ def test_default_design_of_a_spatial_engine_is_every_mounts_vertical_rate_and_da
     assert [v.key for v in variables] == ([f"mount.{n}.k_w" for n in names]
                                           + [f"mount.{n}.c_w" for n in names]
                                           + ["masses.crank_flywheel_inertia"])
+
+
+def test_periodic_at_several_speeds_tables_the_spatial_metrics():
+    """The several-speeds table of a spatial engine: its own metrics (the force vector),
+    not the planar model's roll and mount-A columns (before: exit 3, KeyError)."""
+    res = CliRunner().invoke(main, ["periodic", "--engine", "inline4-transverse",
+                                    "--speed-rpm", "2000,3000"])
+    assert res.exit_code == 0, res.output
+    head, *rows = res.output.strip().splitlines()
+    assert "force vector amplitude [N]" in head and "roll" not in head
+    single = json.loads(CliRunner().invoke(main, ["periodic", "--engine",
+                                                  "inline4-transverse", "--json"]).output)
+    value = float(rows[1].split()[-1])
+    assert value == pytest.approx(single["transmitted_force_vector_amplitude_N"], rel=1e-4)

@@ -56,9 +56,12 @@ SUMMARY = [  # (metric key, label, scale, unit) of the readable table
 ]
 
 
+#: The columns of the several-speeds table, those the model has (the planar model's
+#: roll, bounce and mount forces; a spatial model's force vector).
 COMPACT = {"load_torque_Nm", "speed_fluctuation", "roll_mean_rad", "roll_amplitude_rad",
            "bounce_amplitude_m", "mount_a_force_amplitude_N",
-           "transmitted_force_amplitude_N", "transmitted_force_rms_N"}
+           "transmitted_force_amplitude_N", "transmitted_force_rms_N",
+           "transmitted_force_vector_amplitude_N"}
 
 
 def summary_rows(metrics: dict, available: dict | None = None
@@ -164,7 +167,7 @@ def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_js
             for m, op in zip(metrics, ops, strict=True):
                 row = {"speed_rpm": op.speed_rad_s * 30 / np.pi, "converged": m["converged"]}
                 for key, label, scale, unit in SUMMARY[1:]:
-                    if key not in COMPACT:
+                    if key not in COMPACT or key not in m:
                         continue
                     row[f"{label} [{unit}]"] = m[key] * scale if m["converged"] else None
                 rows.append(row)
