@@ -37,6 +37,7 @@ from mountopt.engine import load_engine
 from mountopt.metrics import amplitude, compute_metrics
 from mountopt.model import consistent, paper
 from mountopt.model.cylinders import cylinders
+from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.model.mounts import mount_forces, mount_moment
 from mountopt.model.params import Params, parameter_keys, parameter_values
 from mountopt.model.system import build_model
@@ -118,7 +119,7 @@ def linearised_frequencies(form: str, held: bool) -> np.ndarray:
     p = ca.SX.sym("p", len(keys))
     P = Params(keys, p)
     q, qd, qdd = ca.SX.sym("q", 3), ca.SX.sym("qd", 3), ca.SX.sym("qdd", 3)
-    gas_a, gas_b = eng.gas_coefficients()
+    gas_a, gas_b = gas_coefficients(eng)
     cyls = cylinders(q[0], qd[0], qdd[0], P, gas_a, gas_b)
     eqs = {"paper": paper.equations, "consistent": consistent.equations}[form]
     res, _, _ = eqs(q, qd, qdd, [ca.SX(0), ca.SX(0)], cyls, P, ca.SX(0), ca.SX(0))
@@ -238,7 +239,7 @@ def term_function() -> tuple[ca.Function, list[str]]:
     x, qdd, ng, u = (ca.SX.sym(n, k) for n, k in (("x", 6), ("qdd", 3), ("n", 2), ("u", 2)))
     q, qd = x[:3], x[3:]
     th_d, phi, y, phi_d = qd[0], q[1], q[2], qd[1]
-    gas_a, gas_b = eng.gas_coefficients()
+    gas_a, gas_b = gas_coefficients(eng)
     cyls = cylinders(q[0], qd[0], qdd[0], P, gas_a, gas_b)
     guess = [ng[0], ng[1]]
     res_p, sides_p, int_p = paper.equations(q, qd, qdd, guess, cyls, P, u[0], u[1])

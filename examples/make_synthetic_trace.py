@@ -20,6 +20,7 @@ import numpy as np
 
 from mountopt.engine import load_engine
 from mountopt.model.gas import gas_pressure
+from mountopt.model.kinds.crank_train import gas_coefficients
 
 NOISE_BAR = 0.02
 NOISE_REL = 0.005
@@ -29,7 +30,7 @@ OUT = Path(__file__).with_name("synthetic_pressure_trace.csv")
 
 def trace_text() -> str:
     """The CSV text of the synthetic trace (deterministic: fixed seed)."""
-    a, b = load_engine().gas_coefficients()  # Pa
+    a, b = gas_coefficients(load_engine())  # Pa
     theta_deg = np.arange(720.0)
     p_bar = gas_pressure(np.radians(theta_deg), a, b) / 1e5
     sigma = NOISE_BAR + NOISE_REL * p_bar

@@ -30,6 +30,7 @@ from mountopt.cli import _Command, _Group, main
 from mountopt.cli.common import EngineSource, InputFile, OutputFile
 from mountopt.cli.plot_cmd import read_any_table
 from mountopt.engine import load_engine
+from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.mount_fit import read_datasheet
 from mountopt.pressure import read_trace
 
@@ -305,7 +306,7 @@ def test_pressure_trace_with_bom_or_crlf_reads_the_same(tmp_path):
         result = CliRunner().invoke(main, ["pressure", "fit", str(paths[kind]), "--out",
                                            str(out)])
         assert result.exit_code == 0, result.output + result.stderr
-        fitted[kind] = load_engine(str(out)).gas_coefficients()
+        fitted[kind] = gas_coefficients(load_engine(str(out)))
     for x, y in zip(fitted["bom+crlf"], fitted["plain"], strict=True):
         np.testing.assert_array_equal(x, y)
 
@@ -318,18 +319,18 @@ def test_engine_toml_and_gas_csv_with_bom_or_crlf_read_the_same(tmp_path):
     gases = variants(tmp_path, "gas.csv", gas)  # beside each engine, same variant
     assert {p.parent for p in engines.values()} == {p.parent for p in gases.values()}
     ref = load_engine(str(engines["plain"]))
-    a0, b0 = ref.gas_coefficients()
+    a0, b0 = gas_coefficients(ref)
     assert a0.size > 5
     for kind, path in engines.items():
         engine = load_engine(str(path))
         assert engine.to_dict() == ref.to_dict(), kind
-        a, b = engine.gas_coefficients()
+        a, b = gas_coefficients(engine)
         np.testing.assert_array_equal(a, a0, kind)
         np.testing.assert_array_equal(b, b0, kind)
     # a plain engine file naming a BOM/CRLF gas file (the CSV alone saved by Excel)
     for kind in ("bom", "crlf", "bom+crlf"):
         engine = load_engine(str(engines["plain"]), {"gas.file": str(gases[kind])})
-        a, b = engine.gas_coefficients()
+        a, b = gas_coefficients(engine)
         np.testing.assert_array_equal(a, a0, kind)
         np.testing.assert_array_equal(b, b0, kind)
 

@@ -21,6 +21,7 @@ from click.testing import CliRunner
 from cli_checks import one_line_error
 from mountopt.cli import main
 from mountopt.engine import engine_to_toml, field_info, load_engine, parse_assignment
+from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.schema import meaning_of
 
 TABLE2_FILE = Path("/work/shared/data/karabulut2012_table2_parameters.toml")
@@ -90,7 +91,7 @@ def test_builtin_gas_coefficients_match_shared_table1_file():
     if not path.is_file():
         pytest.skip(f"{path} not available")
     table = pd.read_csv(path)
-    a, b = load_engine().gas_coefficients()
+    a, b = gas_coefficients(load_engine())
     np.testing.assert_allclose(a, table["A_k"].to_numpy() * 1e3, rtol=1e-12)
     np.testing.assert_allclose(b, table["B_k"].to_numpy()[1:] * 1e3, rtol=1e-12)
 
@@ -176,7 +177,7 @@ def _assert_same_engine(a, b):
     for key in ("model.formulation", "model.side_force_iterations", "model.lateral",
                 "gas.unit", "engine.name", "engine.citation"):
         assert b.get(key) == a.get(key), key
-    for x, y in zip(a.gas_coefficients(), b.gas_coefficients(), strict=True):
+    for x, y in zip(gas_coefficients(a), gas_coefficients(b), strict=True):
         np.testing.assert_array_equal(x, y)
 
 

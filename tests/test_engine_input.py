@@ -20,13 +20,9 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error
 from mountopt.cli import main
-from mountopt.engine import (
-    _SECTION_CLASSES,
-    EngineError,
-    GasTrace,
-    load_engine,
-    parse_assignment,
-)
+from mountopt.description.sections import sections as declared_sections
+from mountopt.engine import EngineError, load_engine, parse_assignment
+from mountopt.model.kinds.crank_train import GasTrace, gas_coefficients
 from mountopt.schema import range_of, unit_of
 
 
@@ -62,8 +58,9 @@ BAD_SETS = {
     "inf": ("mounts.k=inf", ["mounts.k", "inf", "finite"]),
     "minus inf": ("mounts.k=-inf", ["mounts.k", "-inf", "finite"]),
     "overflow to inf": ("mounts.k=1e400", ["mounts.k", "inf", "finite"]),
-    "string for number": ("mounts.k=abc", ["mounts.k", "abc", "must be a number, not a string"]),
-    "quoted string for number": ('mounts.k="abc"', ["mounts.k", "abc", "must be a number, not a string"]),
+    "string for number": ("mounts.k=abc", ["mounts.k", "abc", "a number, not a string"]),
+    "quoted string for number": ('mounts.k="abc"', ["mounts.k", "abc",
+                                                    "a number, not a string"]),
     "empty value": ("mounts.k=", ["mounts.k", "must be a number, not a string"]),
     "list for number": ("mounts.k=[1, 2]", ["mounts.k", "[1, 2]", "must be a number, not an array"]),
     "firing interval vs pin angle": (
@@ -187,7 +184,7 @@ def test_gas_file_with_k_out_of_order(tmp_path):
 
 def test_gas_file_resolved_beside_the_engine_file(tmp_path):
     path = _gas_engine(tmp_path, "k,A_k,B_k\n0,200.0,\n1,50.0,10.0\n")
-    a, b = load_engine(path).gas_coefficients()
+    a, b = gas_coefficients(load_engine(path))
     assert list(a) == [200e3, 50e3] and list(b) == [10e3]
 
 
@@ -253,7 +250,7 @@ def doc_tables() -> dict[str, list[dict[str, str]]]:
 
 def test_docs_tables_list_every_key_with_the_schemas_unit_range_and_default():
     tables = doc_tables()
-    sections = {s: cls.model_fields for s, cls in _SECTION_CLASSES.items()}
+    sections = {name: s.schema.model_fields for name, s in declared_sections().items()}
     sections["gas.traces"] = GasTrace.model_fields
     assert set(tables) == set(sections)
     for section, fields in sections.items():
@@ -285,7 +282,7 @@ def test_docs_tables_list_every_key_with_the_schemas_unit_range_and_default():
 
 def test_the_engine_description_does_not_import_the_model():
     """Layering: engine.py (and the schema) describe data; the model builds on them
-    (GasTable.from_engine(engine.gas_grid())), never the other way round."""
+    (GasTable.from_engine(gas_grid(engine))), never the other way round."""
     import ast
 
     src = Path(__file__).resolve().parents[1] / "src" / "mountopt"

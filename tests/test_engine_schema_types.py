@@ -2,7 +2,7 @@
 spatial, refuses a string, a boolean, NaN, inf and an empty array with a one-line error
 that names the key (issue 26, classes 1-3).
 
-The keys are enumerated from the schema itself (``mountopt.engine.SECTION_CLASSES``),
+The keys are enumerated from the schema itself (``mountopt.description.sections.sections()``),
 not listed here, so a key added later is covered without editing this file. Each bad
 value is written into a copy of a built-in engine's TOML data (TOML has ``nan`` and
 ``inf`` literals, so the file route sees them as a user's file would) and loaded.
@@ -22,7 +22,8 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error
 from mountopt.cli import main
-from mountopt.engine import SECTION_CLASSES, EngineError, load_engine
+from mountopt.description.sections import sections
+from mountopt.engine import EngineError, load_engine
 
 BAD_VALUES = {"string": "12.5", "boolean": True, "nan": math.nan, "inf": math.inf,
               "empty array": []}
@@ -50,7 +51,7 @@ def _numeric(annotation) -> bool:
 
 
 def _numeric_fields(section: str) -> list[str]:
-    return [name for name, f in SECTION_CLASSES[section].model_fields.items()
+    return [name for name, f in sections()[section].schema.model_fields.items()
             if _numeric(f.annotation)]
 
 
@@ -63,7 +64,7 @@ def _spatial_data() -> dict:
     balance shaft entry, so that every list section is present."""
     data = _data("karabulut2012-spatial")
     engine = load_engine("karabulut2012-spatial")
-    from mountopt.engine_spatial import cylinder_table
+    from mountopt.model.kinds.crank_train import cylinder_table
 
     cyls = [{k: v for k, v in c.items() if v is not None and k != "spacings"}
             for c in cylinder_table(engine)]

@@ -28,6 +28,7 @@ from mountopt.cli import main
 from mountopt.engine import EngineError, engine_to_toml, load_engine
 from mountopt.model.cylinders import cylinders
 from mountopt.model.gas import GasTable, gas_pressure, hat_weights, piston_area
+from mountopt.model.kinds.crank_train import gas_coefficients, gas_traces
 from mountopt.model.params import Params
 from mountopt.pressure import trace_range_warning, warn_outside_traces
 
@@ -91,7 +92,7 @@ def pressures(p, rpm, load=1.0):
 
 # -- the single series is unchanged ------------------------------------------------
 def test_builtin_engine_pressure_is_table1_exactly():
-    a, b = BASE.gas_coefficients()
+    a, b = gas_coefficients(BASE)
     np.testing.assert_array_equal(a, A1 * 1e3)
     np.testing.assert_array_equal(b, B1 * 1e3)
     table = GasTable.from_engine(BASE)
@@ -198,7 +199,7 @@ def test_hat_weights_sum_to_one_and_are_differentiable_between_traces():
 def test_gas_coefficients_of_a_table_are_at_the_operating_point():
     e = traces_engine([trace(2000.0, 0.9), trace(4000.0, 1.1)],
                       **{"operation.speed_rpm": 2500.0})
-    a, b = e.gas_coefficients()
+    a, b = gas_coefficients(e)
     np.testing.assert_allclose(a, 0.95 * A1 * 1e3, rtol=1e-14)
     np.testing.assert_allclose(b, 0.95 * B1 * 1e3, rtol=1e-14)
 
@@ -300,9 +301,9 @@ BAD_TABLES = {
     "speed zero": ("gas.traces=[{speed_rpm=0, a=[1.0, 2.0], b=[1.0]}]", "none",
                    ["gas.traces", "speed_rpm", "0", "> 0"]),
     "speed boolean": ("gas.traces=[{speed_rpm=true, a=[1.0, 2.0], b=[1.0]}]", "none",
-                      ["speed_rpm", "True", "not a boolean"]),
+                      ["speed_rpm", "true", "not a boolean"]),
     "load text": ('gas.traces=[{speed_rpm=2000, load="full", a=[1.0, 2.0], b=[1.0]}]',
-                  "none", ["load", "full", "valid number"]),
+                  "none", ["load", "full", "must be a number, not a string"]),
     "unknown trace key": ("gas.traces=[{speed_rpm=2000, rpm=3, a=[1.0, 2.0], b=[1.0]}]",
                           "none", ["gas.traces", "rpm", "not permitted"]),
     "duplicate": ("gas.traces=[{speed_rpm=2000, a=[1.0, 2.0], b=[1.0]}, "
@@ -352,7 +353,7 @@ def test_trace_files_resolve_beside_the_engine_and_export_inline(tmp_path):
     path.write_text(text[:i] + gas + text[j:])
     e = load_engine(path)
     assert e.gas.load == 0.8 and len(e.gas.traces) == 2
-    np.testing.assert_allclose(e.gas_traces()[0][2], 0.9 * A1 * 1e3, rtol=1e-15)
+    np.testing.assert_allclose(gas_traces(e)[0][2], 0.9 * A1 * 1e3, rtol=1e-15)
     # The export writes every trace inline and reloads to the same table.
     out = tmp_path / "x.toml"
     out.write_text(engine_to_toml(e))

@@ -25,6 +25,7 @@ import pytest
 from mountopt.engine import load_engine
 from mountopt.model.cylinders import cylinders
 from mountopt.model.gas import gas_pressure, piston_area
+from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.model.kinematics import (
     conrod_angle,
     gudgeon_height,
@@ -147,7 +148,7 @@ def _cylinder_function(engine, keys):
     """(theta, theta_dot, theta_ddot, p) -> per-cylinder kinematics and gas force."""
     th, thd, thdd = ca.SX.sym("th"), ca.SX.sym("thd"), ca.SX.sym("thdd")
     p = ca.SX.sym("p", len(keys))
-    gas_a, gas_b = engine.gas_coefficients()
+    gas_a, gas_b = gas_coefficients(engine)
     cyls = cylinders(th, thd, thdd, Params(keys, p), gas_a, gas_b)
     out = []
     for c in cyls:
@@ -185,7 +186,7 @@ def test_cylinder_time_derivatives_and_pin_lag(pin, firing):
 
 
 # -- gas pressure --------------------------------------------------------------------
-GAS_A, GAS_B = ENGINE.gas_coefficients()  # Pa
+GAS_A, GAS_B = gas_coefficients(ENGINE)  # Pa
 BAR = 1e5
 
 

@@ -23,6 +23,7 @@ import pytest
 from mountopt.engine import load_engine
 from mountopt.model import consistent
 from mountopt.model.cylinders import cylinders
+from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.model.linearise import held_crank_state_matrix
 from mountopt.model.params import Params
 from mountopt.model.system import build_model
@@ -214,7 +215,7 @@ def test_consistent_mass_matrix_and_free_crank_modes():
     m = model("consistent", LOSSLESS)
     P = Params(m.param_keys, ca.SX.sym("p", len(m.param_keys)))
     q, qd, qdd = ca.SX.sym("q", 3), ca.SX.sym("qd", 3), ca.SX.sym("qdd", 3)
-    gas_a, gas_b = eng.gas_coefficients()
+    gas_a, gas_b = gas_coefficients(eng)
     cyls = cylinders(q[0], qd[0], qdd[0], P, gas_a, gas_b)
     _, _, internals = consistent.equations(q, qd, qdd, [ca.SX(0), ca.SX(0)], cyls, P,
                                            ca.SX(0), ca.SX(0))

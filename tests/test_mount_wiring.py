@@ -120,7 +120,7 @@ def test_sweep_over_a_hydraulic_parameter():
 @pytest.mark.parametrize("setting, message", [
     ("mounts.model=maxwell", "mounts.k1: missing"),
     ("mounts.k1=1e5", "mounts.k1 = 100000.0: not used with mounts.model"),
-    ("mounts.model=rubber", "mounts.model = 'rubber'"),
+    ("mounts.model=rubber", 'mounts.model = "rubber"'),
 ])
 def test_bad_mount_model_keys_are_one_line_errors(setting, message):
     result = CliRunner().invoke(main, ["engine", "show", "--set", setting])

@@ -25,9 +25,10 @@ from click.testing import CliRunner
 from mountopt.cli import main
 from mountopt.engine import load_engine
 from mountopt.model.gas import gas_pressure
+from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.pressure import check_trace, fit_fourier, read_trace
 
-A_TABLE, B_TABLE = load_engine().gas_coefficients()  # Pa
+A_TABLE, B_TABLE = gas_coefficients(load_engine())  # Pa
 THETA = np.arange(1440) * 0.5  # deg, 0 .. 719.5
 P_TABLE = gas_pressure(np.radians(THETA), A_TABLE, B_TABLE)
 RTOL = 1e-8
@@ -172,7 +173,7 @@ def test_cli_writes_engine_that_reproduces_the_fit(tmp_path):
     assert engine.gas.file is None and engine.gas.unit == "kPa"
     assert engine.mounts.k == 3e5  # the base engine with --set, only [gas] replaced
     assert engine.geometry == load_engine().geometry
-    a, b = engine.gas_coefficients()
+    a, b = gas_coefficients(engine)
     np.testing.assert_allclose(a, fit.a, rtol=1e-14, atol=1e-12 * fit.error.peak_pa)
     np.testing.assert_allclose(b, fit.b, rtol=1e-14, atol=1e-12 * fit.error.peak_pa)
     th = np.radians(np.linspace(0, 720, 1441))
@@ -205,7 +206,7 @@ def test_fit_of_the_example_trace_recovers_table1_within_its_noise(tmp_path):
                                        str(EXAMPLES / "synthetic_pressure_trace.csv"),
                                        "--out", str(out)])
     assert result.exit_code == 0, result.output
-    a, b = load_engine(out).gas_coefficients()
+    a, b = gas_coefficients(load_engine(out))
     theta = np.radians(np.arange(720.0))
     k = np.arange(1, 21)
     # the least-squares matrix of the series, built here independently of the module

@@ -118,8 +118,9 @@ def test_spatial_sections_refused_on_the_planar_model(tmp_path):
                           "model.dof = \"spatial\"")
     assert_one_line_error(show("--set", 'geometry.layout="inline-4"'), "geometry.layout",
                           "spatial")
-    # and the planar model itself still needs its sections
-    assert_one_line_error(show("--set", "model.dof=spatial"), "model.formulation")
+    # and the planar engine's own section is refused on the spatial body
+    assert_one_line_error(show("--set", "model.dof=spatial"), "[mounts]",
+                          "only with model.dof = \"planar\"")
 
 
 def test_three_part_keys_round_trip(tmp_path):

@@ -21,6 +21,10 @@ class MountoptInputError(ValueError):
     """
 
 
+class EngineError(MountoptInputError):
+    """A bad engine description or override; the message is one line for the user."""
+
+
 class NotConvergedError(RuntimeError):
     """A solve that did not converge was asked for an answer."""
 

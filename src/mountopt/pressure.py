@@ -26,7 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .engine import read_text_file
+from .description.files import read_text_file
 from .errors import MountoptInputError, finite_cell
 from .model.gas import gas_pressure
 

@@ -12,17 +12,34 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 from pydantic.fields import FieldInfo
+
+#: Shapes of array-valued fields that have one engine key per entry
+#: (:mod:`mountopt.description.sections`): a 3-vector ``[x, y, z]`` and a symmetric
+#: 3 x 3 tensor.
+SHAPES = ("vector", "tensor")
 
 
 def quantity(default: Any = ..., *, unit: str, meaning: str, gt: float | None = None,
              ge: float | None = None, lt: float | None = None, le: float | None = None,
-             **kw: Any) -> Any:
+             shape: str | None = None, **kw: Any) -> Any:
     """A pydantic ``Field`` carrying ``unit`` (SI symbol, ``"-"`` if dimensionless),
-    ``meaning`` (one line) and its plausible range (``gt``/``ge``/``lt``/``le``)."""
+    ``meaning`` (one line) and its plausible range (``gt``/``ge``/``lt``/``le``);
+    ``shape`` (one of :data:`SHAPES`) for a vector or tensor of numbers."""
+    extra: dict[str, Any] = {"unit": unit}
+    if shape is not None:
+        if shape not in SHAPES:
+            raise ValueError(f"shape {shape!r}: one of {SHAPES}")
+        extra["shape"] = shape
     return Field(default, gt=gt, ge=ge, lt=lt, le=le, description=meaning,
-                 json_schema_extra={"unit": unit}, **kw)
+                 json_schema_extra=extra, **kw)
+
+
+def shape_of(field: FieldInfo) -> str | None:
+    """``"vector"``, ``"tensor"`` or None (a scalar or a plain list)."""
+    extra = field.json_schema_extra
+    return extra.get("shape") if isinstance(extra, dict) else None
 
 
 def unit_of(field: FieldInfo) -> str:
@@ -82,3 +99,25 @@ def type_error_text(error_type: str, value: Any) -> str | None:
     if error_type in ("int_from_float", "int_type") and isinstance(value, float):
         return f"must be a whole number, not {value!r}"
     return f"must be {expected}, not {_kind(value)}{hint}"
+
+
+class SectionModel(BaseModel):
+    """Base of every engine-file section (and of one entry of a ``[[section]]`` list):
+    unknown keys refused, no NaN or inf, strict types (a TOML string, boolean or array
+    is never read as a number), and a boolean refused for any field that is not one
+    (pydantic reads ``true`` as 1 for a ``Literal[1, 2]``)."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, validate_assignment=True,
+                              strict=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for name, value in data.items():
+                field = cls.model_fields.get(name)
+                if field is not None and isinstance(value, bool) and field.annotation not in (
+                        bool, bool | None):
+                    raise ValueError(f"{name} = {str(value).lower()}: must be a number, "
+                                     "not a boolean")
+        return data

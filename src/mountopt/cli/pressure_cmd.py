@@ -21,6 +21,7 @@ import numpy as np
 from ..engine import EngineError, engine_to_toml, load_engine
 from ..errors import MountoptInputError
 from ..model.gas import gas_pressure
+from ..model.kinds.crank_train import gas_coefficients, gas_traces
 from ..pressure import (
     DEFAULT_HARMONICS,
     engine_with_fit,
@@ -164,9 +165,9 @@ def _check_written(out: str, fits: list) -> None:
     """
     engine = load_engine(out)
     if fits[0][0] is None:
-        written = {None: engine.gas_coefficients()}
+        written = {None: gas_coefficients(engine)}
     else:
-        written = {(s, v): (a, b) for s, v, a, b in engine.gas_traces()}
+        written = {(s, v): (a, b) for s, v, a, b in gas_traces(engine)}
     th = np.linspace(0, 4 * np.pi, 1441)
     for point, a, b, peak in fits:
         a2, b2 = written.get(point, (np.zeros(0), np.zeros(0)))

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from .kinds.crank_train import gas_grid
 from .kinematics import Expr
 
 #: r/min per rad/s.
@@ -73,8 +74,8 @@ class GasTable:
     @classmethod
     def from_engine(cls, engine) -> GasTable:
         """The table of an engine description's pressure data
-        (:meth:`mountopt.engine.Engine.gas_grid`, Pa)."""
-        grid = engine.gas_grid()
+        (:func:`mountopt.model.kinds.crank_train.gas_grid`, Pa)."""
+        grid = gas_grid(engine)
         return cls(grid.speeds_rpm, grid.loads, grid.a, grid.b)
 
     @property

@@ -30,7 +30,7 @@ import casadi as ca
 import numpy as np
 
 from ..engine import Engine
-from ..engine_spatial import mount_axes
+from .kinds.rigid_body import mount_axes
 from .mount_states import MountStates, planar_states, static_extra
 from .params import Params, parameter_keys, parameter_values
 

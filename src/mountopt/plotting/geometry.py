@@ -18,7 +18,8 @@ AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")
 def engine_geometry(engine) -> dict:
     """Numeric drawing data: cylinders (base, top, name), mounts (point, axes, name),
     centre of mass, torque roll axis; planar engines drawn in the same frame."""
-    from ..engine_spatial import cylinder_table, mount_axes
+    from ..model.kinds.crank_train import cylinder_table
+    from ..model.kinds.rigid_body import mount_axes
     from ..model.spatial.modes import engine_modes
 
     modes = engine_modes(engine)

@@ -33,14 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from ..engine import (
-    NUMERIC_SECTIONS,
-    SECTION_CLASSES,
-    Engine,
-    EngineError,
-    engine_to_toml,
-    load_engine,
-)
+from ..description.sections import parse_key, sections
+from ..engine import Engine, EngineError, engine_to_toml, load_engine
 from ..errors import MountoptInputError
 from ..grids import parse_values
 from ..periodic.collocation import (
@@ -179,10 +173,12 @@ def sweepable_keys(engine: Engine | None = None) -> list[str]:
     ``operation.speed_rpm`` is excluded: the speed is its own dimension.
     """
     keys = []
-    for section in NUMERIC_SECTIONS:
-        for name, fld in SECTION_CLASSES[section].model_fields.items():
+    for sec in sections().values():
+        if sec.table or (engine is not None and getattr(engine, sec.name) is None):
+            continue  # entries of [[tables]] come with the engine's own keys
+        for name, fld in sec.schema.model_fields.items():
             if fld.annotation in (float, float | None):
-                keys.append(f"{section}.{name}")
+                keys.append(f"{sec.name}.{name}")
     if engine is not None:
         keys += [k for k in engine.numeric_keys() if k not in keys]
     keys.remove("operation.speed_rpm")
@@ -199,8 +195,11 @@ def check_key(key: str, option: str = "--vary", engine: Engine | None = None) ->
     if key == "operation.speed_rpm":
         raise EngineError(f"{option} {key}: the speed is its own dimension; use "
                           "--speed-rpm (speeds_rpm= in Python)")
-    section, _, name = key.partition(".")
-    if section in SECTION_CLASSES and name in SECTION_CLASSES[section].model_fields:
+    try:
+        parse_key(key)
+    except EngineError:
+        pass
+    else:
         raise EngineError(f"{option} {key}: not a numeric engine value (sweeps vary "
                           f"real numbers); {listing}")
     raise EngineError(f"{option} {key}: unknown engine key; {listing}")

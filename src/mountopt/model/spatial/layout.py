@@ -12,8 +12,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from ...engine import Engine
-from ...engine_spatial import cylinder_table
 from ..gas import piston_area
+from ..kinds.crank_train import cylinder_table
 from ..kinematics import Expr
 
 

@@ -88,7 +88,7 @@ def spatial_signals(mounts: list[str], cylinders: list[str]
 
 def engine_spatial_signals(engine) -> tuple[list[Signal], list[Vector]]:
     """(signals, vectors) of a spatial engine's model without building it."""
-    from ...engine_spatial import cylinder_table
+    from ..kinds.crank_train import cylinder_table
     from ..mount_states import spatial_states
 
     states, outputs, vectors = spatial_signals([m.name for m in engine.mount],

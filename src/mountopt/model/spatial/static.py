@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...engine import Engine, EngineError
-from ...engine_spatial import mount_axes
+from ..kinds.rigid_body import mount_axes
 from .modes import engine_modes
 
 G0 = 9.80665  # m/s^2, standard gravity

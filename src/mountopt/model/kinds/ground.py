@@ -1,0 +1,20 @@
+"""The rigid ground: the receiver of every engine that names no other. The mounts'
+far ends do not move; it adds no coordinates, no sections and nothing to check."""
+
+from __future__ import annotations
+
+from ...description.kinds import Receiver, register_kind
+
+
+class Ground(Receiver):
+    """Rigid, immovable ground (see the module doc)."""
+
+    name = "ground"
+    summary = "rigid ground: the mounts' far ends do not move"
+    bodies = ("planar", "spatial")
+
+    def selected_by(self, data: dict) -> bool:
+        return False  # the default, never named
+
+
+GROUND = register_kind(Ground())

@@ -1,0 +1,221 @@
+"""The rigid body: the powertrain with six degrees of freedom on any number of mounts
+(``model.dof = "spatial"``; docs/model.md section 13).
+
+Sections: ``[powertrain]`` (``mass``, ``centre_of_mass = [x, y, z]``, ``inertia``, the
+3 x 3 tensor about the centre of mass, engine axes) and ``[[mount]]`` (``name``,
+``x, y, z``, ``k_u, k_v, k_w``, ``c_u, c_v, c_w``, ``rx, ry, rz`` and the mount model
+of each local direction, :mod:`mountopt.mount_keys`). Frame: docs/model.md, "Spatial
+model". The equations: :mod:`mountopt.model.spatial` (the powertrain's exact kinetic
+energy, the mounts' potential and dissipation, assembled with the source's bodies).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from pydantic import model_validator
+
+from ... import mount_keys
+from ...description.kinds import Body, Parts, register_kind
+from ...description.sections import Section
+from ...schema import SectionModel as _Entry
+from ...schema import quantity
+
+if TYPE_CHECKING:
+    from ...engine import Engine
+
+PI = math.pi
+_AXES = ("x", "y", "z")
+
+
+def _unit_vector_check(name: str, values: list, lo: float, hi: float, unit: str) -> None:
+    if len(values) != 3:
+        raise ValueError(f"{name} has {len(values)} entries: must be [x, y, z]")
+    for axis, v in zip(_AXES, values, strict=True):
+        if not lo <= v <= hi:
+            raise ValueError(f"{name}.{axis} = {v!r}: must be within {lo:g} .. {hi:g} {unit}")
+
+
+class Powertrain(_Entry):
+    """The block and everything rigidly fixed to it (docs/model.md, "Spatial model")."""
+
+    mass: float = quantity(unit="kg", meaning="mass of the block and everything rigidly "
+                           "fixed to it, crankshaft, flywheel and counterweights included "
+                           "(Table 2's m_e); without pistons and balance-shaft unbalances",
+                           gt=0, le=1e4)
+    centre_of_mass: list[float] = quantity(
+        unit="m", meaning="[x, y, z] of that mass's centre, engine frame", shape="vector")
+    inertia: list[list[float]] = quantity(
+        unit="kg m^2", meaning="3 x 3 inertia tensor about the centre of mass in engine "
+        "axes (off-diagonal entries: minus the products of inertia), counterweights as "
+        "points on the crank axis; without the inertia about the crank axis of what spins "
+        "(masses.crank_flywheel_inertia)", shape="tensor")
+
+    @model_validator(mode="after")
+    def _check(self) -> Powertrain:
+        _unit_vector_check("powertrain.centre_of_mass", self.centre_of_mass, -5.0, 5.0, "m")
+        I = self.inertia
+        if len(I) != 3 or any(len(row) != 3 for row in I):
+            raise ValueError("powertrain.inertia: must be a 3 x 3 table [[xx, xy, xz], "
+                             "[xy, yy, yz], [xz, yz, zz]]")
+        for i in range(3):
+            for j in range(3):
+                if abs(I[i][j]) > 1e4:
+                    raise ValueError(f"powertrain.inertia[{i}][{j}] = {I[i][j]!r}: must be "
+                                     "within -1e4 .. 1e4 kg m^2")
+        A = np.array(I, float)
+        scale = max(np.max(np.abs(A)), 1e-300)
+        for i, j in ((0, 1), (0, 2), (1, 2)):
+            if abs(A[i, j] - A[j, i]) > 1e-9 * scale:
+                raise ValueError(
+                    f"powertrain.inertia: not symmetric, [{i}][{j}] = {A[i, j]!r} but "
+                    f"[{j}][{i}] = {A[j, i]!r} (an inertia tensor is symmetric)")
+        lam = np.linalg.eigvalsh(A)
+        moments = ", ".join(f"{v:.6g}" for v in lam)
+        if lam[0] <= 1e-12 * scale:
+            raise ValueError(f"powertrain.inertia: not positive definite (principal moments "
+                             f"{moments} kg m^2): every principal moment must be > 0")
+        if lam[0] + lam[1] < lam[2] * (1 - 1e-12):
+            raise ValueError(
+                f"powertrain.inertia: principal moments {moments} kg m^2 violate the "
+                "triangle inequality I1 + I2 >= I3 (no rigid body has them)")
+        return self
+
+
+class MountEntry(_Entry):
+    """A mount: a linear spring-damper between a block point and the ground."""
+
+    name: str = quantity(unit="-", meaning="mount name, used in engine keys and outputs")
+    x: float = quantity(unit="m", meaning="mount point (elastic centre of the mount), "
+                        "engine frame", ge=-5, le=5)
+    y: float = quantity(unit="m", meaning="mount point, engine frame", ge=-5, le=5)
+    z: float = quantity(unit="m", meaning="mount point, engine frame", ge=-5, le=5)
+    k_u: float = quantity(unit="N/m", meaning="rate along the mount's local u axis",
+                          ge=0, le=1e9)
+    k_v: float = quantity(unit="N/m", meaning="rate along local v", ge=0, le=1e9)
+    k_w: float = quantity(unit="N/m", meaning="rate along local w", ge=0, le=1e9)
+    c_u: float = quantity(unit="N s/m", meaning="damping along local u", ge=0, le=1e7)
+    c_v: float = quantity(unit="N s/m", meaning="damping along local v", ge=0, le=1e7)
+    c_w: float = quantity(unit="N s/m", meaning="damping along local w", ge=0, le=1e7)
+    rx: float = quantity(0.0, unit="rad", meaning="orientation: local axes = R global "
+                         "axes, R = Rz(rz) Ry(ry) Rx(rx)", ge=-2 * PI, le=2 * PI)
+    ry: float = quantity(0.0, unit="rad", meaning="orientation (see rx)", ge=-2 * PI,
+                         le=2 * PI)
+    rz: float = quantity(0.0, unit="rad", meaning="orientation (see rx)", ge=-2 * PI,
+                         le=2 * PI)
+
+
+# Mount models per local direction (issue 15): model_w, k1_w .. (mount_keys.py).
+MountEntry = mount_keys.extend(MountEntry, ("_u", "_v", "_w"), spatial=True)
+
+
+def _check_mount_set(engine: Engine) -> None:
+    """The mounts must hold every rigid-body motion: K (6 x 6) positive definite, and
+    not ill-conditioned beyond what a physical mount set gives.
+
+    With the rotations scaled by the mounts' spread L, the softest direction of the
+    scaled K must have at least ``1e-7`` of the stiffest one's eigenvalue
+    (docs/engine_format.md, "Mounts"): per-direction rates of real mounts span about
+    1e3 N/m (a torque rod's soft directions) to 1e7 N/m, every block direction is held
+    by rubber mounts of at least ~1e4 N/m, and a layout whose mounts lie at least a
+    tenth of L off any line keeps its rotational stiffness within 1e-2 of k L^2: a
+    physical set of up to four mounts is above ~1e4 / (4 * 1e7) * 1e-2 = 2.5e-6,
+    25 times the bound. Below it the
+    mounts in effect leave a motion free (e.g. two of three mounts at 1e-3 N/m: 2.6e-9,
+    and a static deflection of hundreds of km).
+    """
+    K = mount_stiffness_matrix(engine)
+    # Rotations scaled by the mounts' spread, so translations and rotations compare.
+    pos = np.array([[m.x, m.y, m.z] for m in engine.mount])
+    L = max(float(np.max(np.linalg.norm(pos - pos.mean(0), axis=1))), 1e-3)
+    S = np.diag([1, 1, 1, 1 / L, 1 / L, 1 / L])
+    Ks = S @ K @ S
+    lam, vec = np.linalg.eigh(Ks)
+    v = vec[:, 0]
+    names = ("x", "y", "z", "rx", "ry", "rz")
+    dominant = names[int(np.argmax(np.abs(v)))]
+    if lam[-1] <= 0 or lam[0] < 1e-9 * lam[-1]:
+        raise ValueError(
+            f"[[mount]]: the {len(engine.mount)} mount(s) leave a rigid-body motion without "
+            f"stiffness (mostly {dominant}); need at least three mounts not on one line, "
+            "with nonzero rates holding every direction")
+    if lam[0] < 1e-7 * lam[-1]:
+        rates = [(float(getattr(m, f"k_{a}")), f"mount.{m.name}.k_{a}")
+                 for m in engine.mount for a in "uvw"]
+        rates = [(k, key) for k, key in rates if k > 0]
+        (k_lo, key_lo), (k_hi, key_hi) = min(rates), max(rates)
+        raise ValueError(
+            f"[[mount]]: the mount set's stiffness is ill-conditioned: its softest "
+            f"rigid-body motion (mostly {dominant}) has {lam[0] / lam[-1]:.2g} of the "
+            f"stiffest one's stiffness (rotations scaled by the mounts' spread "
+            f"{L:.3g} m); must be at least 1e-7 (physical mount sets: above ~2.5e-6); "
+            f"softest rate {key_lo} = {k_lo:g} N/m, stiffest {key_hi} = {k_hi:g} N/m")
+
+
+def mount_axes(rx: float, ry: float, rz: float) -> np.ndarray:
+    """R = Rz(rz) Ry(ry) Rx(rx): its columns are the mount's local axes u, v, w."""
+    cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
+                              math.cos(rz), math.sin(rz))
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def mount_stiffness_matrix(engine: Engine) -> np.ndarray:
+    """6 x 6 stiffness (N/m, N, N m/rad) of the mounts in (t, rotation) about the origin.
+
+    Numeric twin of the model's mount potential (:mod:`mountopt.model.spatial.mounts`),
+    used only to validate the input; the model builds its own from the same formula.
+    """
+    K = np.zeros((6, 6))
+    for m in engine.mount:
+        R = mount_axes(m.rx, m.ry, m.rz)
+        Kg = R @ np.diag([m.k_u, m.k_v, m.k_w]) @ R.T
+        r = np.array([m.x, m.y, m.z])
+        A = np.hstack([np.eye(3), -_skew(r)])  # d = t + rho x r = t - [r]x rho
+        K += A.T @ Kg @ A
+    return K
+
+
+def _skew(r: np.ndarray) -> np.ndarray:
+    return np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
+
+
+
+
+# -- the kind ---------------------------------------------------------------------------
+class RigidBody(Body):
+    """The powertrain as one rigid body on ``[[mount]]`` tables (see the module doc)."""
+
+    name = "spatial"
+    summary = "the powertrain as a rigid body with six degrees of freedom on [[mount]] tables"
+    sections = (Section("powertrain", Powertrain, owner=name, order=10),
+                Section("mount", MountEntry, table=True, named=True, owner=name, order=14))
+
+    def prepare(self, data: dict) -> dict:
+        # The spatial model has one (energy-consistent) formulation: the default.
+        model = dict(data.get("model") or {})
+        model.setdefault("formulation", "consistent")
+        return {**data, "model": model}
+
+    def check(self, engine: Engine, parts: Parts) -> None:
+        if engine.model.formulation == "paper":
+            raise ValueError("model.formulation = \"paper\": not with model.dof = \"spatial\" "
+                             "(the paper's equations are planar); use \"consistent\"")
+        if engine.model.lateral:
+            raise ValueError("model.lateral = true: only with model.dof = \"planar\" (the "
+                             "spatial model always has lateral motion)")
+        if engine.powertrain is None:
+            raise ValueError("[powertrain]: missing; a required section with model.dof = "
+                             "\"spatial\" (mass, centre_of_mass, inertia; "
+                             "docs/engine_format.md)")
+        if not engine.mount:
+            raise ValueError("[[mount]]: missing; a required table with model.dof = "
+                             "\"spatial\" (docs/engine_format.md)")
+        _check_mount_set(engine)
+
+
+RIGID_BODY = register_kind(RigidBody())
