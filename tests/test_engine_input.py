@@ -62,7 +62,7 @@ BAD_SETS = {
     "quoted string for number": ('mounts.k="abc"', ["mounts.k", "abc",
                                                     "a number, not a string"]),
     "empty value": ("mounts.k=", ["mounts.k", "must be a number, not a string"]),
-    "list for number": ("mounts.k=[1, 2]", ["mounts.k", "[1, 2]", "must be a number, not an array"]),
+    "list for number": ("mounts.k=[1, 2]", ["mounts.k", "[1, 2]", "a number, not an array"]),
     "firing interval vs pin angle": (
         "geometry.firing_interval=1.0",
         ["geometry.firing_interval", "1.0", "geometry.crank_pin_angle", "modulo 2 pi"]),
