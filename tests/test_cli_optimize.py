@@ -194,16 +194,19 @@ def test_unreachable_fluctuation_limit_is_reported_not_faked(tmp_path):
     assert compute_metrics(sol, spectra=False)["speed_fluctuation"] > 0.005
     out = tmp_path / "never.toml"
     result, recorded = run_recording(*INFEASIBLE_ARGS, "--json", "--out", str(out))
-    msg = one_line_error(result, code=1)
+    # No answer: the diagnosis is the one stderr line, nothing on stdout (no JSON
+    # either: README, exit status 1).
+    msg = one_line_error(result, "Infeasible_Problem_Detected", code=1, quiet_stdout=True)
     assert "no optimum" in msg and "infeasible" in msg.lower()
-    data = json.loads(result.stdout)
+    assert "no design is reported" in msg
+    # The library's document of the failed solve holds no design either.
+    data = json.loads(json.dumps(recorded.to_dict()))
     assert data["converged"] is False and data["design"] is None
     assert data["objective_optimum"] is None and data["metrics_optimum"] is None
     assert "Infeasible" in data["status"]
     assert not out.exists()
     readable = run_replaying(recorded, *INFEASIBLE_ARGS)
-    one_line_error(readable, code=1)
-    assert "NOT CONVERGED: no optimum is reported." in readable.stdout
+    one_line_error(readable, "Infeasible_Problem_Detected", code=1, quiet_stdout=True)
     assert "design variable" not in readable.stdout
     assert "masses.crank_flywheel_inertia" not in readable.stdout  # no design row
 

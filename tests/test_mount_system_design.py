@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
+from cli_checks import one_line_error
 from mountopt.cli import main
 from mountopt.engine import load_engine
 from mountopt.optimize.mount_design import design_mount_system
@@ -78,11 +79,11 @@ def test_infeasible_window_exit_1_names_the_constraint():
     # baseline's highest (11.98 Hz): 26.8 Hz < 30 Hz.
     res = CliRunner().invoke(main, ["optimize", "--engine", "inline4-transverse",
                                     "--target", "decouple", "--frequency-window", "30:40"])
-    assert res.exit_code == 1, res.output
-    assert "NOT CONVERGED" in res.output
-    err = res.stderr if hasattr(res, "stderr") else res.output
-    assert "frequency mode" in err and ">= 30 Hz" in err
-    assert "no design is reported" in err
+    # No answer: exit 1, the diagnosis (IPOPT's status, the unmet rows) as the one
+    # stderr line, nothing on stdout (README, exit status 1).
+    err = one_line_error(res, "frequency mode", ">= 30 Hz", "no design is reported",
+                         "Infeasible_Problem_Detected", code=1, quiet_stdout=True)
+    assert "target decouple" in err
 
 
 def test_cli_decouple_json_and_table(tmp_path):
@@ -208,7 +209,7 @@ def test_bad_mount_system_requests_exit_2():
     base = ["optimize", "--engine", "inline4-transverse", "--target", "decouple"]
     for extra, text in ((["--load-case", "bump=0,0", "--max-deflection", "5mm"],
                          "NAME=AX,AY,AZ"),
-                        (["--constraint", "ke:rz>=1.5"], "fraction in (0, 1)"),
+                        (["--constraint", "ke:rz>=1.5"], "fraction in (0, 1]"),
                         (["--constraint", "ke:roll>=0.5"], "not a mode label"),
                         (["--frequency-window", "16:6"], "0 <= LO < HI"),
                         (["--torque", "150"], "give the limits too"),

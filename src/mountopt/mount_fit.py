@@ -23,6 +23,13 @@ read off the data, the best kept. What is fitted:
   Scaling A_p by s and C, 1/I, 1/R by s^2 leaves K unchanged, and for every C_2 there
   is one (k, C_1, I, R) with the same K: so A_p and C_2 are fixed and the other five
   are determined (docs/model.md section 14.3).
+
+A fit is an answer only within its error bound: an RMS stiffness error of at most
+:data:`MAX_RMS_ERROR_PERCENT` and an RMS loss-angle error of at most
+:data:`MAX_LOSS_ANGLE_RMS_ERROR_DEG` (:func:`check_fit`; ``mountopt mount fit`` exits 1
+with one line and writes nothing otherwise). Datasheet rates outside the plausible range
+of the engine key the fit sets (``mounts.k``, ``mount.<name>.k_<dir>``; the schema's) are
+refused before any fit (:func:`check_datasheet_range`).
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MountoptInputError, finite_cell
+from .errors import MountoptInputError, NotConvergedError, finite_cell
 from .model.mount_models import MountModel, loss_angle_deg, parse_model
 
 REQUIRED = ("frequency_hz", "stiffness_N_per_m")
@@ -43,6 +50,13 @@ LOSS_COLUMNS = ("loss_angle_deg", "loss_factor")
 DEFAULT_PISTON_AREA = 5e-3
 #: Default lower (bellows) chamber compliance of a hydraulic fit (m^5/N).
 DEFAULT_COMPLIANCE_LOWER = 1e-8
+#: The error bound of a fit (RMS over the datasheet points): beyond it the model does
+#: not describe the data (a wrong model, or data no mount of the bounds below has) and
+#: no parameters are reported. 2 % noise gives 1.5-2 %, maxwell:1 on the example rubber
+#: mount 4.7 % and 3.4 deg, maxwell:N on the example hydromount 15.5 % and 9.2 deg; a
+#: datasheet of 1e11 N/m (every parameter at its bound) 97 %.
+MAX_RMS_ERROR_PERCENT = 25.0
+MAX_LOSS_ANGLE_RMS_ERROR_DEG = 15.0
 #: Bounds of the fitted parameters (their engine keys' plausible ranges, tightened to
 #: what a road-vehicle mount can have so the search stays finite).
 BOUNDS = {
@@ -191,6 +205,66 @@ class MountFit:
                 "loss_angle_rms_error_deg": self.loss_angle_rms_error_deg,
                 "points": self.points(), "datasheet": self.sheet.source,
                 "evaluations": self.nfev}
+
+
+def check_fit(fit: MountFit) -> None:
+    """:class:`NotConvergedError` (one line: the errors, the bound, the parameters left
+    at a bound of the search) unless ``fit`` is within its error bound."""
+    rms, loss = fit.rms_error_percent, fit.loss_angle_rms_error_deg
+    if rms <= MAX_RMS_ERROR_PERCENT and loss <= MAX_LOSS_ANGLE_RMS_ERROR_DEG:
+        return
+    free = [n for n in fit.parameters if n not in fit.fixed]
+    stuck = [n for n in free if any(math.isclose(fit.parameters[n], b, rel_tol=1e-6)
+                                    for b in _bound(n))]
+    note = ("; at a bound of the search: " + ", ".join(
+        f"{n} = {fit.parameters[n]:.4g}" for n in stuck)) if stuck else ""
+    raise NotConvergedError(
+        f"datasheet {fit.sheet.source}: no {fit.model.label} fit: rms error "
+        f"{rms:.3g} % (stiffness) and {loss:.3g} deg (loss angle), the bound is "
+        f"{MAX_RMS_ERROR_PERCENT:g} % and {MAX_LOSS_ANGLE_RMS_ERROR_DEG:g} deg{note}; "
+        "try another --model; nothing written")
+
+
+def rate_key(engine, name: str, direction: str) -> str:
+    """The engine key of the rate a fit on mount ``name`` sets (planar ``mounts.k``,
+    spatial ``mount.<name>.k_<direction>``): its schema range bounds a datasheet."""
+    return "mounts.k" if engine.model.dof == "planar" else f"mount.{name}.k_{direction}"
+
+
+def check_datasheet_range(sheet: Datasheet, key: str) -> None:
+    """One-line :class:`MountoptInputError` (file, line, column, value, range) for a
+    datasheet stiffness outside the plausible range of engine key ``key``."""
+    import operator
+
+    from .engine import field_info
+    from .schema import range_of, unit_of
+
+    f = field_info(key)
+    tests = [(getattr(m, a), op) for m in f.metadata
+             for a, op in (("gt", operator.gt), ("ge", operator.ge), ("lt", operator.lt),
+                           ("le", operator.le)) if getattr(m, a, None) is not None]
+    bad = [i for i, k in enumerate(sheet.stiffness) if not all(op(k, b) for b, op in tests)]
+    if not bad:
+        return
+    i = bad[0]
+    lines = _data_line_numbers(sheet)
+    line = lines[i] if lines is not None and len(lines) == sheet.stiffness.size else i + 2
+    raise MountoptInputError(
+        f"datasheet {sheet.source}, line {line}: stiffness_N_per_m = "
+        f"{sheet.stiffness[i]:g}: outside the plausible range of {key} ({range_of(f)} "
+        f"{unit_of(f)})")
+
+
+def _data_line_numbers(sheet: Datasheet) -> list[int] | None:
+    """File line numbers (1-based) of the datasheet's data rows (the lines that are not
+    blank, not ``#`` comments and not the header), or None if the file cannot be read."""
+    try:
+        text = Path(sheet.source).read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError):
+        return None
+    rows = [n for n, ln in enumerate(text.splitlines(), start=1)
+            if ln.strip() and not ln.lstrip().startswith("#")]
+    return rows[1:]
 
 
 def _free_and_fixed(model: MountModel, piston_area: float, compliance_lower: float

@@ -20,10 +20,15 @@ from ..model.mount_models import parse_model
 from ..mount_fit import (
     DEFAULT_COMPLIANCE_LOWER,
     DEFAULT_PISTON_AREA,
+    MAX_LOSS_ANGLE_RMS_ERROR_DEG,
+    MAX_RMS_ERROR_PERCENT,
+    check_datasheet_range,
+    check_fit,
     check_fit_target,
     engine_mount_directions,
     fit_mount,
     fitted_engine_values,
+    rate_key,
     read_datasheet,
 )
 from . import main
@@ -79,8 +84,27 @@ def mount() -> None:
 def fit(datasheet, model_name, name, direction, piston_area, compliance_lower, out, plot,
         as_json, engine_source, assignments):
     """Fit a mount model to DATASHEET (CSV: frequency_hz, stiffness_N_per_m,
-    loss_angle_deg or loss_factor[, amplitude_mm])."""
+    loss_angle_deg or loss_factor[, amplitude_mm]).
+
+    A fit beyond its error bound (RMS stiffness error > {rms:g} % or RMS loss-angle
+    error > {loss:g} deg) is no answer: exit status 1, one line, nothing written.
+    """
+    ctx = click.get_current_context()
+
+    def given(param: str) -> bool:
+        return ctx.get_parameter_source(param) == click.core.ParameterSource.COMMANDLINE
+
+    if not model_name.strip().startswith("hydraulic"):
+        for param, opt in (("piston_area", "--piston-area"),
+                           ("compliance_lower", "--compliance-lower")):
+            if given(param):
+                raise MountoptInputError(f"{opt} = {ctx.params[param]:g}: only with --model "
+                                         f"hydraulic (not used by --model {model_name})")
     base = resolve_engine(engine_source, assignments)
+    if base.model.dof == "planar" and given("direction"):
+        raise MountoptInputError(f"--direction = {direction}: only for a spatial engine's "
+                                 "[[mount]]; the planar mounts A and B share one vertical "
+                                 "model")
     if base.model.dof == "spatial" and name is None:
         raise MountoptInputError("--name: missing; give the [[mount]] to set (mounts: "
                                  + ", ".join(m.name for m in base.mount) + ")")
@@ -93,7 +117,9 @@ def fit(datasheet, model_name, name, direction, piston_area, compliance_lower, o
     if chosen is None or chosen.kind == "kelvin-voigt" or chosen.decoupler:
         raise MountoptInputError(f"--model {model_name}: maxwell:N (N = 1..5) or hydraulic")
     sheet = read_datasheet(datasheet)
+    check_datasheet_range(sheet, rate_key(base, name, direction))
     result = fit_mount(sheet, model_name, piston_area, compliance_lower)
+    check_fit(result)  # outside its error bound: exit 1, one line, nothing written
     values = fitted_engine_values(base, result, name, direction)
     for key, v in values.items():
         if v is not None and not isinstance(v, str):
@@ -128,6 +154,9 @@ def fit(datasheet, model_name, name, direction, piston_area, compliance_lower, o
                f"{result.model.label})")
     if plot:
         click.echo(f"wrote {plot}")
+
+
+fit.help = fit.help.format(rms=MAX_RMS_ERROR_PERCENT, loss=MAX_LOSS_ANGLE_RMS_ERROR_DEG)
 
 
 def _check_written(out: str, result, name: str, direction: str) -> None:

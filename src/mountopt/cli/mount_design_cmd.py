@@ -16,6 +16,15 @@ import click
 from ..errors import MountoptInputError
 from ..model.spatial.modes import DIRECTIONS
 from ..model.spatial.static import LoadCase
+from ..optimize.mount_rows import (
+    MAX_ACCEL_G,
+    MAX_DEFLECTION_M,
+    MAX_FREQUENCY_HZ,
+    MAX_ROTATION_RAD,
+    MAX_TORQUE_NM,
+    MAX_TRA_FORCE,
+)
+from .common import Number
 
 #: Option names as they reach the command function.
 PARAMS = ("ties", "show_bounds", "frequency_window", "min_separation", "decouple_modes",
@@ -28,30 +37,38 @@ TRA_FORCE = re.compile(r"\s*tra_force\s*<=\s*(\S+)\s*$")
 def mount_system_options(f: Callable) -> Callable:
     opts = [
         click.option("--tie", "ties", multiple=True, metavar="KEY=KEY[=-KEY...]",
-                     help="One design variable for several keys (repeatable); the first "
-                          "must be free; -KEY takes the negated value (mirror images)."),
+                     help="One design variable for several keys of the same unit "
+                          "(repeatable); the first must be free; -KEY takes the negated "
+                          "value (mirror images of positions and angles)."),
         click.option("--show-bounds", is_flag=True,
-                     help="Print the design variables with their bounds and ties; no "
-                          "solve."),
+                     help="Check the request and print the design variables with their "
+                          "bounds and ties; no solve."),
         click.option("--frequency-window", default=None, metavar="LO[:HI]",
-                     help="Every rigid-body mode between LO and HI Hz [HI default: the "
-                          "lowest excitation order at the lowest speed / sqrt 2]."),
-        click.option("--min-separation", default=None, type=float, metavar="HZ",
-                     help="Minimum gap between neighbouring modes (baseline order), Hz."),
+                     help="Every rigid-body mode between LO and HI Hz, 0 <= LO < HI <= "
+                          f"{MAX_FREQUENCY_HZ:g} [HI default: the lowest excitation order "
+                          "at the lowest speed / sqrt 2]."),
+        click.option("--min-separation", default=None,
+                     type=Number("Hz", gt=0, le=MAX_FREQUENCY_HZ), metavar="HZ",
+                     help="Minimum gap between neighbouring modes (baseline order), Hz "
+                          f"(> 0, <= {MAX_FREQUENCY_HZ:g})."),
         click.option("--decouple-modes", default=None, metavar="DIR[,DIR...]",
                      help="Modes (by their baseline direction x,y,z,rx,ry,rz) whose "
                           "smallest dominant share --target decouple maximises "
                           "[default: all six]."),
-        click.option("--torque", default=None, type=float, metavar="NM",
-                     help="Static load case: the full-torque reaction (N m) with gravity."),
+        click.option("--torque", default=None,
+                     type=Number("N m", ge=-MAX_TORQUE_NM, le=MAX_TORQUE_NM), metavar="NM",
+                     help="Static load case: the full-torque reaction (N m, |T| <= "
+                          f"{MAX_TORQUE_NM:g}) with gravity."),
         click.option("--load-case", "load_cases", multiple=True, metavar="NAME=AX,AY,AZ",
-                     help="Static load case: acceleration field in g, gravity included "
-                          "(e.g. bump=0,0,-3; repeatable)."),
+                     help="Static load case: acceleration field in g (each within +-"
+                          f"{MAX_ACCEL_G:g}), gravity included (e.g. bump=0,0,-3; "
+                          "repeatable, one name each)."),
         click.option("--max-deflection", default=None, metavar="D|u=D,v=D,w=D",
                      help="Limit of every mount's local static deflection in every load "
-                          "case (m, or with mm)."),
+                          f"case (m, or with mm; > 0, <= {MAX_DEFLECTION_M:g} m)."),
         click.option("--max-rotation", default=None, metavar="RAD|Xdeg",
-                     help="Limit of each static block rotation component."),
+                     help="Limit of each static block rotation component (> 0, < "
+                          f"{MAX_ROTATION_RAD:g} rad)."),
     ]
     for opt in reversed(opts):
         f = opt(f)
@@ -59,52 +76,73 @@ def mount_system_options(f: Callable) -> Callable:
 
 
 def split_constraints(texts: tuple[str, ...]) -> tuple[list, list[str]]:
-    """(modal constraints ``(kind, direction, sense, value)``, the other texts)."""
+    """(modal constraints ``(kind, direction, sense, value)``, the other texts); every
+    modal value finite and inside its plausible range (docs/optimize.md section 8.3),
+    one limit per kind, direction and sense."""
     from ..grids import parse_number
 
     modal, rest = [], []
     for text in texts:
+        where = f"--constraint = {text}"
         if m := TRA_FORCE.match(text):
             v = parse_number(m.group(1), "--constraint", text)
-            if not v >= 0:
-                raise MountoptInputError(f"--constraint {text}: a force per radian >= 0")
+            if not 0 <= v <= MAX_TRA_FORCE:
+                raise MountoptInputError(f"{where}: the force per radian must be >= 0 and "
+                                         f"<= {MAX_TRA_FORCE:g} N/rad")
             modal.append(("tra_force", None, "<=", v))
         elif m := TRA_CONSTRAINT.match(text):
             sense, raw, unit = m.groups()
             v = parse_number(raw, "--constraint", text)
             v = math.radians(v) if unit == "deg" else v
             if not 0 < v < math.pi / 2:
-                raise MountoptInputError(f"--constraint {text}: the angle must be in "
-                                         "(0, 90) deg")
+                raise MountoptInputError(f"{where}: the angle must be in (0, 90) deg "
+                                         "(rad unless marked deg)")
             modal.append(("tra_angle", None, sense, v))
         elif m := MODAL_CONSTRAINT.match(text):
             kind, d, sense, raw = m.groups()
             if d not in DIRECTIONS:
-                raise MountoptInputError(f"--constraint {text}: {d!r} is not a mode label; "
+                raise MountoptInputError(f"{where}: {d!r} is not a mode label; "
                                          f"one of {', '.join(DIRECTIONS)}")
             v = parse_number(raw, "--constraint", text)
-            if kind == "ke" and not 0 < v < 1:
-                raise MountoptInputError(f"--constraint {text}: a kinetic-energy share is a "
-                                         "fraction in (0, 1)")
+            if kind == "ke" and not (0 < v <= 1 and (sense == ">=" or v < 1)):
+                raise MountoptInputError(f"{where}: a kinetic-energy share is a fraction "
+                                         + ("in (0, 1]" if sense == ">=" else
+                                            "in (0, 1) (every share is <= 1)"))
+            if kind == "freq" and not 0 < v <= MAX_FREQUENCY_HZ:
+                raise MountoptInputError(f"{where}: a frequency limit must be > 0 and <= "
+                                         f"{MAX_FREQUENCY_HZ:g} Hz")
             modal.append((kind, d, sense, v))
         elif text.strip().startswith(("ke", "freq", "tra_")):
-            raise MountoptInputError(f"--constraint {text}: must be ke:DIR>=F, "
-                                     "freq:DIR<=HZ, tra_angle<=Xdeg or tra_force<=N_PER_RAD")
+            raise MountoptInputError(f"{where}: must be ke:DIR>=F, freq:DIR<=HZ, "
+                                     "tra_angle<=Xdeg or tra_force<=N_PER_RAD")
         else:
             rest.append(text)
+            continue
+        kind, d, sense, _ = modal[-1]
+        if any(c[:3] == (kind, d, sense) for c in modal[:-1]):
+            raise MountoptInputError(f"{where}: a second {kind}{':' + d if d else ''} "
+                                     f"{sense} limit; give one (the stricter)")
     return modal, rest
+
+
+def _number(text: str, option: str, what: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise MountoptInputError(f"{option}: {what}") from None
+    if not math.isfinite(v):
+        raise MountoptInputError(f"{option}: {what}")
+    return v
 
 
 def _length(text: str, option: str) -> float:
     t = text.strip()
     scale = 1e-3 if t.endswith("mm") else 1.0
     t = t[:-2] if t.endswith("mm") else t[:-1] if t.endswith("m") else t
-    try:
-        v = float(t) * scale
-    except ValueError:
-        raise MountoptInputError(f"{option} = {text}: a length in m or mm (e.g. 5mm)") from None
-    if not (math.isfinite(v) and v > 0):
-        raise MountoptInputError(f"{option} = {text}: must be > 0")
+    what = f"must be > 0 and <= {MAX_DEFLECTION_M:g} m (a length in m or mm, e.g. 5mm)"
+    v = _number(t, option, what) * scale
+    if not 0 < v <= MAX_DEFLECTION_M:
+        raise MountoptInputError(f"{option}: {what}")
     return v
 
 
@@ -112,88 +150,131 @@ def _angle(text: str, option: str) -> float:
     t = text.strip()
     deg = t.endswith("deg")
     t = t[:-3] if deg else t[:-3] if t.endswith("rad") else t
-    try:
-        v = float(t)
-    except ValueError:
-        raise MountoptInputError(f"{option} = {text}: an angle in rad or deg (e.g. 2deg)"
-                                 ) from None
+    what = f"must be in (0, {MAX_ROTATION_RAD:g}) rad (an angle in rad or deg, e.g. 2deg)"
+    v = _number(t, option, what)
     v = math.radians(v) if deg else v
-    if not (math.isfinite(v) and 0 < v < 1):
-        raise MountoptInputError(f"{option} = {text}: must be in (0, 1) rad")
+    if not 0 < v < MAX_ROTATION_RAD:
+        raise MountoptInputError(f"{option}: {what}")
     return v
 
 
-def build_mount_spec(opts: dict[str, Any], modal: list, speeds: list[float],
-                     decouple: bool):
-    """The :class:`~mountopt.optimize.mount_design.MountSystemSpec` of the options."""
-    from ..optimize.mount_rows import MountSystemSpec
+def parse_window(text: str) -> tuple[float, float | None]:
+    """``--frequency-window LO[:HI]``: finite, 0 <= LO < HI <= MAX_FREQUENCY_HZ."""
+    where = f"--frequency-window = {text}"
+    what = f"LO[:HI] in Hz with 0 <= LO < HI <= {MAX_FREQUENCY_HZ:g} (finite numbers)"
+    lo_s, sep, hi_s = text.partition(":")
+    lo = _number(lo_s, where, what)
+    hi = _number(hi_s, where, what) if sep and hi_s.strip() else None
+    if sep and hi is None:
+        raise MountoptInputError(f"{where}: HI missing after ':'; {what} (or LO alone)")
+    if not (0 <= lo < MAX_FREQUENCY_HZ and (hi is None or lo < hi <= MAX_FREQUENCY_HZ)):
+        raise MountoptInputError(f"{where}: {what}")
+    return lo, hi
 
-    window = None
+
+def parse_deflection(text: str) -> tuple[float | None, float | None, float | None]:
+    """``--max-deflection D`` or ``u=D,v=D,w=D`` (each axis at most once)."""
+    where = f"--max-deflection = {text}"
+    if "=" not in text:
+        return (_length(text, where),) * 3
+    lims: dict[str, float] = {}
+    for part in text.split(","):
+        a, _, v = part.partition("=")
+        a = a.strip()
+        if a not in ("u", "v", "w"):
+            raise MountoptInputError(f"{where}: axes are u, v, w (e.g. u=5mm,w=10mm)")
+        if a in lims:
+            raise MountoptInputError(f"{where}: axis {a} given twice")
+        lims[a] = _length(v, where)
+    return tuple(lims.get(a) for a in "uvw")
+
+
+def parse_load_case(text: str) -> LoadCase:
+    """``--load-case NAME=AX,AY,AZ`` in g, each within +-MAX_ACCEL_G."""
+    name, sep, vals = text.partition("=")
+    parts = vals.split(",")
+    what = (f"must be NAME=AX,AY,AZ in g (each finite, within +-{MAX_ACCEL_G:g}), e.g. "
+            "bump=0,0,-3")
+    try:
+        acc = tuple(float(v) for v in parts)
+    except ValueError:
+        acc = ()
+    if (not sep or not name.strip() or len(acc) != 3
+            or not all(math.isfinite(a) and abs(a) <= MAX_ACCEL_G for a in acc)):
+        raise MountoptInputError(f"--load-case = {text}: {what}")
+    return LoadCase(name.strip(), acc, 0.0)
+
+
+def parse_modes(text: str) -> list[str]:
+    """``--decouple-modes DIR[,DIR...]``: known labels, each once, at least one."""
+    modes = [d.strip() for d in text.split(",")]
+    where = f"--decouple-modes = {text!r}"
+    if not all(modes):
+        raise MountoptInputError(f"{where}: an empty name; give one or more of "
+                                 + ", ".join(DIRECTIONS))
+    bad = [d for d in modes if d not in DIRECTIONS]
+    if bad:
+        raise MountoptInputError(f"{where}: {bad[0]!r} is not a mode label; one of "
+                                 + ", ".join(DIRECTIONS))
+    if len(set(modes)) != len(modes):
+        raise MountoptInputError(f"{where}: names a mode twice")
+    return modes
+
+
+def parse_mount_options(opts: dict[str, Any]) -> dict[str, Any]:
+    """The mount-system options parsed (every value checked; no engine needed): what
+    :func:`build_mount_spec` takes. Called before the engine is loaded."""
+    out = dict(opts)
     if opts["frequency_window"] is not None:
-        lo_s, _, hi_s = opts["frequency_window"].partition(":")
-        try:
-            lo = float(lo_s)
-            hi = float(hi_s) if hi_s.strip() else None
-        except ValueError:
-            raise MountoptInputError(f"--frequency-window = {opts['frequency_window']}: "
-                                     "LO[:HI] in Hz") from None
-        if not (lo >= 0 and (hi is None or hi > lo)):
-            raise MountoptInputError(f"--frequency-window = {opts['frequency_window']}: "
-                                     "need 0 <= LO < HI")
-        window = (lo, hi)
-    if opts["min_separation"] is not None and not opts["min_separation"] > 0:
-        raise MountoptInputError(f"--min-separation = {opts['min_separation']}: must be > 0")
-    cases = []
-    for text in opts["load_cases"]:
-        name, sep, vals = text.partition("=")
-        parts = vals.split(",")
-        try:
-            acc = tuple(float(v) for v in parts)
-        except ValueError:
-            acc = ()
-        if not sep or not name.strip() or len(acc) != 3 or not all(map(math.isfinite, acc)):
-            raise MountoptInputError(f"--load-case {text}: must be NAME=AX,AY,AZ in g, e.g. "
-                                     "bump=0,0,-3")
-        cases.append(LoadCase(name.strip(), acc, 0.0))
-    deflection = None
+        out["frequency_window"] = parse_window(opts["frequency_window"])
+    if opts["decouple_modes"] is not None:
+        out["decouple_modes"] = parse_modes(opts["decouple_modes"])
+    out["load_cases"] = [parse_load_case(t) for t in opts["load_cases"]]
+    names = ["gravity", "full torque"]
+    for case in out["load_cases"]:
+        if case.name in names:
+            raise MountoptInputError(f"--load-case = {case.name}=...: the name "
+                                     f"{case.name!r} is taken; one name per load case "
+                                     "(gravity and full torque are built in)")
+        names.append(case.name)
     if opts["max_deflection"] is not None:
-        text = opts["max_deflection"]
-        if "=" in text:
-            lims = {}
-            for part in text.split(","):
-                a, _, v = part.partition("=")
-                if a.strip() not in ("u", "v", "w"):
-                    raise MountoptInputError(f"--max-deflection {text}: axes are u, v, w")
-                lims[a.strip()] = _length(v, "--max-deflection")
-            deflection = tuple(lims.get(a) for a in "uvw")
-        else:
-            deflection = (_length(text, "--max-deflection"),) * 3
-    rotation = (None if opts["max_rotation"] is None
-                else _angle(opts["max_rotation"], "--max-rotation"))
-    torque = opts["torque"]
-    if torque is not None and not math.isfinite(torque):
-        raise MountoptInputError(f"--torque = {torque}: a finite torque in N m")
-    modes = None
-    if opts["decouple_modes"]:
-        modes = [d.strip() for d in opts["decouple_modes"].split(",")]
-        bad = [d for d in modes if d not in DIRECTIONS]
-        if bad:
-            raise MountoptInputError(f"--decouple-modes {bad[0]}: one of "
-                                     + ", ".join(DIRECTIONS))
-    if (cases or torque is not None) and deflection is None and rotation is None:
+        out["max_deflection"] = parse_deflection(opts["max_deflection"])
+    if opts["max_rotation"] is not None:
+        out["max_rotation"] = _angle(opts["max_rotation"], "--max-rotation = "
+                                     + opts["max_rotation"])
+    if ((out["load_cases"] or opts["torque"] is not None)
+            and out["max_deflection"] is None and out["max_rotation"] is None):
         raise MountoptInputError("--torque/--load-case: give the limits too "
                                  "(--max-deflection, --max-rotation)")
-    return MountSystemSpec(decouple=decouple, decouple_modes=modes, frequency_window=window,
+    return out
+
+
+def build_mount_spec(opts: dict[str, Any], modal: list, speeds: list[float],
+                     decouple: bool, engine=None):
+    """The :class:`~mountopt.optimize.mount_rows.MountSystemSpec` of the options parsed
+    by :func:`parse_mount_options`, checked (:func:`~mountopt.optimize.mount_rows.
+    check_mount_spec`: the default HI of the window, the separation inside it) when
+    ``engine`` is given."""
+    from ..optimize.mount_rows import MountSystemSpec, check_mount_spec
+
+    spec = MountSystemSpec(decouple=decouple, decouple_modes=opts["decouple_modes"],
+                           frequency_window=opts["frequency_window"],
                            min_separation=opts["min_separation"], constraints=modal,
-                           torque_Nm=torque, load_cases=cases, max_deflection=deflection,
-                           max_rotation=rotation, speeds_rpm=speeds)
+                           torque_Nm=opts["torque"], load_cases=list(opts["load_cases"]),
+                           max_deflection=opts["max_deflection"],
+                           max_rotation=opts["max_rotation"], speeds_rpm=speeds)
+    if engine is not None:
+        check_mount_spec(spec, engine)
+    return spec
 
 
 def wanted(target: str | None, opts: dict[str, Any], modal: list,
            free: str | None = None) -> bool:
     """Whether a request is a mount-system design (also: ``--free`` with a key pattern
     such as ``mount.*.k_?``, which only the mount-system design expands)."""
-    given = any(opts[k] for k in PARAMS if k != "show_bounds")
+    given = any(not (opts[k] is None or opts[k] is False
+                     or (isinstance(opts[k], tuple | list) and not opts[k]))
+                for k in PARAMS if k != "show_bounds")
     pattern = free is not None and any(ch in free for ch in "*?[")
     return target == "decouple" or given or bool(modal) or opts["show_bounds"] or pattern
 
@@ -256,11 +337,27 @@ def format_mount_result(res) -> str:
 
 
 # -- the command -------------------------------------------------------------------------
+def no_optimum(target: str, status: str, iterations: int, message: str,
+               hint: str = "") -> str:
+    """The one line of a request without an answer (exit status 1; nothing on stdout):
+    the target, IPOPT's status and iterations, what was not met, and that no design is
+    reported."""
+    detail = message
+    if detail.startswith(f"IPOPT: {status}"):
+        detail = detail[len(f"IPOPT: {status}"):].lstrip("; ")
+    parts = [f"no optimum: target {target}, IPOPT {status} after {iterations} iterations"]
+    parts += [p for p in (detail, hint) if p]
+    return "; ".join(parts) + "; no design is reported"
+
+
 def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any],
-        modal: list, as_json: bool, out: str | None, plot: str | None) -> None:
-    """A mount-system request of ``mountopt optimize`` (see the module doc)."""
+        modal: list, as_json: bool, out: str | None, plot: str | None,
+        weights: dict[str, float] | None = None) -> None:
+    """A mount-system request of ``mountopt optimize`` (see the module doc); ``opts``
+    parsed by :func:`parse_mount_options`. Not converged: exit 1 with one line, nothing
+    on stdout, nothing written."""
     from ..engine import engine_to_toml
-    from ..optimize.mount_design import MountDesignProblem
+    from ..optimize.mount_design import MountDesignProblem, combined_design, combined_spec
     from ..optimize.mount_variables import bounds_table, mount_variables, parse_tie
     from . import NotConverged
     from .common import echo_json, parse_bound, speeds_option
@@ -272,27 +369,35 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
     ties = [parse_tie(t) for t in opts["ties"]]
     bounds = dict(parse_bound(b, engine) for b in shared["bounds"])
     free = None if shared["free"] is None else shared["free"].split(",")
-    if opts["show_bounds"]:
-        variables, follow, _ = mount_variables(engine, free, bounds, ties)
-        click.echo(bounds_table(variables, follow))
-        return
     speeds = speeds_option(shared["speed_rpm"], engine)
-    spec = build_mount_spec(opts, modal, speeds, decouple=target == "decouple")
+    spec = build_mount_spec(opts, modal, speeds, decouple=target == "decouple",
+                            engine=engine)
     if target == "decouple":
         if shared["constraints"]:
-            raise MountoptInputError("--target decouple: periodic-metric constraints need a "
-                                     "force target (e.g. --target min-mount-force)")
+            raise MountoptInputError(f"--constraint {shared['constraints'][0]}: --target "
+                                     "decouple takes only ke:, freq:, tra_angle and "
+                                     "tra_force constraints; periodic-metric constraints "
+                                     "need a force target (e.g. --target min-mount-force)")
+        # every key, bound and tie checked before anything is built
+        variables, follow, _ = mount_variables(engine, free, bounds, ties)
+        if opts["show_bounds"]:
+            click.echo(bounds_table(variables, follow))
+            return
         res = MountDesignProblem(engine, spec, free, bounds, ties).solve()
     else:
-        from ..optimize.mount_design import combined_design
-
-        res = combined_design(engine, spec, target, shared, free, bounds, ties)
+        variables, follow, _, _ = combined_spec(engine, spec, target, shared, free, bounds,
+                                                ties, weights)
+        if opts["show_bounds"]:
+            click.echo(bounds_table(variables, follow))
+            return
+        res = combined_design(engine, spec, target, shared, free, bounds, ties,
+                              weights=weights)
+    if not res.converged:
+        raise NotConverged(no_optimum(res.target, res.status, res.iterations, res.message))
     if as_json:
         echo_json(res.to_dict())
     else:
         click.echo(format_mount_result(res))
-    if not res.converged:
-        raise NotConverged(f"no optimum: {res.message}; no design is reported")
     if out:
         write_text(out, engine_to_toml(res.engine_optimum), "--out")
     if plot:

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import click
+from click.core import ParameterSource
 
 from ..engine import engine_to_toml
 from ..errors import MountoptInputError
@@ -16,13 +19,15 @@ from .common import (
     OutputFile,
     build_spec,
     echo_json,
+    grid,
     optimization_options,
     parse_weights,
     plot_path,
     resolve_engine,
 )
 from .engine_cmd import write_text
-from .mount_design_cmd import mount_system_options
+from .mount_design_cmd import PARAMS as MOUNT_PARAMS
+from .mount_design_cmd import mount_system_options, no_optimum
 from .robust_cmd import tolerance_options
 
 REPORT_METRICS = [
@@ -40,6 +45,174 @@ REPORT_METRICS = [
     ("load_torque_Nm", "load torque", 1, "N m"),
     ("friction_loss_W", "friction loss", 1e-3, "kW"),
 ]
+
+
+# -- which options a request reads (declared once) --------------------------------------
+#: What every request of ``optimize`` reads (names as they reach the command function).
+ALWAYS = frozenset({"target", "engine_source", "assignments", "free", "bounds", "as_json",
+                    "out", "plot", "progress"})
+#: The periodic design NLP (docs/optimize.md sections 1-4).
+PERIODIC = frozenset({"speed_rpm", "aggregate", "max_fluctuation", "max_static_roll",
+                      "max_static_bounce", "isolation", "damping_ratio", "constraints",
+                      "intervals", "jit"})
+#: Multi-start and robust design of the periodic NLP (sections 4, 9).
+STARTS = frozenset({"starts", "seed"})
+ROBUST = frozenset({"robust", "robust_measure", "tolerances", "groups"})
+#: The modal and static rows of a mount-system design (section 8.3).
+MOUNT_ROWS = frozenset(MOUNT_PARAMS) - {"decouple_modes"}
+#: Every target's options besides :data:`ALWAYS`. ``min:METRIC`` stands for every
+#: metric target. A force target given with mount-system rows (a combined design,
+#: section 8.3) reads its target's options without :data:`STARTS` and :data:`ROBUST`
+#: (it starts from the modal/static optimum, section 8.7), plus :data:`MOUNT_ROWS`.
+TARGET_OPTIONS = {
+    "min-mount-force": PERIODIC | STARTS | ROBUST | {"force_metric"},
+    "min-block-amplitude": PERIODIC | STARTS | ROBUST,
+    "min-speed-fluctuation": PERIODIC | STARTS | ROBUST,
+    "weighted": PERIODIC | STARTS | ROBUST | {"weights", "force_metric"},
+    "min:METRIC": PERIODIC | STARTS | ROBUST,
+    "decouple": MOUNT_ROWS | {"decouple_modes", "constraints", "speed_rpm"},
+}
+#: Options of a request's set that it reads only in some cases: name -> (the test on
+#: :func:`request_facts`, what it needs).
+CONDITIONAL = {
+    "seed": (lambda r: r["starts"] > 1 or r["robust_samples"],
+             "only with --starts N > 1 or --robust samples:N (it seeds their random "
+             "designs)"),
+    "aggregate": (lambda r: r["n_speeds"] > 1,
+                  "only with several --speed-rpm (it combines their objectives)"),
+    "robust_measure": (lambda r: r["robust"], "only with --robust corners|samples:N"),
+    "tolerances": (lambda r: r["robust"],
+                   "only with --robust corners|samples:N (a tolerance study of a design "
+                   "is `mountopt robust`)"),
+    "groups": (lambda r: r["robust"], "only with --robust corners|samples:N"),
+    "force_metric": (lambda r: r["target"] != "weighted" or r["force_weight"],
+                     "--target weighted reads it only for its force term (--weights "
+                     "force=W with W > 0, or no --weights)"),
+    "speed_rpm": (lambda r: r["target"] != "decouple" or r["window_default_hi"],
+                  "--target decouple reads it only for the default HI of "
+                  "--frequency-window LO (the lowest excitation order at the lowest speed "
+                  "/ sqrt 2)"),
+    "as_json": (lambda r: not r["show_bounds"],
+                "--show-bounds prints the bounds only (no solve, nothing written)"),
+    "out": (lambda r: not r["show_bounds"],
+            "--show-bounds prints the bounds only (no solve, nothing written)"),
+    "plot": (lambda r: not r["show_bounds"],
+             "--show-bounds prints the bounds only (no solve, nothing written)"),
+}
+
+
+def target_kind(target: str | None) -> str | None:
+    """The :data:`TARGET_OPTIONS` key of a ``--target`` (None: not a known target; the
+    spec check names it)."""
+    t = target or OptimizationSpec.target
+    if t.startswith("min:"):
+        return "min:METRIC"
+    return t if t in TARGET_OPTIONS else None
+
+
+def options_read(target: str | None, mount_system: bool) -> frozenset[str] | None:
+    """The options a request reads (before :data:`CONDITIONAL`), None for an unknown
+    target."""
+    kind = target_kind(target)
+    if kind is None:
+        return None
+    read = ALWAYS | TARGET_OPTIONS[kind]
+    if mount_system and kind != "decouple":
+        read = (read - STARTS - ROBUST) | MOUNT_ROWS
+    return read
+
+
+def request_name(target: str | None, mount_system: bool) -> str:
+    t = target or OptimizationSpec.target
+    if mount_system and t != "decouple":
+        return f"--target {t} with mount-system limits (a combined design)"
+    return f"--target {t}"
+
+
+def unread_reasons(params: Iterable[click.Parameter], read: frozenset[str], name: str,
+                   facts: dict) -> dict[str, str]:
+    """Option name -> why the request does not read it, for every option of
+    ``params`` outside ``read`` or failing its :data:`CONDITIONAL` test."""
+    params = list(params)
+    own = [option_text(p) for p in params if p.name in read and p.name not in ALWAYS]
+    reasons = {}
+    for p in params:
+        if p.name not in read:
+            users = [t for t, opts in TARGET_OPTIONS.items() if p.name in opts]
+            if 0 < len(users) <= 2:  # an option of one or two targets: name them
+                reasons[p.name] = ("only with " + " or ".join(f"--target {t}" for t in users)
+                                   + f" (not used by {name})")
+            else:
+                reasons[p.name] = (f"not used by {name} (its options: " + ", ".join(own)
+                                   + "; docs/optimize.md)")
+        elif p.name in CONDITIONAL and not CONDITIONAL[p.name][0](facts):
+            reasons[p.name] = CONDITIONAL[p.name][1]
+    return reasons
+
+
+def option_text(param: click.Parameter) -> str:
+    return max(param.opts, key=len)
+
+
+def shown(param: click.Parameter, value) -> str:
+    """An option as the command line gave it: ``--no-isolation``, ``--seed = 3``."""
+    if isinstance(param, click.Option) and param.is_flag:
+        if value is False and param.secondary_opts:
+            return max(param.secondary_opts, key=len)
+        return option_text(param)
+    if isinstance(value, tuple):
+        value = value[0] if len(value) == 1 else ", ".join(str(v) for v in value)
+    if isinstance(value, float):
+        value = f"{value:g}"
+    return f"{option_text(param)} = {value}"
+
+
+def refuse_unread(ctx: click.Context, reasons: dict[str, str]) -> None:
+    """One-line :class:`MountoptInputError` for the first option given on the command
+    line that the request does not read (``reasons``: :func:`unread_reasons`)."""
+    for p in ctx.command.params:
+        if p.name in reasons and ctx.get_parameter_source(p.name) == ParameterSource.COMMANDLINE:
+            raise MountoptInputError(f"{shown(p, ctx.params.get(p.name))}: {reasons[p.name]}")
+
+
+def speed_count(text: str | None) -> int:
+    """How many ``--speed-rpm`` values (1: the engine's own speed); each once."""
+    if text is None:
+        return 1
+    values = grid(text, "--speed-rpm", key="operation.speed_rpm", positive=True).tolist()
+    twice = sorted({v for v in values if values.count(v) > 1})
+    if twice:
+        raise MountoptInputError(f"--speed-rpm = {text}: names {twice[0]:g} r/min twice; "
+                                 "give each speed once")
+    return len(values)
+
+
+def check_bound_keys(texts: Iterable[str]) -> None:
+    """One-line error if two ``--bound`` give the same key (an alias and its key
+    count as one): the later one would silently win."""
+    from ..optimize import ALIASES
+
+    seen: dict[str, str] = {}
+    for text in texts:
+        key = text.partition("=")[0].strip()
+        key = ALIASES.get(key, key)
+        if key in seen:
+            raise MountoptInputError(f"--bound {text}: {key} has a bound already "
+                                     f"(--bound {seen[key]}); give each key one bound")
+        seen[key] = text
+
+
+def request_facts(target: str | None, starts: int | None, robust: str | None,
+                  weights: dict | None, n_speeds: int, ms: dict) -> dict:
+    """What :data:`CONDITIONAL` tests: the request's target and relevant values."""
+    window = ms.get("frequency_window")
+    return {"target": target or OptimizationSpec.target, "starts": starts or 1,
+            "robust": robust is not None,
+            "robust_samples": robust is not None and robust.startswith("samples"),
+            "force_weight": weights is None or weights.get("force", 0.0) > 0,
+            "n_speeds": n_speeds, "show_bounds": bool(ms.get("show_bounds")),
+            "window_default_hi": window is not None and window[1] is None}
+
 
 
 @main.command("optimize")
@@ -78,37 +251,46 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, to
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
     from . import mount_design_cmd as mdc
 
-    ms = {k: shared.pop(k) for k in mdc.PARAMS}
-    engine = resolve_engine(shared["engine_source"], shared["assignments"])
+    ctx = click.get_current_context()
+    # Every option checked before the engine is loaded and anything is built: the
+    # mount-system values, the constraints, the weights, the speeds, and no option
+    # given that the request does not read (TARGET_OPTIONS, CONDITIONAL).
+    ms = mdc.parse_mount_options({k: shared.pop(k) for k in mdc.PARAMS})
     modal, other = mdc.split_constraints(shared["constraints"])
-    if mdc.wanted(target, ms, modal, shared.get("free")):
+    parsed_weights = parse_weights(weights)
+    mount_system = mdc.wanted(target, ms, modal, shared.get("free"))
+    n_speeds = speed_count(shared["speed_rpm"])
+    check_bound_keys(shared["bounds"])
+    read = options_read(target, mount_system)
+    if read is not None:
+        facts = request_facts(target, starts, robust, parsed_weights, n_speeds, ms)
+        refuse_unread(ctx, unread_reasons(ctx.command.params, read,
+                                          request_name(target, mount_system), facts))
+    engine = resolve_engine(shared["engine_source"], shared["assignments"])
+    if mount_system:
         shared["constraints"] = tuple(other)
-        return mdc.run(engine, target, shared, ms, modal, as_json, out, plot)
+        return mdc.run(engine, target, shared, ms, modal, as_json, out, plot,
+                       weights=parsed_weights)
     extra = {k: v for k, v in (("target", target), ("starts", starts), ("seed", seed))
              if v is not None}
-    if weights is not None:
-        if (target or OptimizationSpec.target) != "weighted":
-            raise MountoptInputError("--weights: only with --target weighted")
-        extra["weights"] = parse_weights(weights)
+    if parsed_weights is not None:
+        extra["weights"] = parsed_weights
     if robust is not None:
         return _robust(engine, shared, extra, tolerances, groups, robust, robust_measure,
                        as_json, out, progress)
-    if tolerances or groups:
-        raise MountoptInputError("--tolerance: only with --robust corners|samples:N "
-                                 "(a tolerance study of a design is `mountopt robust`)")
     spec = build_spec(engine, shared, **extra)
     warn_outside_traces(engine, spec.speeds_rpm)
     with progress_bar(spec.starts, "optimize", unit="start",
                       enabled=progress and spec.starts > 1) as bar:
         result = optimize(engine, spec, n_intervals=shared["intervals"], progress=bar)
-    data = result.to_dict()
+    if not result.converged:  # one line on stderr, nothing on stdout (README, exit 1)
+        raise NotConverged(no_optimum(result.target, result.status, result.iterations,
+                                      result.message, "the request may be infeasible "
+                                      "(check the limits and bounds)"))
     if as_json:
-        echo_json(data)
+        echo_json(result.to_dict())
     else:
         click.echo(format_result(result))
-    if not result.converged:
-        raise NotConverged(f"no optimum: {result.message}. The request may be infeasible "
-                           "(check the limits and bounds); no design is reported")
     if out:
         write_text(out, engine_to_toml(result.engine_optimum), "--out")
     if plot:
@@ -143,14 +325,16 @@ def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json,
     with progress_bar(spec.starts, "optimize", unit="start",
                       enabled=progress and spec.starts > 1) as bar:
         cmp = robust_design(ts.engine, spec, shared["intervals"], progress=bar)
+    if not cmp.robust.converged:  # one line on stderr, nothing on stdout (exit 1)
+        rob = cmp.robust
+        raise NotConverged(no_optimum(f"{rob.target} (robust, {measure})", rob.status,
+                                      rob.iterations, rob.message))
     if as_json:
         echo_json(cmp.to_dict())
     else:
         click.echo(format_result(cmp.robust))
         click.echo("")
         click.echo(format_comparison(cmp, ts, method, measure))
-    if not cmp.robust.converged:
-        raise NotConverged(f"no robust optimum: {cmp.robust.message}; no design is reported")
     if out:
         write_text(out, engine_to_toml(cmp.robust.engine_optimum), "--out")
 

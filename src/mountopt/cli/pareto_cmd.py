@@ -49,6 +49,18 @@ DEFAULT_POINTS = 25
 def pareto_cmd(objectives, points, out, jobs, retry_failed, progress, plot, **shared):
     """Trade-off front between transmitted force, static roll, block motion and speed
     fluctuation. (--jit defaults to auto here, i.e. on: a front solves many NLPs.)"""
+    from .optimize_cmd import check_bound_keys, refuse_unread, speed_count
+
+    # No option given that the front does not read (as for `mountopt optimize`).
+    ctx = click.get_current_context()
+    reasons = {}
+    if "mount-force" not in [o.strip() for o in objectives.split(",")]:
+        reasons["force_metric"] = ("only with the objective mount-force (it measures that "
+                                   "objective; --objectives " + objectives + ")")
+    if speed_count(shared["speed_rpm"]) < 2:
+        reasons["aggregate"] = "only with several --speed-rpm (it combines their objectives)"
+    refuse_unread(ctx, reasons)
+    check_bound_keys(shared["bounds"])
     engine = resolve_engine(shared["engine_source"], shared["assignments"])
     spec = build_spec(engine, shared)
     source = click.get_current_context().get_parameter_source("jit")

@@ -57,9 +57,9 @@ def resolve_tolerance_options(engine, tolerances, groups):
                    "indices; corners: every corner of the tolerance box (worst case).")
 @click.option("--samples", type=Integer(2, 1_000_000), default=256, show_default=True,
               help="Sample size (sobol: base samples, a power of 2, giving N (d + 2) "
-                   "solves; corners: ignored).")
+                   "solves; not with corners, which solves every corner).")
 @click.option("--seed", type=Integer(0), default=0, show_default=True,
-              help="Random seed of the sample.")
+              help="Random seed of the sample (lhs, sobol; not with corners).")
 @click.option("--speed-rpm", default=None, metavar="RPM[,RPM...]",
               help="Mean crank speed(s), r/min (default operation.speed_rpm).")
 @click.option("--metrics", default=None, metavar="NAME[,NAME...]",
@@ -90,11 +90,21 @@ def robust_cmd(tolerances, groups, method, samples, seed, speed_rpm, metrics, jo
     """Tolerance study: Monte Carlo, corners or Sobol' indices of the metrics."""
     if scheduler is not None and jobs != 1:
         raise MountoptInputError("--jobs and --scheduler: give one, not both")
+    ctx = click.get_current_context()
+    if method == "corners":  # every corner, in order: no sample size, no random numbers
+        for name, opt in (("samples", "--samples"), ("seed", "--seed")):
+            if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE:
+                raise MountoptInputError(f"{opt} = {ctx.params[name]}: not used by --method "
+                                         "corners (it solves every corner of the tolerance "
+                                         "box); give it with --method lhs or sobol")
+    names = None if metrics is None else parse_metric_list(metrics, "--metrics")
+    from .optimize_cmd import speed_count
+
+    speed_count(speed_rpm)  # each speed once
     engine = resolve_engine(engine_source, assignments)
     ts = resolve_tolerance_options(engine, tolerances, groups)
     available = engine_metrics(ts.engine)
-    shown = (default_metrics(available) if metrics is None
-             else [m.strip() for m in metrics.split(",") if m.strip()])
+    shown = default_metrics(available) if names is None else names
     for m in shown:
         if m not in available:
             from ..metrics import lookup
@@ -111,6 +121,22 @@ def robust_cmd(tolerances, groups, method, samples, seed, speed_rpm, metrics, jo
         from ..plotting.robust import plot_robustness
 
         plot_robustness(result, shown, plot)
+
+
+def parse_metric_list(text: str, option: str) -> list[str]:
+    """``NAME[,NAME...]``: at least one name, none empty, none twice (the names are
+    checked against the engine's metrics by the caller)."""
+    names = [m.strip() for m in text.split(",")]
+    if not any(names):
+        raise MountoptInputError(f"{option} = {text!r}: give at least one metric name "
+                                 "(docs/metrics.md), or leave the option out for the "
+                                 "default list")
+    if not all(names):
+        raise MountoptInputError(f"{option} = {text!r}: an empty name in the list")
+    twice = [m for i, m in enumerate(names) if m in names[:i]]
+    if twice:
+        raise MountoptInputError(f"{option} = {text!r}: names {twice[0]} twice")
+    return names
 
 
 def format_summary(result, shown: list[str]) -> str:

@@ -87,7 +87,9 @@ def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectr
             raise MountoptInputError(f"--vary {key}: given twice")
         with input_errors():
             check_key(key, engine=engine)
-        grid(spec, f"--vary {key}", key=key, log=key in log_keys, allow_large=allow_large)
+        values = grid(spec, f"--vary {key}", key=key, log=key in log_keys,
+                      allow_large=allow_large).tolist()
+        _once(values, f"--vary {key} = {spec}")
         vary[key] = spec
     for key in log_keys:
         if key not in vary:
@@ -95,8 +97,15 @@ def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectr
                                      + (", ".join(vary) or "none given") + ")")
     speeds = None if speed_rpm is None else np.array(
         speeds_option(speed_rpm, engine, allow_large=allow_large))
+    if speeds is not None:
+        _once(speeds.tolist(), f"--speed-rpm = {speed_rpm}")
     with input_errors():
         sampling = parse_sample(sample, seed)
+    for key in log_keys:  # a list is spaced as given; only lhs samples it log-uniformly
+        if ":" not in vary[key] and sampling is None:
+            raise MountoptInputError(f"--log {key}: the grid of {key} is the list "
+                                     f"{vary[key]}, which --log does not change; it spaces "
+                                     "an A:B:N grid (or an lhs:N sample) logarithmically")
     warn_outside_traces(engine, [engine.operation.speed_rpm] if speeds is None else speeds)
     try:
         df = sweep(engine, vary, speeds_rpm=speeds, sample=sampling,
@@ -108,6 +117,15 @@ def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectr
                    "resume", err=True)
         sys.exit(130)
     click.echo(format_summary(df.attrs["sweep"], out))
+
+
+def _once(values: list[float], where: str) -> None:
+    """One-line error if a grid or list names a value twice (a point solved twice)."""
+    seen = set()
+    for v in values:
+        if v in seen:
+            raise MountoptInputError(f"{where}: names {v:g} twice; give each value once")
+        seen.add(v)
 
 
 def _rows_in(out: str) -> str:

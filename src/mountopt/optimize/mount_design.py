@@ -31,7 +31,7 @@ from .modal_nlp import (
     baseline_modes,
     track,
 )
-from .mount_rows import MountSystemSpec, mount_system_rows, window_of
+from .mount_rows import MountSystemSpec, check_mount_spec, mount_system_rows, window_of
 from .mount_variables import mount_variables, tied_parameters, tied_value
 
 
@@ -138,6 +138,7 @@ class MountDesignProblem:
         from ..model.spatial.assemble import build_held
         from .expressions import Extras
 
+        check_mount_spec(spec, engine)
         self.t_start = _time.perf_counter()
         self.spec = spec
         self.variables, self.follow, self.engine = mount_variables(
@@ -371,6 +372,7 @@ def design_problem_rows(problem, p: ca.MX, extras) -> list:
     if problem.engine.model.dof != "spatial":
         raise MountoptInputError("modal and static mount-system limits: need a spatial "
                                  "engine (model.dof = \"spatial\")")
+    check_mount_spec(spec, problem.engine)
     M0, _, K0 = (np.array(a) for a in model.held(0.0, model.p0))
     base = baseline_modes(M0, K0)
     _check_labels(spec, base)
@@ -384,27 +386,45 @@ def design_problem_rows(problem, p: ca.MX, extras) -> list:
     return [Constraint(r.label, r.expression, r.family) for r in parts.rows]
 
 
-def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
-                    shared: dict, free: list[str] | None, bounds: dict, ties: list,
-                    progress=None) -> MountDesignResult:
-    """Force targets at the periodic steady states with the modal and static rows of
-    ``spec`` in the same :class:`~mountopt.optimize.problem.DesignProblem`
-    (``shared``: the ``mountopt optimize`` options of :func:`mountopt.cli.common.
-    build_spec`). The optimum is re-checked by ``mountopt modes``, ``mountopt static``
-    and the periodic re-solve of :meth:`DesignProblem.result`."""
+def combined_spec(engine: Engine, spec: MountSystemSpec, target: str | None,
+                  shared: dict, free: list[str] | None, bounds: dict, ties: list,
+                  weights: dict[str, float] | None = None):
+    """``(variables, follow, engine with the ties applied, OptimizationSpec)`` of a
+    combined design, every option checked (:func:`mountopt.cli.common.build_spec`,
+    :func:`~mountopt.optimize.mount_rows.check_mount_spec`), nothing solved: what
+    :func:`combined_design` solves and ``--show-bounds`` checks."""
     from ..cli.common import build_spec
-    from .problem import DesignProblem
 
-    t0 = _time.perf_counter()
+    check_mount_spec(spec, engine)
     variables, follow, eng = mount_variables(engine, free, bounds, ties)
     if any(v.startswith("-") for v in follow.values()):
         raise MountoptInputError("--tie with -KEY: only for modal/static designs (--target "
                                  "decouple); with force targets ties are equalities")
     opts = dict(shared, free=",".join(v.key for v in variables), bounds=())
-    extra = {"target": target} if target else {}
+    extra: dict = {"target": target} if target else {}
+    if weights is not None:
+        extra["weights"] = weights
     ospec = build_spec(eng, opts, **extra)
     ospec.bounds = {v.key: (v.low, v.high) for v in variables}
     ospec.follow = dict(follow)
+    return variables, follow, eng, ospec
+
+
+def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
+                    shared: dict, free: list[str] | None, bounds: dict, ties: list,
+                    progress=None, weights: dict[str, float] | None = None
+                    ) -> MountDesignResult:
+    """Force targets at the periodic steady states with the modal and static rows of
+    ``spec`` in the same :class:`~mountopt.optimize.problem.DesignProblem`
+    (``shared``: the ``mountopt optimize`` options of :func:`mountopt.cli.common.
+    build_spec`; ``weights``: those of ``--target weighted``). The optimum is
+    re-checked by ``mountopt modes``, ``mountopt static`` and the periodic re-solve of
+    :meth:`DesignProblem.result`."""
+    from .problem import DesignProblem
+
+    t0 = _time.perf_counter()
+    _, follow, eng, ospec = combined_spec(engine, spec, target, shared, free, bounds,
+                                          ties, weights)
     wanted = any(True for _ in _spec_rows(spec))
     # Without modal or static rows the NLP holds no modes (nothing to track).
     ospec.mount_system = spec if wanted else None

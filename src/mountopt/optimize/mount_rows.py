@@ -31,6 +31,20 @@ from .modal_nlp import (
 MODAL_KINDS = ("ke", "freq", "tra_angle", "tra_force")
 _SOLVE6 = sx_solve(6)
 
+#: Plausible ranges of the requirements (docs/optimize.md section 8.3): a rigid-body
+#: mode of a powertrain on mounts lies far below 1 kHz (rates <= 1e9 N/m, the schema's
+#: limit, on a 100 kg body: 500 Hz); a torque roll axis force per radian up to 1e10
+#: N/rad (1e9 N/m at 10 m); static torques up to 1e5 N m, accelerations up to 100 g,
+#: deflections up to 1 m. Beyond them a row's square overflows or the request is a
+#: typing error; every value is checked by :func:`check_mount_spec` before an NLP is
+#: built.
+MAX_FREQUENCY_HZ = 1000.0
+MAX_TRA_FORCE = 1e10
+MAX_TORQUE_NM = 1e5
+MAX_ACCEL_G = 100.0
+MAX_DEFLECTION_M = 1.0
+MAX_ROTATION_RAD = 1.0
+
 
 @dataclass
 class MountSystemSpec:
@@ -101,14 +115,110 @@ def excitation_limit_hz(engine: Engine, speeds_rpm: list[float]) -> float:
 
 
 def window_of(spec: MountSystemSpec, engine: Engine) -> tuple[float, float] | None:
+    """The frequency window (Hz) with its default HI filled in; one-line error unless
+    ``0 <= LO < HI <= MAX_FREQUENCY_HZ`` (finite)."""
     if spec.frequency_window is None:
         return None
     lo, hi = spec.frequency_window
+    given = hi is not None
     if hi is None:
         hi = excitation_limit_hz(engine, spec.speeds_rpm)
-    if not (0 <= lo < hi):
-        raise MountoptInputError(f"--frequency-window {lo:g}:{hi:g}: need 0 <= LO < HI (Hz)")
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi <= MAX_FREQUENCY_HZ):
+        text = f"{lo:g}:{hi:g}" if given else f"{lo:g}"
+        why = ("" if given else f" (HI: the default, the lowest excitation order at "
+               f"{min(spec.speeds_rpm):g} r/min / sqrt 2 = {hi:.4g} Hz)")
+        raise MountoptInputError(f"--frequency-window = {text}: need 0 <= LO < HI <= "
+                                 f"{MAX_FREQUENCY_HZ:g} Hz{why}")
     return float(lo), float(hi)
+
+
+def _within(value, lo: float, hi: float, lo_open: bool = True, hi_open: bool = False
+            ) -> bool:
+    if not (isinstance(value, int | float) and math.isfinite(value)):
+        return False
+    above = value > lo if lo_open else value >= lo
+    below = value < hi if hi_open else value <= hi
+    return above and below
+
+
+def check_mount_spec(spec: MountSystemSpec, engine: Engine) -> None:
+    """One-line :class:`MountoptInputError` (naming the option and the value) unless
+    every requirement of ``spec`` is finite, inside its plausible range (the ``MAX_*``
+    constants) and possible: a window with LO < HI, six modes at least
+    ``min_separation`` apart inside it, a share in (0, 1], an angle in (0, 90) deg, one
+    name per load case. Called before any NLP is built (also by the CLI, right after
+    parsing)."""
+    window = window_of(spec, engine)
+    sep = spec.min_separation
+    if sep is not None:
+        if not _within(sep, 0.0, MAX_FREQUENCY_HZ):
+            raise MountoptInputError(f"--min-separation = {sep!r}: a finite number > 0 and "
+                                     f"<= {MAX_FREQUENCY_HZ:g} Hz")
+        if window is not None and 5 * sep > window[1] - window[0]:
+            raise MountoptInputError(
+                f"--min-separation = {sep:g}: six modes {sep:g} Hz apart span "
+                f"{5 * sep:g} Hz, more than the --frequency-window {window[0]:g} .. "
+                f"{window[1]:.4g} Hz allows")
+    for kind, d, sense, value in spec.constraints:
+        text = (f"{kind}:{d}{sense}{value:g}" if d is not None else
+                f"{kind}{sense}{value:g}")
+        if kind not in MODAL_KINDS or sense not in ("<=", ">="):
+            raise MountoptInputError(f"--constraint = {text}: must be ke:DIR>=F, "
+                                     "freq:DIR<=HZ, tra_angle<=Xdeg or tra_force<=N_PER_RAD")
+        if kind == "ke" and not (_within(value, 0.0, 1.0) and (sense == ">=" or value < 1)):
+            raise MountoptInputError(f"--constraint = {text}: a kinetic-energy share is a "
+                                     "fraction in (0, 1] (>=) or (0, 1) (<=)")
+        if kind == "freq" and not _within(value, 0.0, MAX_FREQUENCY_HZ):
+            raise MountoptInputError(f"--constraint = {text}: a frequency limit is a finite "
+                                     f"number > 0 and <= {MAX_FREQUENCY_HZ:g} Hz")
+        if kind == "tra_angle" and not _within(value, 0.0, math.pi / 2, hi_open=True):
+            raise MountoptInputError(f"--constraint = {kind}{sense}"
+                                     f"{math.degrees(value):g}deg: the angle must be in "
+                                     "(0, 90) deg")
+        if kind == "tra_force" and not (sense == "<=" and _within(value, 0.0, MAX_TRA_FORCE,
+                                                                  lo_open=False)):
+            raise MountoptInputError(f"--constraint = {text}: tra_force<=F with F a finite "
+                                     f"number >= 0 and <= {MAX_TRA_FORCE:g} N/rad")
+    if spec.torque_Nm is not None and not _within(spec.torque_Nm, -MAX_TORQUE_NM,
+                                                  MAX_TORQUE_NM, lo_open=False):
+        raise MountoptInputError(f"--torque = {spec.torque_Nm!r}: a finite number >= "
+                                 f"{-MAX_TORQUE_NM:g} and <= {MAX_TORQUE_NM:g} N m")
+    names = ["gravity"] + (["full torque"] if spec.torque_Nm is not None else [])
+    for case in spec.load_cases:
+        if case.name in names:
+            raise MountoptInputError(f"--load-case {case.name}=...: the name {case.name!r} "
+                                     "is taken (" + ", ".join(names) + "); one name per "
+                                     "load case")
+        names.append(case.name)
+        if not all(_within(a, -MAX_ACCEL_G, MAX_ACCEL_G, lo_open=False)
+                   for a in case.accel_g) or len(case.accel_g) != 3:
+            raise MountoptInputError(f"--load-case {case.name}=" + ",".join(
+                f"{a:g}" for a in case.accel_g) + f": three finite accelerations in g, "
+                f"each within +-{MAX_ACCEL_G:g}")
+    if spec.max_deflection is not None:
+        lims = list(spec.max_deflection)
+        if len(lims) != 3 or all(v is None for v in lims) or not all(
+                v is None or _within(v, 0.0, MAX_DEFLECTION_M) for v in lims):
+            raise MountoptInputError(f"--max-deflection = {lims}: limits in m, each > 0 "
+                                     f"and <= {MAX_DEFLECTION_M:g} m")
+    if spec.max_rotation is not None and not _within(spec.max_rotation, 0.0,
+                                                     MAX_ROTATION_RAD, hi_open=True):
+        raise MountoptInputError(f"--max-rotation = {spec.max_rotation!r}: must be in "
+                                 f"(0, {MAX_ROTATION_RAD:g}) rad")
+    if spec.decouple_modes is not None:
+        if not spec.decouple_modes:
+            raise MountoptInputError("--decouple-modes = '': name at least one mode ("
+                                     + ", ".join(DIRECTIONS) + ")")
+        for d in spec.decouple_modes:
+            if d not in DIRECTIONS:
+                raise MountoptInputError(f"--decouple-modes = {d!r}: one of "
+                                         + ", ".join(DIRECTIONS))
+        if len(set(spec.decouple_modes)) != len(spec.decouple_modes):
+            raise MountoptInputError("--decouple-modes = " + ",".join(spec.decouple_modes)
+                                     + ": names a mode twice")
+    if (spec.load_cases or spec.torque_Nm is not None) and not spec.static:
+        raise MountoptInputError("--torque/--load-case: give the limits too "
+                                 "(--max-deflection, --max-rotation)")
 
 
 def mount_system_rows(spec: MountSystemSpec, engine: Engine, held: ca.Function,

@@ -16,8 +16,9 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..engine import Engine
+from ..engine import Engine, field_info
 from ..errors import MountoptInputError
+from ..schema import range_of, unit_of
 from .design import DesignVariable, design_parameters, resolve_free
 
 #: Default free variables of the decoupling target: the nine rates of three mounts.
@@ -49,14 +50,25 @@ def expand_free(names: list[str], engine: Engine) -> list[str]:
     engine's numeric keys (in the engine's key order within a pattern), each once."""
     keys = engine.numeric_keys()
     out: list[str] = []
+    given: list[str] = []
     for name in names:
         name = name.strip()
+        if name in given:
+            raise MountoptInputError(f"--free {name}: given twice")
+        given.append(name)
         if any(ch in name for ch in "*?["):
             hit = [k for k in keys if fnmatch.fnmatchcase(k, name)]
             if not hit:
                 raise MountoptInputError(f"--free {name}: matches no numeric engine key")
-            out += [k for k in hit if k not in out]
-        elif name not in out:
+            new = [k for k in hit if k not in out]
+            if not new:
+                raise MountoptInputError(f"--free {name}: matches only keys named before "
+                                         f"({', '.join(hit)}); it adds no variable")
+            out += new
+        elif name in out:
+            raise MountoptInputError(f"--free {name}: matched by a pattern before it; "
+                                     "name each variable once")
+        else:
             out.append(name)
     return out
 
@@ -86,10 +98,12 @@ def mount_variables(engine: Engine, free: list[str] | None,
     for leader, followers in ties:
         signs = {k.lstrip("-"): ("-" if k.startswith("-") else "") for k in followers}
         followers = list(signs)
+        text = "=".join([leader, *(signs[k] + k for k in followers)])
         for k in [leader, *followers]:
             if k not in numeric:
-                raise MountoptInputError(f"--tie {leader}={'='.join(followers)}: {k} is not "
-                                         "a numeric engine key (see `mountopt engine keys`)")
+                raise MountoptInputError(f"--tie {text}: {k} is not a numeric engine key "
+                                         "(see `mountopt engine keys`)")
+        check_tie_units(text, leader, followers, signs)
         if leader not in keys:
             raise MountoptInputError(f"--tie {leader}=...: the first key must be a free "
                                      f"variable (free: {', '.join(keys)})")
@@ -116,6 +130,33 @@ def mount_variables(engine: Engine, free: list[str] | None,
     except ValueError as err:
         raise MountoptInputError(str(err)) from None
     return variables, follow, engine
+
+
+def check_tie_units(text: str, leader: str, followers: list[str], signs: dict[str, str]
+                    ) -> None:
+    """One-line error unless every follower has its leader's unit (a rate follows a
+    rate, not a damping: ``mountopt engine keys``) and a negated follower (``-KEY``) may
+    take negative values (positions and angles, not rates)."""
+    lead_unit = unit_of(field_info(leader)) or "-"
+    for k in followers:
+        unit = unit_of(field_info(k)) or "-"
+        if unit != lead_unit:
+            raise MountoptInputError(f"--tie {text}: {k} is in {unit}, {leader} in "
+                                     f"{lead_unit}; a tie joins keys of the same unit")
+        if signs.get(k) == "-" and _nonnegative(k):
+            raise MountoptInputError(f"--tie {text}: -{k}: {k} cannot be negative (allowed "
+                                     f"{range_of(field_info(k))} {unit}); -KEY mirrors "
+                                     "positions and angles")
+
+
+def _nonnegative(key: str) -> bool:
+    """Whether the schema bounds ``key`` below by 0 (or more)."""
+    for meta in field_info(key).metadata:
+        for attr in ("gt", "ge"):
+            bound = getattr(meta, attr, None)
+            if bound is not None and bound >= 0:
+                return True
+    return False
 
 
 def tied_value(value, leader: str):

@@ -55,6 +55,13 @@ class Tolerance:
     high: float = 0.0
     relative: bool = False
     text: str = ""
+    #: where it was given (``--tolerance`` or ``[tolerances]``), for messages
+    source: str = "--tolerance"
+
+    @property
+    def is_relative(self) -> bool:
+        """Whether the spread is a fraction of the nominal value."""
+        return self.kind == "relative" or (self.kind == "normal" and self.relative)
 
     def bounds(self, nominal: float) -> tuple[float, float]:
         """The range the value can take (normal: its truncation at +-3 sigma)."""
@@ -66,7 +73,7 @@ class Tolerance:
 
     def sigma(self, nominal: float) -> float:
         """Half-width (uniform kinds) or standard deviation (normal) in the key's unit."""
-        if self.kind == "relative" or (self.kind == "normal" and self.relative):
+        if self.is_relative:
             return abs(nominal) * self.spread
         return self.spread
 
@@ -99,20 +106,20 @@ def tolerance_from_spec(key: str, spec: str, option: str = "--tolerance") -> Tol
         v = float(m.group(1))
         _positive(v, where, "the spread")
         if m.group(2):
-            return Tolerance(key, "relative", spread=v / 100, text=spec)
-        return Tolerance(key, "absolute", spread=v, text=spec)
+            return Tolerance(key, "relative", spread=v / 100, text=spec, source=option)
+        return Tolerance(key, "absolute", spread=v, text=spec, source=option)
     m = re.fullmatch(rf"normal:({_NUMBER})(%?)", s)
     if m:
         v = float(m.group(1))
         _positive(v, where, "SIGMA")
         return Tolerance(key, "normal", spread=v / 100 if m.group(2) else v,
-                         relative=bool(m.group(2)), text=spec)
+                         relative=bool(m.group(2)), text=spec, source=option)
     m = re.fullmatch(rf"uniform:({_NUMBER}):({_NUMBER})", s)
     if m:
         lo, hi = float(m.group(1)), float(m.group(2))
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
             raise MountoptInputError(f"{where}: LO must be less than HI (finite numbers)")
-        return Tolerance(key, "uniform", low=lo, high=hi, text=spec)
+        return Tolerance(key, "uniform", low=lo, high=hi, text=spec, source=option)
     raise MountoptInputError(f"{where}: SPEC must be +-P% (relative), +-D (absolute), "
                              "normal:SIGMA[%] or uniform:LO:HI")
 
@@ -204,40 +211,67 @@ def resolve_tolerances(engine: Engine, specs: dict[str, Tolerance] | list[tuple[
         engine = engine.with_values(pins)
         numeric = list(engine.numeric_keys())
     tolerances: dict[str, Tolerance] = {}
+    given_by: dict[str, str] = {}
     for pattern, tol in items:
+        where = _source(tol, option)
         matched = [k for k in numeric if fnmatch.fnmatchcase(k, pattern)]
         if not matched:
             near = [k for k in numeric if k.split(".")[0] == pattern.split(".")[0]][:6]
             raise MountoptInputError(
-                f"{option} {pattern}={tol.text}: matches no numeric engine key"
+                f"{where} {pattern}={tol.text}: matches no numeric engine key"
                 + (f" (keys of [{pattern.split('.')[0]}]: {', '.join(near)})" if near else
                    "; see `mountopt engine keys`"))
         for key in matched:
+            if key in tolerances:  # never the last one silently
+                raise MountoptInputError(
+                    f"{where} {pattern}={tol.text}: {key} has a tolerance already (from "
+                    f"{given_by[key]}); give each key one tolerance")
             tolerances[key] = Tolerance(key, tol.kind, tol.spread, tol.low, tol.high,
-                                        tol.relative, tol.text)
+                                        tol.relative, tol.text, tol.source)
+            given_by[key] = f"{pattern}={tol.text}"
     nominal = {k: float(engine.get(k)) for k in tolerances}
     for key, tol in tolerances.items():
+        where = _source(tol, option)
+        if tol.is_relative and nominal[key] == 0:
+            raise MountoptInputError(
+                f"{where} {key}={tol.text}: the nominal {key} is 0, so a relative "
+                f"tolerance has zero width; give an absolute one (e.g. {key}=+-0.01, in "
+                "the key's unit)")
         lo, hi = tol.bounds(nominal[key])
         for v in (lo, hi):
             try:
                 engine.with_values({key: float(v)})
             except EngineError as err:
                 raise MountoptInputError(
-                    f"{option} {key}={tol.text}: the range {lo:.6g} .. {hi:.6g} leaves the "
+                    f"{where} {key}={tol.text}: the range {lo:.6g} .. {hi:.6g} leaves the "
                     f"physical range of {key} ({err})") from None
-    factors, used = [], set()
+        if tol.kind == "uniform" and not lo <= nominal[key] <= hi:
+            raise MountoptInputError(
+                f"{where} {key}={tol.text}: the nominal {key} = {nominal[key]:.6g} is "
+                f"outside {lo:.6g} .. {hi:.6g}; a tolerance range holds the nominal value")
+    factors, used = [], {}
     for name, pattern in (groups or {}).items():
-        members = tuple(k for k in tolerances if fnmatch.fnmatchcase(k, pattern)
-                        and k not in used)
+        matching = [k for k in tolerances if fnmatch.fnmatchcase(k, pattern)]
+        taken = [k for k in matching if k in used]
+        if taken:
+            raise MountoptInputError(
+                f"--tolerance-group {name}={pattern}: {taken[0]} is in group "
+                f"{used[taken[0]]} already; a key varies with one group")
+        members = tuple(matching)
         if not members:
             raise MountoptInputError(
                 f"--tolerance-group {name}={pattern}: matches no toleranced key "
                 f"(toleranced: {', '.join(tolerances)})")
-        used.update(members)
+        used.update({k: name for k in members})
         factors.append(Factor(name, members))
     factors += [Factor(k, (k,)) for k in tolerances if k not in used]
     ties = {f: FOLLOWERS[f] for f in pins}
     return ToleranceSet(engine, tolerances, nominal, factors, ties)
+
+
+def _source(tol: Tolerance, option: str) -> str:
+    """Where a tolerance was given: its own ``source`` unless the caller names one."""
+    return tol.source if option == "--tolerance" else option
 
 
 def parse_groups(texts: list[str] | tuple[str, ...]) -> dict[str, str]:
