@@ -108,6 +108,11 @@ class EngineModel:
     #: Internal states of the mount models (issue 15), appended to x after q': x =
     #: (q, q', s); ``state_names`` ends with their names. 0 with Kelvin-Voigt mounts.
     n_internal: int = 0
+    #: Outputs (driving torque N m, loss power W) whose cycle means give the load that
+    #: holds a speed (the periodic solvers' initial guess); None: no drive, load 0.
+    drive: tuple[str, str] | None = ("gas_torque_Nm", "friction_power_W")
+    #: The planar model's lateral degree of freedom (``model.lateral``).
+    lateral: bool = False
 
     def role_index(self, role: str) -> int | None:
         """Index in q of the coordinate playing ``role`` (None if the model has none)."""
@@ -140,10 +145,6 @@ class EngineModel:
         """State dimension ``2 n_q`` plus the mounts' internal states."""
         return len(self.state_names)
 
-    @property
-    def lateral(self) -> bool:
-        return self.n_q == 4
-
     def params(self, overrides: dict[str, float] | None = None,
                validate: bool = True) -> np.ndarray:
         """Parameter vector with ``{engine key: value}`` overrides applied.
@@ -172,11 +173,12 @@ class EngineModel:
 def engine_signals(engine: Engine) -> tuple[list[Signal], list[Vector]]:
     """The signals (states after the crank angle, then outputs) and vectors the model
     of ``engine`` publishes, without building it (what metric names and table columns
-    are known from)."""
-    if engine.model.dof == "spatial":
-        from .spatial.signals import engine_spatial_signals
+    are known from): its body kind's."""
+    return engine.parts.body.signals(engine)
 
-        return engine_spatial_signals(engine)
+
+def planar_engine_signals(engine: Engine) -> tuple[list[Signal], list[Vector]]:
+    """:func:`engine_signals` of the planar body."""
     states, outputs, vectors = planar_signals(engine.model.lateral)
     return [*states, *planar_states(engine).signals(), *outputs], vectors
 
@@ -193,8 +195,8 @@ def function_options(jit: bool) -> dict:
 
 
 def build_model(engine: Engine, jit: bool = False) -> EngineModel:
-    """Build the CasADi model of ``engine`` (formulation from ``model.formulation``,
-    degrees of freedom from ``model.dof``).
+    """Build the CasADi model of ``engine``: its body kind assembles it from the engine's
+    parts (:mod:`mountopt.description.kinds`; the planar body: :func:`build_planar`).
 
     ``jit=True`` marks the model for compiled evaluation: the solvers built on it
     compile the small Functions they evaluate (the collocation residual and Jacobian
@@ -204,10 +206,12 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     model's own Functions stay interpreted (an SX Function called on symbols is
     inlined, so nothing evaluates them numerically in a solve).
     """
-    if engine.model.dof == "spatial":  # issue 13: model/spatial/
-        from .spatial import build_spatial_model
+    return engine.parts.body.build(engine, jit)
 
-        return build_spatial_model(engine, jit)
+
+def build_planar(engine: Engine, jit: bool = False) -> EngineModel:
+    """The planar model (formulation from ``model.formulation``; with
+    ``model.lateral`` a fourth coordinate), see the module doc."""
     fopts = function_options(jit)
     keys = parameter_keys(engine)
     lateral = engine.model.lateral
@@ -310,7 +314,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
                        roles={"roll": "roll_rad", "bounce": "bounce_m",
                               "force": "mount_a_force_N",
                               **({"lateral": "lateral_m"} if lateral else {})},
-                       state_scale=scale, jit=bool(jit))
+                       state_scale=scale, lateral=bool(lateral), jit=bool(jit))
 
 
 def static_params(keys: list[str], p: ca.SX, ms: MountStates | None) -> Params:

@@ -59,8 +59,6 @@ TIME_SCALE = 0.04
 GUESS_SPEED = 300.0
 #: Equally spaced crank angles over the cycle at which the load guess averages.
 GUESS_SAMPLES = 720
-#: The outputs the load guess averages.
-GUESS_OUTPUTS = ("gas_torque_Nm", "friction_power_W")
 
 #: Why a periodic solve ended: status -> message template (filled from ``details``).
 MESSAGES = {
@@ -131,12 +129,16 @@ class PeriodicSolver:
 
     # -- the initial guess --------------------------------------------------------------
     def load_guess(self, p: np.ndarray, omega: float) -> float:
-        """Mean gas torque minus mean friction torque at constant speed ``omega`` (N m),
-        with the block at rest: the load that holds that speed, to first order."""
+        """Mean driving torque minus mean loss torque at constant speed ``omega`` (N m),
+        with the block at rest: the load that holds that speed, to first order (the
+        model's ``drive`` outputs: gas torque and friction power for the crank train;
+        0 for a model without a drive)."""
+        if self.model.drive is None:
+            return 0.0
         th = np.linspace(0, CYCLE, GUESS_SAMPLES + 1)[:-1]
         X = np.zeros((th.size, self.model.n_x))
         X[:, 0], X[:, self.model.n_q] = th, omega
-        Y = self.output_evaluator(GUESS_OUTPUTS, X, p, 0.0)
+        Y = self.output_evaluator(tuple(self.model.drive), X, p, 0.0)
         return float(Y[:, 0].mean() - Y[:, 1].mean() / omega)
 
     def guess(self, op: OperatingPoint, p: np.ndarray) -> tuple[np.ndarray, float, float]:

@@ -43,7 +43,7 @@ from ..compiled import Bound, maybe_compiled
 from ..errors import MountoptInputError
 from ..fncache import cached
 from ..model import EngineModel
-from .base import GUESS_OUTPUTS, GUESS_SAMPLES, PeriodicSolver
+from .base import GUESS_SAMPLES, PeriodicSolver
 from .linalg import Blocks, Factorisation, StructuredSolver
 from .newton import newton
 from .pointwise import PointDerivatives, point_derivatives, scatter, split_fixed
@@ -471,12 +471,13 @@ class CollocationSolver(PeriodicSolver):
             first = self._jac is None
             fns = [res, jac, fixed] if first else [res]
             # The cold guess's outputs compile with them (the compiles run in parallel).
-            evaluator, guess = self.output_evaluator, (GUESS_OUTPUTS, GUESS_SAMPLES)
-            if not evaluator.has(*guess):
+            evaluator = self.output_evaluator
+            guess = (tuple(self.model.drive), GUESS_SAMPLES) if self.model.drive else None
+            if guess is not None and not evaluator.has(*guess):
                 fns.append(evaluator.function(*guess))
             fns, notice = maybe_compiled(fns, self.jit)
             self.jit_notice = self.jit_notice or notice
-            if not evaluator.has(*guess):
+            if guess is not None and not evaluator.has(*guess):
                 evaluator.install(*guess, fns.pop())
             if first:
                 self._fixed = Bound(fns[2])

@@ -662,5 +662,18 @@ class CrankTrain(Source):
         if engine.powertrain is not None:
             _check_mass_split(engine, cyls)
 
+    # -- what the rigid body asks of its source (model/spatial/parts.py) ----------------
+    def spatial_terms(self, engine: Engine, P, q, qd, qdd, w_b, u):
+        """The crank train's bodies, forces and outputs in the rigid-body model."""
+        from ..spatial.crank_train import source_terms
+
+        return source_terms(engine, P, q, qd, qdd, w_b, u)
+
+    def spatial_signals(self, engine: Engine) -> tuple[list, list]:
+        """Its output signals and vectors, without building the model."""
+        from ..spatial.crank_train import crank_train_signals
+
+        return crank_train_signals([c["name"] for c in cylinder_table(engine)])
+
 
 CRANK_TRAIN = register_kind(CrankTrain())

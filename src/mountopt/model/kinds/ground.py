@@ -16,5 +16,19 @@ class Ground(Receiver):
     def selected_by(self, data: dict) -> bool:
         return False  # the default, never named
 
+    # -- what the rigid body asks of its receiver (model/spatial/parts.py) --------------
+    def coordinates(self, engine) -> list:
+        """No coordinates of its own."""
+        return []
+
+    def spatial_terms(self, engine, P, q, qd):
+        """Nothing moves: the mounts' far ends are fixed."""
+        from ..spatial.parts import ReceiverTerms
+
+        return ReceiverTerms()
+
+    def spatial_signals(self, engine) -> tuple[list, list]:
+        return [], []
+
 
 GROUND = register_kind(Ground())

@@ -73,4 +73,18 @@ class Planar(Body):
                              "\"planar\" (docs/engine_format.md)")
 
 
+    # -- what the model asks of its body ------------------------------------------------
+    def build(self, engine: Engine, jit: bool = False):
+        """The planar model (:func:`mountopt.model.system.build_planar`)."""
+        from ..system import build_planar
+
+        return build_planar(engine, jit)
+
+    def signals(self, engine: Engine) -> tuple[list, list]:
+        """Its signals and vectors, without building it."""
+        from ..system import planar_engine_signals
+
+        return planar_engine_signals(engine)
+
+
 PLANAR = register_kind(Planar())

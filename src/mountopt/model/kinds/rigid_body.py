@@ -218,4 +218,19 @@ class RigidBody(Body):
         _check_mount_set(engine)
 
 
+    # -- what the model asks of its body ------------------------------------------------
+    def build(self, engine: Engine, jit: bool = False):
+        """The rigid-body model, assembled with the engine's source and receiver
+        (:mod:`mountopt.model.spatial.assemble`)."""
+        from ..spatial.assemble import build_spatial_model
+
+        return build_spatial_model(engine, jit)
+
+    def signals(self, engine: Engine) -> tuple[list, list]:
+        """Its signals and vectors, without building it."""
+        from ..spatial.signals import engine_spatial_signals
+
+        return engine_spatial_signals(engine)
+
+
 RIGID_BODY = register_kind(RigidBody())

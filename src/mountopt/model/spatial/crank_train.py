@@ -149,3 +149,142 @@ def side_force(c: Cylinder, spec: CylinderSpec, a_p: Expr, axes: tuple[Expr, Exp
     f_rod = (spec.m_p * ca.dot(a_p, e_v) + c.gas_force - friction - f_perp * ca.sin(c.beta)
              ) / ca.cos(c.beta)
     return spec.m_p * ca.dot(a_p, e_u) - f_rod * ca.sin(c.beta) + f_perp * ca.cos(c.beta)
+
+
+# -- the crank train as the rigid body's source (.parts) -----------------------------------
+def source_terms(engine, P: Mapping[str, Expr], q: Expr, qd: Expr, qdd: Expr, w_b: Expr,
+                 u: Expr):
+    """The crank train's :class:`~.parts.SourceTerms`: its bodies, the forces on theta
+    (gas, big-end and main-bearing friction, the starter) and the load on the crank's
+    absolute rate, the piston friction closed by the side-force loop, its outputs."""
+    from ..gas import GasTable
+    from . import layout
+    from .parts import SourceTerms
+
+    load, startup = u[0], u[1]
+    n_q = q.numel()
+    specs = layout.cylinders(engine, P)
+    weights = layout.counterweights(engine, P, specs)
+    ct = build(q, qd, qdd, w_b[0], specs, weights, layout.balance_shafts(engine, P), P,
+               GasTable.from_engine(engine))
+    w_x = w_b[0]
+    # The starter acts on theta (its reaction on the block is implicit: theta is
+    # relative); the load on the crank's absolute rate w_x + theta'.
+    on_theta = ca.SX.zeros(n_q)
+    on_theta[0] = internal_forces(ct, qd, P) + startup
+    forces = [on_theta, -load * ca.gradient(w_x + qd[0], qd)]
+    # The piston friction enters only Q_theta = sum f_i ds_i: one factorisation of M
+    # serves every sweep of the side-force loop.
+    e_theta = ca.DM.zeros(n_q)
+    e_theta[0] = 1
+    state: dict = {}
+
+    def close(a0, G):
+        g = G[:, 0]
+
+        def accelerations(frictions):
+            return a0 + g * sum(f * c.ds for f, c in zip(frictions, ct.cyls, strict=True))
+
+        # Side forces as functions of (qdd, friction); the loop substitutes both.
+        f_sym = ca.SX.sym("f", len(specs))
+        rod_base = time_derivative(w_x, q, qd, qdd)
+        side_expr = []
+        for i, (c, s) in enumerate(zip(ct.cyls, specs, strict=True)):
+            a_p = ct.pistons[i].acceleration(qdd)
+            side_expr.append(side_force(
+                c, s, a_p, ct.axes[i], rod_base - c.beta_ddot, f_sym[i],
+                P["friction.big_end_bearing"], qd[0] + c.beta_dot))
+        side_expr = ca.vertcat(*side_expr)
+
+        def sweep(sides):
+            fr = piston_frictions(ct, sides, P)
+            acc = accelerations(fr)
+            nxt = ca.substitute(side_expr, ca.vertcat(qdd, f_sym), ca.vertcat(acc, *fr))
+            return acc, fr, ca.vertsplit(nxt)
+
+        # Fixed-point sweeps from zero side force, as the planar model (docs/model.md 5.4).
+        sides = [ca.SX(0)] * len(specs)
+        acc, frictions, nxt = sweep(sides)
+        for _ in range(engine.model.side_force_iterations):
+            sides = nxt
+            acc, frictions, nxt = sweep(sides)
+        state.update(sides=sides, frictions=frictions)
+        return acc
+
+    def outputs(acc) -> dict:
+        return _outputs(engine, P, ct, specs, q, qd, qdd, w_b, load, state["sides"],
+                        state["frictions"])
+
+    def free(x, theta, p) -> ca.Function:
+        omega = ca.SX.sym("omega")
+        spin = ca.vertcat(theta, ca.DM.zeros(n_q - 1), omega,
+                          ca.DM.zeros(x.numel() - n_q - 1))
+        Fd, Md = free_loads(ct, q, qd, qdd, w_b, 0)
+        F0 = ca.substitute(ca.substitute(Fd, qdd, ca.DM.zeros(n_q)), x, spin)
+        M0 = ca.substitute(ca.substitute(Md, qdd, ca.DM.zeros(n_q)), x, spin)
+        return ca.Function("free_loads", [theta, omega, p], [F0, M0],
+                           ["theta", "theta_dot", "p"], ["F", "M"])
+
+    signals, vectors = crank_train_signals([s.name for s in specs])
+    return SourceTerms(
+        points=ct.points, spins=ct.spins, kinetic_energy=kinetic_energy(ct, q, qd),
+        forces=forces, axis_masses=[(cw.mass, cw.x) for cw in weights],
+        directions=[e_theta], close=close, outputs=outputs, signals=signals,
+        vectors=vectors, drive=("gas_torque_Nm", "friction_power_W"),
+        reaction=lambda load: [0, 0, 0, -load, 0, 0], free_loads=free,
+        cylinder_names=tuple(s.name for s in specs))
+
+
+def _outputs(engine, P, ct, specs, q, qd, qdd, w_b, load, sides, frictions) -> dict:
+    """The crank train's outputs (name -> expression, may contain qdd); docs/model.md
+    section 13.6."""
+    t, rho = q[1:4], q[4:7]
+    out: dict = {}
+    Fd, Md = free_loads(ct, q, qd, qdd, w_b, load)
+    for i, a in enumerate("xyz"):
+        out[f"free_force_{a}_N"] = Fd[i]
+    for i, a in enumerate("xyz"):
+        out[f"free_moment_{a}_Nm"] = Md[i]
+    out["crank_inertia_torque_Nm"] = P["masses.crank_flywheel_inertia"] * (
+        time_derivative(w_b[0] + qd[0], q, qd, qdd))
+    out["gas_torque_Nm"] = sum(-c.gas_force * c.ds for c in ct.cyls)
+    for s, n, f in zip(specs, sides, frictions, strict=True):
+        out[f"side_force_{s.name}_N"] = n
+        out[f"piston_friction_{s.name}_N"] = f
+    power = P["friction.main_bearings"] * qd[0] ** 2
+    for c, f in zip(ct.cyls, frictions, strict=True):
+        power += -f * c.s_dot + P["friction.big_end_bearing"] * (qd[0] + c.beta_dot) ** 2
+    out["friction_power_W"] = power
+    A = rotation(rho[0], rho[1], rho[2])
+    h = P["geometry.cylinder_top_height"]
+    for s in specs:
+        # Exact rigid-body displacement of the cylinder top (at rest x e_x + h e_v).
+        r0 = ca.vertcat(s.x, 0, 0) + h * cylinder_axes(s.bank)[1]
+        d = t + A @ r0 - r0
+        for i, a in enumerate("xyz"):
+            out[f"point_top_{s.name}_{a}_m"] = d[i]
+    return out
+
+
+def crank_train_signals(cylinders: list[str]) -> tuple[list, list]:
+    """The crank train's output signals and vectors, in the order of its outputs."""
+    from ..signals import Signal
+    from .signals import load_signals
+
+    outputs, vectors = load_signals((("free_force", "N", "crank-train free force", "force"),
+                                     ("free_moment", "Nm", "crank-train free moment",
+                                      "moment")))
+    outputs += [
+        Signal("crank_inertia_torque_Nm", "N m", "crank inertia torque", "crank_torque",
+               "crank_torque"),
+        Signal("gas_torque_Nm", "N m", "gas torque"),
+    ]
+    for c in cylinders:
+        outputs += [Signal(f"side_force_{c}_N", "N", f"piston {c} side force"),
+                    Signal(f"piston_friction_{c}_N", "N", f"piston {c} friction force")]
+    outputs.append(Signal("friction_power_W", "W", "friction power", "power", "friction"))
+    for c in cylinders:
+        for a in "xyz":
+            outputs.append(Signal(f"point_top_{c}_{a}_m", "m", f"cylinder {c} top, {a}",
+                                  "point_motion", f"point_top_{c}_{a}", True, f"top_{c}"))
+    return outputs, vectors

@@ -33,23 +33,33 @@ def local(m: MountSpec, v: Expr) -> Expr:
     return mount_axes(m).T @ v
 
 
-def force(m: MountSpec, t: Expr, rho: Expr, t_dot: Expr, rho_dot: Expr) -> Expr:
-    """Force (N) of the mount on the block, global components."""
+def force(m: MountSpec, t: Expr, rho: Expr, t_dot: Expr, rho_dot: Expr,
+          far: Expr | None = None, far_dot: Expr | None = None) -> Expr:
+    """Force (N) of the mount on the block, global components; ``far``, ``far_dot``:
+    the displacement and velocity of the receiver point it sits on (None: ground)."""
     A = mount_axes(m)
-    d_loc = A.T @ deflection(m, t, rho)
-    v_loc = A.T @ deflection(m, t_dot, rho_dot)
+    d, v = deflection(m, t, rho), deflection(m, t_dot, rho_dot)
+    if far is not None:
+        d, v = d - far, v - far_dot
+    d_loc = A.T @ d
+    v_loc = A.T @ v
     f_loc = -ca.vertcat(*[k * d for k, d in zip(m.k, ca.vertsplit(d_loc), strict=True)]) \
         - ca.vertcat(*[c * v for c, v in zip(m.c, ca.vertsplit(v_loc), strict=True)])
     return A @ f_loc
 
 
-def potential(m: MountSpec, t: Expr, rho: Expr) -> Expr:
-    """Elastic energy (J) of the mount: ``1/2 sum k_i d_i^2`` in local components."""
-    d_loc = mount_axes(m).T @ deflection(m, t, rho)
+def potential(m: MountSpec, t: Expr, rho: Expr, far: Expr | None = None) -> Expr:
+    """Elastic energy (J) of the mount: ``1/2 sum k_i d_i^2`` in local components
+    (``far``: the displacement of the receiver point it sits on; None: ground)."""
+    d = deflection(m, t, rho)
+    d_loc = mount_axes(m).T @ (d if far is None else d - far)
     return 0.5 * sum(k * d_loc[i] ** 2 for i, k in enumerate(m.k))
 
 
-def dissipation(m: MountSpec, t_dot: Expr, rho_dot: Expr) -> Expr:
-    """Rayleigh dissipation function (W / 2) of the mount's dampers."""
-    v_loc = mount_axes(m).T @ deflection(m, t_dot, rho_dot)
+def dissipation(m: MountSpec, t_dot: Expr, rho_dot: Expr, far_dot: Expr | None = None
+                ) -> Expr:
+    """Rayleigh dissipation function (W / 2) of the mount's dampers (``far_dot``: the
+    velocity of the receiver point it sits on; None: ground)."""
+    v = deflection(m, t_dot, rho_dot)
+    v_loc = mount_axes(m).T @ (v if far_dot is None else v - far_dot)
     return 0.5 * sum(c * v_loc[i] ** 2 for i, c in enumerate(m.c))

@@ -1,10 +1,12 @@
-"""The spatial model's states and outputs as named signals (:mod:`..signals`)."""
+"""The rigid-body model's states and outputs as named signals (:mod:`..signals`): the
+powertrain's (its coordinates, the mounts' forces and points, the accelerations); the
+source's and the receiver's come with their terms (:mod:`.parts`)."""
 
 from __future__ import annotations
 
 from ..signals import Signal, Vector
 
-#: Table column of each spatial state.
+#: Table column of each state of the powertrain.
 STATE_COLUMNS = {
     "theta": "crank_angle_rad", "block_x": "block_x_m", "block_y": "block_y_m",
     "block_z": "block_z_m", "block_rx": "block_rx_rad", "block_ry": "block_ry_rad",
@@ -13,25 +15,35 @@ STATE_COLUMNS = {
     "block_z_dot": "block_z_rate_m_s", "block_rx_dot": "block_rx_rate_rad_s",
     "block_ry_dot": "block_ry_rate_rad_s", "block_rz_dot": "block_rz_rate_rad_s",
 }
-_WORDS = {"x": "fore-aft (x)", "y": "lateral (y)", "z": "vertical (z)",
-          "rx": "roll (rx)", "ry": "pitch (ry)", "rz": "yaw (rz)"}
+WORDS = {"x": "fore-aft (x)", "y": "lateral (y)", "z": "vertical (z)",
+         "rx": "roll (rx)", "ry": "pitch (ry)", "rz": "yaw (rz)"}
+_DIRECTIONS = ("x", "y", "z", "rx", "ry", "rz")
 
 
-def spatial_signals(mounts: list[str], cylinders: list[str]
-                    ) -> tuple[list[Signal], list[Signal], list[Vector]]:
-    """(state signals, output signals, vectors) in model order (crank angle left out of
-    the states, as :func:`mountopt.model.signals.planar_signals`)."""
+def block_signals(coords: list = ()) -> list[Signal]:
+    """The state signals after the phase angle: the block's six coordinates, the
+    receiver's ``coords`` (:class:`~.parts.Coordinate`), the phase speed, the rates."""
     states = []
-    for a in ("x", "y", "z", "rx", "ry", "rz"):
+    for a in _DIRECTIONS:
         unit = "m" if len(a) == 1 else "rad"
-        states.append(Signal(f"block_{a}_{unit}", unit, f"block {_WORDS[a]}", "block_motion",
+        states.append(Signal(f"block_{a}_{unit}", unit, f"block {WORDS[a]}", "block_motion",
                              f"block_{a}", True))
+    for c in coords:
+        states.append(Signal(c.column, c.unit, c.label, "point_motion",
+                             c.column.removesuffix(f"_{c.unit}"), True))
     states.append(Signal("crank_speed_rad_s", "rad/s", "crank speed", "crank_speed",
                          "crank_speed"))
-    for a in ("x", "y", "z", "rx", "ry", "rz"):
+    for a in _DIRECTIONS:
         unit = "m_s" if len(a) == 1 else "rad_s"
         states.append(Signal(f"block_{a}_rate_{unit}", unit.replace("_", "/"),
-                             f"block {_WORDS[a]} rate"))
+                             f"block {WORDS[a]} rate"))
+    for c in coords:
+        states.append(Signal(c.rate_column, f"{c.unit}/s", f"{c.label} rate"))
+    return states
+
+
+def mount_output_signals(mounts: list[str]) -> tuple[list[Signal], list[Vector]]:
+    """Each mount's force on the powertrain (global, local), their sum and moment."""
     outputs: list[Signal] = []
     vectors: list[Vector] = []
     for m in mounts:
@@ -47,12 +59,16 @@ def spatial_signals(mounts: list[str], cylinders: list[str]
                                   "mount_force_local"))
         vectors.append(Vector(f"mount_{m}_force_vector", tuple(comps), "N",
                               f"mount {m} force vector"))
-    for stem, unit, word, kind in (("transmitted_force", "N", "transmitted force", "force"),
-                                   ("transmitted_moment", "Nm", "transmitted moment",
-                                    "moment"),
-                                   ("free_force", "N", "crank-train free force", "force"),
-                                   ("free_moment", "Nm", "crank-train free moment",
-                                    "moment")):
+    more, vecs = load_signals((("transmitted_force", "N", "transmitted force", "force"),
+                               ("transmitted_moment", "Nm", "transmitted moment", "moment")))
+    return outputs + more, vectors + vecs
+
+
+def load_signals(stems: tuple) -> tuple[list[Signal], list[Vector]]:
+    """The x, y, z components of force and moment vectors ``(stem, unit suffix, words,
+    kind)`` and the vectors themselves."""
+    outputs, vectors = [], []
+    for stem, unit, word, kind in stems:
         comps = []
         for a in "xyz":
             col = f"{stem}_{a}_{unit}"
@@ -61,36 +77,29 @@ def spatial_signals(mounts: list[str], cylinders: list[str]
                                   f"{stem}_{a}", True, stem))
         vectors.append(Vector(f"{stem}_vector", tuple(comps), "N m" if unit == "Nm" else "N",
                               f"{word} vector"))
-    outputs += [
-        Signal("crank_inertia_torque_Nm", "N m", "crank inertia torque", "crank_torque",
-               "crank_torque"),
-        Signal("gas_torque_Nm", "N m", "gas torque"),
-    ]
-    for c in cylinders:
-        outputs += [Signal(f"side_force_{c}_N", "N", f"piston {c} side force"),
-                    Signal(f"piston_friction_{c}_N", "N", f"piston {c} friction force")]
-    outputs.append(Signal("friction_power_W", "W", "friction power", "power", "friction"))
-    for c in cylinders:
-        for a in "xyz":
-            outputs.append(Signal(f"point_top_{c}_{a}_m", "m", f"cylinder {c} top, {a}",
-                                  "point_motion", f"point_top_{c}_{a}", True, f"top_{c}"))
-    for m in mounts:
-        for a in "xyz":
-            outputs.append(Signal(f"point_mount_{m}_{a}_m", "m", f"mount {m} point, {a}",
-                                  "point_motion", f"point_mount_{m}_{a}", True,
-                                  f"mount_point_{m}"))
-    outputs.append(Signal("theta_ddot", "rad/s^2", "crank angular acceleration"))
-    for a in ("x", "y", "z", "rx", "ry", "rz"):
-        unit = "m/s^2" if len(a) == 1 else "rad/s^2"
-        outputs.append(Signal(f"block_{a}_ddot", unit, f"block {_WORDS[a]} acceleration"))
-    return states, outputs, vectors
+    return outputs, vectors
+
+
+def mount_point_signals(mounts: list[str]) -> list[Signal]:
+    """The displacement of every mount's powertrain point."""
+    return [Signal(f"point_mount_{m}_{a}_m", "m", f"mount {m} point, {a}", "point_motion",
+                   f"point_mount_{m}_{a}", True, f"mount_point_{m}")
+            for m in mounts for a in "xyz"]
 
 
 def engine_spatial_signals(engine) -> tuple[list[Signal], list[Vector]]:
-    """(signals, vectors) of a spatial engine's model without building it."""
-    from ..kinds.crank_train import cylinder_table
+    """(signals, vectors) of a rigid-body engine's model without building it: the same
+    records, in the same order, as the model's."""
     from ..mount_states import spatial_states
+    from .assemble import _acceleration_signals
 
-    states, outputs, vectors = spatial_signals([m.name for m in engine.mount],
-                                               [c["name"] for c in cylinder_table(engine)])
-    return [*states, *spatial_states(engine).signals(), *outputs], vectors
+    parts = engine.parts
+    coords = list(parts.receiver.coordinates(engine))
+    names = [m.name for m in engine.mount]
+    src_signals, src_vectors = parts.source.spatial_signals(engine)
+    rec_signals, rec_vectors = parts.receiver.spatial_signals(engine)
+    pre, vectors = mount_output_signals(names)
+    states = block_signals(coords) + spatial_states(engine).signals()
+    outputs = (pre + src_signals + mount_point_signals(names) + rec_signals
+               + _acceleration_signals(coords))
+    return [*states, *outputs], vectors + src_vectors + rec_vectors
