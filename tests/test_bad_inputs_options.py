@@ -714,3 +714,17 @@ def test_refusals_are_json_free_and_single_line_for_json_requests(reached):
     refused(result, reached, "--frequency-window")
     with pytest.raises(json.JSONDecodeError):
         json.loads(result.stdout)
+
+
+@pytest.mark.parametrize("args, named", [
+    (["--target", "decouple"], "--target decouple"),
+    (["--constraint", "ke:rx>=0.9"], "--constraint ke:rx>=0.9"),
+    (["--constraint", "freq:z<=20"], "--constraint freq:z<=20"),
+    (["--free", "mount.*.k_w"], "--free mount.*.k_w"),
+    (["--frequency-window", "6:16"], "--frequency-window"),
+])
+def test_a_planar_engine_names_the_option_that_asked_for_a_mount_system(args, named):
+    """Issue 26 class 10: the refusal names the option that made the request a
+    mount-system design, not only that it needs a spatial engine."""
+    res = CliRunner().invoke(main, ["optimize", *args])
+    one_line_error(res, named, "six-degree-of-freedom body", "'planar'")

@@ -272,11 +272,28 @@ def wanted(target: str | None, opts: dict[str, Any], modal: list,
            free: str | None = None) -> bool:
     """Whether a request is a mount-system design (also: ``--free`` with a key pattern
     such as ``mount.*.k_?``, which only the mount-system design expands)."""
-    given = any(not (opts[k] is None or opts[k] is False
-                     or (isinstance(opts[k], tuple | list) and not opts[k]))
-                for k in PARAMS if k != "show_bounds")
-    pattern = free is not None and any(ch in free for ch in "*?[")
-    return target == "decouple" or given or bool(modal) or opts["show_bounds"] or pattern
+    return wanted_by(target, opts, modal, free) is not None
+
+
+def wanted_by(target: str | None, opts: dict[str, Any], modal: list,
+              free: str | None = None) -> str | None:
+    """The option that makes a request a mount-system design (``--target decouple``,
+    ``--frequency-window``, ``--constraint ke:rx>=0.9``, ``--free mount.*.k_w``, ...),
+    or None: what an error names when the engine cannot take one."""
+    if target == "decouple":
+        return "--target decouple"
+    for k in PARAMS:
+        if not (opts[k] is None or opts[k] is False
+                or (isinstance(opts[k], tuple | list) and not opts[k])):
+            return "--" + k.replace("_", "-").removesuffix("s") if k in (
+                "ties", "load_cases") else "--" + k.replace("_", "-")
+    if modal:
+        kind, direction, sense, value = modal[0]
+        name = kind if direction is None else f"{kind}:{direction}"
+        return f"--constraint {name}{sense}{value:g}"
+    if free is not None and any(ch in free for ch in "*?["):
+        return f"--free {free}"
+    return None
 
 
 # -- the readable table ----------------------------------------------------------------
@@ -363,9 +380,11 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
     from .common import echo_json, parse_bound, speeds_option
     from .engine_cmd import write_text
 
-    if engine.model.dof != "spatial":
-        raise MountoptInputError("mount-system design (--target decouple, modal and static "
-                                 "limits): needs a spatial engine (model.dof = \"spatial\")")
+    if not engine.parts.body.six_dof:
+        asked = wanted_by(target, opts, modal, shared.get("free")) or "the request"
+        raise MountoptInputError(
+            f"{asked}: a mount-system design needs a six-degree-of-freedom body (model.dof "
+            f"= \"spatial\"); this engine's body is {engine.parts.body.name!r}")
     ties = [parse_tie(t) for t in opts["ties"]]
     bounds = dict(parse_bound(b, engine) for b in shared["bounds"])
     free = None if shared["free"] is None else shared["free"].split(",")

@@ -65,6 +65,9 @@ class Planar(Body):
 
     name = "planar"
     summary = "the paper's block in roll and bounce (and lateral) on mounts A and B"
+    #: Six rigid-body coordinates on [[mount]] tables (the mount-system design,
+    #: static load cases, the six-direction modes).
+    six_dof = False
     sections = (Section("mounts", Mounts, owner=name, order=2),)
 
     def check(self, engine: Engine, parts: Parts) -> None:

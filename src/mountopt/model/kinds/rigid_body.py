@@ -192,6 +192,9 @@ class RigidBody(Body):
 
     name = "spatial"
     summary = "the powertrain as a rigid body with six degrees of freedom on [[mount]] tables"
+    #: Six rigid-body coordinates on [[mount]] tables (the mount-system design,
+    #: static load cases, the six-direction modes).
+    six_dof = True
     sections = (Section("powertrain", Powertrain, owner=name, order=10),
                 Section("mount", MountEntry, table=True, named=True, owner=name, order=14))
 
