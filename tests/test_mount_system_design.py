@@ -218,7 +218,7 @@ def test_bad_mount_system_requests_exit_2():
         assert res.exit_code == 2, (extra, res.output)
         assert text in res.output, (extra, res.output)
     planar = CliRunner().invoke(main, ["optimize", "--target", "decouple"])
-    assert planar.exit_code == 2 and "spatial engine" in planar.output
+    assert planar.exit_code == 2 and "model.dof = \"spatial\"" in planar.output
 
 
 
