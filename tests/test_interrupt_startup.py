@@ -29,8 +29,9 @@ from mountopt.cli import main
 SCRIPT = Path(sys.executable).with_name("mountopt")
 #: Several seconds of imports, model build and solve (measured 3.3-4.4 s on 2 cores).
 COMMAND = ["periodic", "--engine", "inline4-transverse"]
-#: A longer run: 40 periodic solves after the start-up (~6 s).
-LONG_COMMAND = ["periodic", "--speed-rpm", "1000:6000:40"]
+#: A long run: 400 periodic solves after the start-up (tens of seconds: the SIGINT at
+#: 3 s falls inside the solves on any machine).
+LONG_COMMAND = ["periodic", "--speed-rpm", "1000:6000:400"]
 DELAYS_S = (0.05, 0.2, 0.5, 1.0)
 
 

@@ -149,7 +149,7 @@ def test_static_refuses_the_planar_engine(case):
     engine, overrides = LAYOUTS[case]
     for extra in ([], ["--json"]):
         one_line_error(_run("static", *_args(engine, overrides), *extra),
-                       "--engine karabulut2012", 'model.dof = "planar"', "spatial engine",
+                       "--engine karabulut2012", 'model.dof = "planar"', "model.dof = \"spatial\"",
                        quiet_stdout=True)
 
 

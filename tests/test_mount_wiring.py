@@ -182,7 +182,7 @@ def test_engine_energy_falls_by_exactly_what_the_mounts_dissipate(case):
     source). Ten crank revolutions from a displaced block."""
     import casadi as ca
 
-    from mountopt.model.mount_states import planar_states
+    from mountopt.model.mount_states import mount_states
     from mountopt.model.mounts import mount_displacements
 
     if case.startswith("planar"):
@@ -191,7 +191,7 @@ def test_engine_energy_falls_by_exactly_what_the_mounts_dissipate(case):
     else:
         engine = _spatial_lossless()
     model = build_model(engine)
-    ms = planar_states(engine)
+    ms = mount_states(engine)
     x = ca.SX.sym("x", model.n_x)
     from mountopt.model.params import Params
 

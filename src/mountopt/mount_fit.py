@@ -43,6 +43,7 @@ import numpy as np
 
 from .errors import MountoptInputError, NotConvergedError, finite_cell
 from .model.mount_models import MountModel, loss_angle_deg, parse_model
+from .model.mount_states import EngineMountDirection
 
 REQUIRED = ("frequency_hz", "stiffness_N_per_m")
 LOSS_COLUMNS = ("loss_angle_deg", "loss_factor")
@@ -228,7 +229,7 @@ def check_fit(fit: MountFit) -> None:
 def rate_key(engine, name: str, direction: str) -> str:
     """The engine key of the rate a fit on mount ``name`` sets (planar ``mounts.k``,
     spatial ``mount.<name>.k_<direction>``): its schema range bounds a datasheet."""
-    return "mounts.k" if engine.model.dof == "planar" else f"mount.{name}.k_{direction}"
+    return engine.parts.body.rate_key(name, direction)
 
 
 def check_datasheet_range(sheet: Datasheet, key: str) -> None:
@@ -405,91 +406,24 @@ def write_datasheet(sheet: Datasheet, path: str | Path, header: str = "") -> Non
 
 
 # -- an engine's mounts ------------------------------------------------------------
-@dataclass(frozen=True)
-class EngineMountDirection:
-    """One mount direction of an engine: its label, model and parameter values."""
-
-    mount: str
-    direction: str
-    model: MountModel
-    parameters: dict[str, float]
-
-    def stiffness(self, frequency_hz: np.ndarray) -> np.ndarray:
-        return self.model.stiffness(2 * np.pi * np.asarray(frequency_hz, float),
-                                    self.parameters)
-
-
 def engine_mount_directions(engine) -> list[EngineMountDirection]:
-    """Every mount direction of ``engine`` with its model and values: planar A and B
-    vertical (and lateral, Kelvin-Voigt, with ``model.lateral``); spatial every
-    ``[[mount]]`` along u, v, w."""
-    from .mount_keys import (
-        planar_model,
-        planar_parameter_keys,
-        spatial_models,
-        spatial_parameter_keys,
-    )
-
-    out = []
-    if engine.model.dof == "planar":
-        model = planar_model(engine)
-        keys = planar_parameter_keys(model)
-        for i, side in enumerate("AB"):
-            par = {}
-            for n, k in keys.items():
-                v = engine.get(k[i])
-                par[n] = float(engine.get(k[0]) if v is None else v)
-            out.append(EngineMountDirection(side, "vertical", model, par))
-        if engine.model.lateral:
-            for side, suf in (("A", ""), ("B", "_b")):
-                k = engine.get(f"mounts.k_lateral{suf}") or engine.get("mounts.k_lateral")
-                c = engine.get(f"mounts.c_lateral{suf}")
-                c = engine.get("mounts.c_lateral") if c is None else c
-                out.append(EngineMountDirection(side, "lateral", MountModel(),
-                                                {"k": float(k), "c": float(c)}))
-        return out
-    for (name, axis), model in spatial_models(engine).items():
-        par = {n: float(engine.get(k)) for n, k in
-               spatial_parameter_keys(name, axis, model).items()}
-        out.append(EngineMountDirection(name, axis, model, par))
-    return out
+    """Every mount direction of ``engine`` with its model and values (its body kind's:
+    planar A and B vertical, and lateral with ``model.lateral``; spatial every
+    ``[[mount]]`` along u, v, w)."""
+    return engine.parts.body.mount_directions(engine)
 
 
 def check_fit_target(engine, name: str, direction: str) -> None:
     """One-line :class:`MountoptInputError` unless ``name``/``direction`` can take a fit
-    on ``engine`` (see :func:`fitted_engine_values`): checked before any fit."""
-    if engine.model.dof == "planar":
-        if name != "A":
-            raise MountoptInputError(f"--name {name}: the planar model's mounts A and B "
-                                     "share one vertical mount model; the fit sets both "
-                                     "(--name A, the default)")
-        return
-    names = [m.name for m in engine.mount]
-    if name not in names:
-        raise MountoptInputError(f"--name {name}: no mount named {name!r}; mounts: "
-                                 + ", ".join(names))
-    if direction not in ("u", "v", "w"):
-        raise MountoptInputError(f"--direction {direction}: u, v or w")
+    on ``engine`` (its body kind says: see :func:`fitted_engine_values`): checked
+    before any fit."""
+    engine.parts.body.check_fit_target(engine, name, direction)
 
 
 def fitted_engine_values(engine, fit: MountFit, name: str, direction: str) -> dict:
     """``{engine key: value}`` that put ``fit`` on mount ``name`` (planar: the vertical
     model of A and B, which share it; spatial: ``[[mount]]`` ``name`` along
     ``direction``), clearing the keys of any other model."""
-    from .mount_keys import PARAMETER_NAMES
-
     check_fit_target(engine, name, direction)
-    values: dict = {}
-    if engine.model.dof == "planar":
-        values["mounts.model"] = fit.model.kind
-        values.update({f"mounts.{n}": None for n in PARAMETER_NAMES})
-        values.update({"mounts.k_b": None, "mounts.c_b": None})
-        for n, v in fit.parameters.items():
-            values[f"mounts.{n}"] = v
-        return values
-    pre = f"mount.{name}."
-    values[f"{pre}model_{direction}"] = fit.model.kind
-    values.update({f"{pre}{n}_{direction}": None for n in PARAMETER_NAMES})
-    for n, v in fit.parameters.items():
-        values[f"{pre}{n}_{direction}"] = v
-    return values
+    return engine.parts.body.fitted_values(engine, fit.model.kind, fit.parameters, name,
+                                           direction)

@@ -163,15 +163,4 @@ def block_modes(model) -> list[tuple[str, float]]:
     (:func:`mountopt.model.modal.named_modes`); a spatial model's after their dominant
     direction (x, y, z, rx, ry, rz; :func:`mountopt.model.spatial.modes.engine_modes`).
     """
-    if model.engine.model.dof == "spatial":
-        from .model.spatial.modes import engine_modes
-
-        modes = engine_modes(model.engine, model=model)
-        return [(d["direction"], float(f)) for d, f in
-                zip(modes.dominant(), modes.frequencies_hz, strict=True)]
-    from .model.modal import named_modes
-    from .model.params import Params
-
-    P = Params(model.param_keys, model.p0)
-    return [(name, w / (2 * np.pi)) for name, w in
-            named_modes(P, model.engine.model.formulation, model.lateral)]
+    return model.engine.parts.body.named_modes(model)

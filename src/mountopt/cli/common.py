@@ -392,13 +392,9 @@ def resolve_engine(engine_source: str | None, assignments: tuple[str, ...]) -> E
 
 
 def layout_warnings(engine: Engine) -> list[str]:
-    """What the planar model leaves out for this crank layout (docs/model.md)."""
-    pin = engine.geometry.crank_pin_angle
-    if pin is None or abs(math.remainder(pin, 2 * math.pi)) < 1e-9:  # None: spatial
-        return []
-    return [f"geometry.crank_pin_angle = {pin:.6g} rad: the pins are not in phase, so "
-            "the two cylinders' inertia forces form a rocking couple about the lateral "
-            "axis (their axial offset); the planar model does not include it"]
+    """What the model cannot represent for this engine (each kind's warnings, e.g. the
+    planar model's rocking couple of pins out of phase; docs/model.md)."""
+    return [w for kind in engine.parts for w in kind.warnings(engine)]
 
 
 def speeds_option(text: str | None, engine: Engine, option: str = "--speed-rpm",

@@ -32,7 +32,7 @@ from .engine_cmd import write_text
 def modes(crank_angle, as_json, out, plot, engine_source, assignments):
     """Natural frequencies, mode shapes and energy distribution of the mounted block."""
     engine = resolve_engine(engine_source, assignments)
-    if engine.model.dof != "spatial" and crank_angle != 0.0:
+    if not engine.parts.body.crank_angle_modes and crank_angle != 0.0:
         raise MountoptInputError(f"--crank-angle = {crank_angle:g}: only for a spatial "
                                  "engine (the planar modes are taken at TDC)")
     result = engine_modes(engine, crank_angle=crank_angle)
@@ -64,9 +64,9 @@ def modes(crank_angle, as_json, out, plot, engine_source, assignments):
 def _augmented(engine, crank_angle: float):
     """Complex modes with the mounts' internal states, or None for Kelvin-Voigt mounts."""
     from ..model.mount_modes import augmented_modes
-    from ..model.mount_states import planar_states
+    from ..model.mount_states import mount_states
 
-    if not planar_states(engine).n:
+    if not mount_states(engine).n:
         return None
     return augmented_modes(engine, crank_angle=crank_angle)
 

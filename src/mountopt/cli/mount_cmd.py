@@ -101,11 +101,11 @@ def fit(datasheet, model_name, name, direction, piston_area, compliance_lower, o
                 raise MountoptInputError(f"{opt} = {ctx.params[param]:g}: only with --model "
                                          f"hydraulic (not used by --model {model_name})")
     base = resolve_engine(engine_source, assignments)
-    if base.model.dof == "planar" and given("direction"):
+    if not base.parts.body.mount_tables and given("direction"):
         raise MountoptInputError(f"--direction = {direction}: only for a spatial engine's "
                                  "[[mount]]; the planar mounts A and B share one vertical "
                                  "model")
-    if base.model.dof == "spatial" and name is None:
+    if base.parts.body.mount_tables and name is None:
         raise MountoptInputError("--name: missing; give the [[mount]] to set (mounts: "
                                  + ", ".join(m.name for m in base.mount) + ")")
     name = "A" if name is None else name
@@ -133,7 +133,7 @@ def fit(datasheet, model_name, name, direction, piston_area, compliance_lower, o
         plot_mount_fit(result, plot)
     if as_json:
         echo_json({**result.to_dict(), "out": out, "mount": name,
-                   "direction": direction if base.model.dof == "spatial" else "vertical",
+                   "direction": direction if base.parts.body.mount_tables else "vertical",
                    **({"plot": plot} if plot else {})})
         return
     click.echo(f"fitted {result.model.label} to {sheet.frequency_hz.size} points of "

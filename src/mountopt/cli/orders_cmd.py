@@ -17,7 +17,6 @@ from ..errors import MountoptInputError
 from ..model import build_model, engine_signals
 from ..orders import (
     DEFAULT_QUANTITY,
-    LATERAL_QUANTITIES,
     block_modes,
     columns,
     default_quantity,
@@ -72,8 +71,7 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
     signals, _ = engine_signals(engine)
     quantity = default_quantity(signals) if quantity is None else quantity
     if quantity not in quantities(signals):
-        hint = (" (with --set model.lateral=true)" if quantity in LATERAL_QUANTITIES
-                and engine.model.dof == "planar" else "")
+        hint = engine.parts.body.quantity_hint(engine, quantity)
         raise MountoptInputError(f"--quantity = {quantity}: one of "
                                  + ", ".join(quantities(signals)) + hint)
     warn_outside_traces(engine, speeds)

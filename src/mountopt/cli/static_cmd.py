@@ -60,11 +60,12 @@ def static(torques, accels, as_json, engine_source, assignments):
     """Static deflections and mount forces under gravity, torque and g-loads."""
     accel_fields = [parse_accel(a) for a in accels]  # before the engine: input first
     engine = resolve_engine(engine_source, assignments)
-    if engine.model.dof != "spatial":
+    if not engine.parts.body.six_dof:
         name = engine_source or engine.engine.name
         raise MountoptInputError(
-            f"--engine {name}: model.dof = \"{engine.model.dof}\"; mountopt static needs "
-            "a spatial engine (model.dof = \"spatial\", e.g. --engine karabulut2012-spatial)")
+            f"--engine {name}: model.dof = \"{engine.parts.body.name}\"; mountopt static "
+            "needs a six-degree-of-freedom body (model.dof = \"spatial\", e.g. --engine "
+            "karabulut2012-spatial)")
     cases = [LoadCase("gravity")]
     for t in torques:
         cases.append(LoadCase(f"gravity + torque {t:g} N m", (0.0, 0.0, -1.0), t))

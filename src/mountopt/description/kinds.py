@@ -65,6 +65,11 @@ class Kind:
     def check(self, engine: Any, parts: Parts) -> None:
         """Cross-section validation of a validated engine (see the class doc)."""
 
+    def warnings(self, engine: Any) -> list[str]:
+        """What the model cannot represent for this engine (one line each; shown on
+        stderr by the command line, the run goes on)."""
+        return []
+
     def __repr__(self) -> str:
         return f"<{self.role} kind {self.name!r}>"
 

@@ -30,8 +30,7 @@ import casadi as ca
 import numpy as np
 
 from ..engine import Engine
-from .kinds.rigid_body import mount_axes
-from .mount_states import MountStates, planar_states, static_extra
+from .mount_states import MountStates, mount_states, static_extra
 from .params import Params, parameter_keys, parameter_values
 
 
@@ -90,23 +89,9 @@ class AugmentedModes:
 
 def _direction_vectors(engine: Engine, ms: MountStates, P) -> list[np.ndarray]:
     """The generalised direction e_j of every internal-state mount direction in the
-    held-crank coordinates (planar (phi, y[, x]); spatial (t, rotation) at the origin)."""
-    out = []
-    if engine.model.dof == "planar":
-        D = float(P["mounts.spacing"])
-        n = 3 if engine.model.lateral else 2
-        for d in ms.directions:
-            e = np.zeros(n)
-            e[0], e[1] = (-D / 2 if d.label == "a" else D / 2), 1.0
-            out.append(e)
-        return out
-    for d in ms.directions:
-        name, axis = d.label.rsplit("_", 1)
-        g = mount_axes(float(P[f"mount.{name}.rx"]), float(P[f"mount.{name}.ry"]),
-                       float(P[f"mount.{name}.rz"]))[:, "uvw".index(axis)]
-        r = np.array([float(P[f"mount.{name}.{a}"]) for a in "xyz"])
-        out.append(np.concatenate([g, np.cross(r, g)]))  # d = g . (t + rho x r)
-    return out
+    held-crank coordinates (the body kind's: planar (phi, y[, x]); spatial (t,
+    rotation) at the origin)."""
+    return engine.parts.body.direction_vectors(engine, ms, P)
 
 
 def _linear_mount(d, P) -> tuple:
@@ -126,22 +111,12 @@ def _linear_mount(d, P) -> tuple:
 
 def _held(engine: Engine, params: np.ndarray | None, crank_angle: float):
     """``(M, C, K, P, ms)``: the held-crank matrices of the block coordinates about rest
-    (spatial at ``crank_angle``; planar at TDC), the parameters by key and the mount
-    states."""
+    (at ``crank_angle`` where the body's depend on it), the parameters by key and the
+    mount states."""
     keys = parameter_keys(engine)
     p = parameter_values(engine, keys) if params is None else np.asarray(params, float)
-    ms = planar_states(engine)
-    if engine.model.dof == "spatial":
-        from .spatial.assemble import build_held
-
-        held, _ = build_held(engine)
-        M, C, K = (np.array(a, float) for a in held(crank_angle, p))
-        return M, C, K, dict(zip(keys, p, strict=True)), ms
-    from .system import planar_held
-
-    held = planar_held(keys, engine.model.formulation, engine.model.lateral, ms)
-    M, C, K = (np.array(a, float) for a in held(0.0, p))
-    return M, C, K, Params(keys, p), ms
+    M, C, K = engine.parts.body.held_matrices(engine, p, crank_angle)
+    return M, C, K, Params(keys, p), mount_states(engine)
 
 
 def augmented_state_matrix(engine: Engine, params: np.ndarray | None = None,
@@ -184,15 +159,12 @@ def augmented_modes(engine: Engine, params: np.ndarray | None = None,
     # times them and left out): block translations in m, rotations times a 0.3 m arm
     # (planar roll: the mounts' D/2), internal displacements in m, internal rates as the
     # displacement they move, |w / lambda|.
-    if engine.model.dof == "spatial":
-        arm = np.array([1.0, 1.0, 1.0, 0.3, 0.3, 0.3])
-    else:
-        arm = np.array([float(engine.mounts.spacing) / 2] + [1.0] * (nb - 1))
+    arm = engine.parts.body.share_arms(engine, nb)
     block = (np.abs(V[:nb]) ** 2 * arm[:, None] ** 2).sum(0)
     internal = np.zeros_like(block)
     if ns:
         rate = np.concatenate([[u == "m/s" for u in d.model.state_units()]
-                               for d in planar_states(engine).directions])
+                               for d in mount_states(engine).directions])
         sp = np.abs(V[2 * nb:]) ** 2
         sp[rate] = sp[rate] / np.maximum(np.abs(lam)[None, :] ** 2, 1e-300)
         internal = sp.sum(0)

@@ -77,10 +77,28 @@ class MountStates:
         return {name: P[key] for name, key in d.keys.items()}
 
 
+@dataclass(frozen=True)
+class EngineMountDirection:
+    """One mount direction of an engine: its label, model and parameter values."""
+
+    mount: str
+    direction: str
+    model: MountModel
+    parameters: dict[str, float]
+
+    def stiffness(self, frequency_hz: np.ndarray) -> np.ndarray:
+        return self.model.stiffness(2 * np.pi * np.asarray(frequency_hz, float),
+                                    self.parameters)
+
+
+def mount_states(engine: Engine) -> MountStates:
+    """The internal states of an engine's mounts, whatever its body (the body kind's
+    :func:`planar_states` or :func:`spatial_states`)."""
+    return engine.parts.body.mount_states(engine)
+
+
 def planar_states(engine: Engine) -> MountStates:
     """Internal states of a planar engine's mounts A and B (vertical direction)."""
-    if engine.model.dof == "spatial":
-        return spatial_states(engine)
     model = planar_model(engine)
     if model.kind == "kelvin-voigt":
         return MountStates(())

@@ -15,6 +15,11 @@ import numpy as np
 
 from ..engine import Engine
 
+#: Optional keys whose value, when the engine leaves them unset, is another key's:
+#: mount B follows mount A (the planar ``[mounts]``).
+FOLLOWS = {"mounts.k_b": "mounts.k", "mounts.c_b": "mounts.c",
+           "mounts.k_lateral_b": "mounts.k_lateral", "mounts.c_lateral_b": "mounts.c_lateral"}
+
 
 class Params(Mapping):
     """Read-only ``{engine key: expression}`` over a parameter vector.
@@ -28,10 +33,9 @@ class Params(Mapping):
         self.keys_ = list(keys)
         self.vector = vector
         self._d = {k: vector[i] for i, k in enumerate(keys)}
-        self._d.setdefault("mounts.k_b", self._d["mounts.k"])
-        self._d.setdefault("mounts.c_b", self._d["mounts.c"])
-        self._d.setdefault("mounts.k_lateral_b", self._d["mounts.k_lateral"])
-        self._d.setdefault("mounts.c_lateral_b", self._d["mounts.c_lateral"])
+        for follower, leader in FOLLOWS.items():
+            if leader in self._d:
+                self._d.setdefault(follower, self._d[leader])
 
     def __getitem__(self, key: str):
         return self._d[key]

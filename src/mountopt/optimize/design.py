@@ -94,12 +94,9 @@ def resolve_free(names: list[str], engine: Engine, bounds: dict[str, tuple[float
     """
     numeric = set(engine.numeric_keys()) | {"mounts.k_b", "mounts.c_b"}
     keys, pins = [], {}
-    if engine.model.dof == "spatial":
-        # ``k``/``c`` (the default design of the force targets): every mount's vertical
-        # rate and damper, each its own variable (the planar model's both-mounts pair).
-        names = [key for n in names for key in (
-            [f"mount.{m.name}.{n.strip()}_w" for m in engine.mount]
-            if n.strip() in ("k", "c") else [n])]
+    # ``k``/``c`` (the default design of the force targets), as the body kind reads
+    # them: both planar mounts' pair; every spatial mount's vertical rate and damper.
+    names = engine.parts.body.expand_free(engine, names)
     for name in names:
         name = name.strip()
         if not name:

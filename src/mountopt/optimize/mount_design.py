@@ -131,7 +131,7 @@ class MountDesignProblem:
     def __init__(self, engine: Engine, spec: MountSystemSpec, free: list[str] | None = None,
                  bounds: dict | None = None, ties: list | None = None,
                  tol: float = 1e-10, max_iter: int = 200):
-        if engine.model.dof != "spatial":
+        if not engine.parts.body.six_dof:
             raise MountoptInputError("mount-system design: needs a spatial engine "
                                      "(model.dof = \"spatial\")")
         from ..model.params import parameter_keys
@@ -369,7 +369,7 @@ def design_problem_rows(problem, p: ca.MX, extras) -> list:
 
     spec: MountSystemSpec = problem.spec.mount_system
     model = problem.model
-    if problem.engine.model.dof != "spatial":
+    if not problem.engine.parts.body.six_dof:
         raise MountoptInputError("modal and static mount-system limits: need a spatial "
                                  "engine (model.dof = \"spatial\")")
     check_mount_spec(spec, problem.engine)

@@ -6,7 +6,6 @@ orientation shows at a glance."""
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -16,30 +15,15 @@ AXIS_COLOURS = ("tab:red", "tab:green", "tab:blue")
 
 
 def engine_geometry(engine) -> dict:
-    """Numeric drawing data: cylinders (base, top, name), mounts (point, axes, name),
-    centre of mass, torque roll axis; planar engines drawn in the same frame."""
-    from ..model.kinds.crank_train import cylinder_table
-    from ..model.kinds.rigid_body import mount_axes
+    """Numeric drawing data: the source's parts as segments (name, base, top: the
+    cylinders; the points where prescribed loads act), mounts (name, point, axes),
+    centre of mass, torque roll axis; planar engines drawn in the same frame. Each
+    kind says what it draws (``drawing``)."""
     from ..model.spatial.modes import engine_modes
 
     modes = engine_modes(engine)
-    h = engine.geometry.cylinder_top_height
-    if engine.model.dof == "spatial":
-        cyls = []
-        for c in cylinder_table(engine):
-            b = c["bank_angle"]
-            axis = np.array([0.0, -math.sin(b), math.cos(b)])
-            base = np.array([c["x"], 0.0, 0.0])
-            cyls.append((c["name"], base, base + h * axis))
-        mounts = [(m.name, np.array([m.x, m.y, m.z]), mount_axes(m.rx, m.ry, m.rz))
-                  for m in engine.mount]
-    else:
-        cyls = [("1-2", np.zeros(3), np.array([0.0, 0.0, h]))]
-        from ..model.mounts import MOUNT_SIDE  # planar u (= spatial y) in units of D/2
-
-        D, zm = engine.mounts.spacing, engine.mounts.height
-        mounts = [(n, np.array([0.0, side * D / 2, zm]), np.eye(3))
-                  for n, side in MOUNT_SIDE.items()]
+    cyls = engine.parts.source.drawing(engine)
+    mounts = engine.parts.body.drawing(engine)
     return {"cylinders": cyls, "mounts": mounts, "centre": modes.centre_of_mass,
             "tra": modes.torque_roll_axis, "name": engine.engine.name}
 

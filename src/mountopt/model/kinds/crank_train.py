@@ -669,6 +669,28 @@ class CrankTrain(Source):
 
         return source_terms(engine, P, q, qd, qdd, w_b, u)
 
+    def warnings(self, engine: Engine) -> list[str]:
+        """The planar model's crank pins out of phase: a rocking couple it leaves out."""
+        pin = engine.geometry.crank_pin_angle
+        if engine.parts.body.six_dof or abs(math.remainder(pin, 2 * math.pi)) < 1e-9:
+            return []
+        return [f"geometry.crank_pin_angle = {pin:.6g} rad: the pins are not in phase, so "
+                "the two cylinders' inertia forces form a rocking couple about the lateral "
+                "axis (their axial offset); the planar model does not include it"]
+
+    def drawing(self, engine: Engine) -> list:
+        """``[(name, base, top)]`` of each cylinder (the planar pair as one, ``1-2``)."""
+        h = engine.geometry.cylinder_top_height
+        if not engine.parts.body.six_dof:
+            return [("1-2", np.zeros(3), np.array([0.0, 0.0, h]))]
+        out = []
+        for c in cylinder_table(engine):
+            b = c["bank_angle"]
+            axis = np.array([0.0, -math.sin(b), math.cos(b)])
+            base = np.array([c["x"], 0.0, 0.0])
+            out.append((c["name"], base, base + h * axis))
+        return out
+
     def spatial_signals(self, engine: Engine) -> tuple[list, list]:
         """Its output signals and vectors, without building the model."""
         from ..spatial.crank_train import crank_train_signals

@@ -90,4 +90,149 @@ class Planar(Body):
         return planar_engine_signals(engine)
 
 
+    # -- modes --------------------------------------------------------------------------
+    #: The modes are taken at TDC (the planar held matrices do not depend on the crank).
+    crank_angle_modes = False
+
+    def modes(self, engine: Engine, params=None, crank_angle: float = 0.0, model=None):
+        """The 2 (roll, bounce) or 3 (with lateral) modes, crank held at TDC
+        (:func:`mountopt.model.spatial.modes.planar_modes`)."""
+        from ..spatial.modes import planar_modes
+
+        return planar_modes(engine, params)
+
+    def held_matrices(self, engine: Engine, p, crank_angle: float = 0.0):
+        """Numeric ``(M, C, K)`` of (phi, y[, x]) with the mounts' static rates."""
+        import numpy as np
+
+        from ..mount_states import planar_states
+        from ..params import parameter_keys
+        from ..system import planar_held
+
+        held = planar_held(parameter_keys(engine), engine.model.formulation,
+                           engine.model.lateral, planar_states(engine))
+        return tuple(np.array(a, float) for a in held(0.0, p))
+
+    def direction_vectors(self, engine: Engine, ms, P) -> list:
+        """The generalised direction of each internal-state mount direction in the held
+        coordinates (phi, y[, x]): mounts A and B at -D/2 and +D/2."""
+        import numpy as np
+
+        D = float(P["mounts.spacing"])
+        out = []
+        for d in ms.directions:
+            e = np.zeros(3 if engine.model.lateral else 2)
+            e[0], e[1] = (-D / 2 if d.label == "a" else D / 2), 1.0
+            out.append(e)
+        return out
+
+    def share_arms(self, engine: Engine, n: int):
+        """Lengths that make the coordinates' shares comparable: roll times D/2."""
+        import numpy as np
+
+        return np.array([float(engine.mounts.spacing) / 2] + [1.0] * (n - 1))
+
+    def named_modes(self, model) -> list[tuple[str, float]]:
+        """Natural frequencies (Hz) named roll, bounce (lateral) after the coordinate with
+        the largest kinetic-energy share (:func:`mountopt.model.modal.named_modes`)."""
+        import numpy as np
+
+        from ..modal import named_modes
+        from ..params import Params
+
+        P = Params(model.param_keys, model.p0)
+        return [(name, w / (2 * np.pi)) for name, w in
+                named_modes(P, model.engine.model.formulation, model.lateral)]
+
+    # -- mounts -------------------------------------------------------------------------
+    def mount_states(self, engine: Engine):
+        """The internal states of mounts A and B (vertical direction)."""
+        from ..mount_states import planar_states
+
+        return planar_states(engine)
+
+    #: Mounts are named tables with local directions (u, v, w): no, A and B share one
+    #: vertical model.
+    mount_tables = False
+
+    def mount_directions(self, engine: Engine) -> list:
+        """Every mount direction with its model and values: A and B vertical (and
+        lateral, Kelvin-Voigt, with ``model.lateral``)."""
+        from ...mount_keys import planar_model, planar_parameter_keys
+        from ..mount_models import MountModel
+        from ..mount_states import EngineMountDirection
+
+        model = planar_model(engine)
+        keys = planar_parameter_keys(model)
+        out = []
+        for i, side in enumerate("AB"):
+            par = {}
+            for n, k in keys.items():
+                v = engine.get(k[i])
+                par[n] = float(engine.get(k[0]) if v is None else v)
+            out.append(EngineMountDirection(side, "vertical", model, par))
+        if engine.model.lateral:
+            for side, suf in (("A", ""), ("B", "_b")):
+                k = engine.get(f"mounts.k_lateral{suf}") or engine.get("mounts.k_lateral")
+                c = engine.get(f"mounts.c_lateral{suf}")
+                c = engine.get("mounts.c_lateral") if c is None else c
+                out.append(EngineMountDirection(side, "lateral", MountModel(),
+                                                {"k": float(k), "c": float(c)}))
+        return out
+
+    def rate_key(self, name: str, direction: str) -> str:
+        """The engine key of the rate a mount fit sets: ``mounts.k`` (A and B share it)."""
+        return "mounts.k"
+
+    def check_fit_target(self, engine: Engine, name: str, direction: str) -> None:
+        """A fit sets the vertical model both mounts share (``--name A``)."""
+        from ...errors import MountoptInputError
+
+        if name != "A":
+            raise MountoptInputError(f"--name {name}: the planar model's mounts A and B "
+                                     "share one vertical mount model; the fit sets both "
+                                     "(--name A, the default)")
+
+    def fitted_values(self, engine: Engine, kind: str, parameters: dict, name: str,
+                      direction: str) -> dict:
+        """``{engine key: value}`` that put a fitted model on the vertical direction of A
+        and B, clearing the keys of any other model (and B's own k, c)."""
+        from ...mount_keys import PARAMETER_NAMES
+
+        values: dict = {"mounts.model": kind}
+        values.update({f"mounts.{n}": None for n in PARAMETER_NAMES})
+        values.update({"mounts.k_b": None, "mounts.c_b": None})
+        for n, v in parameters.items():
+            values[f"mounts.{n}"] = v
+        return values
+
+    # -- design, drawing, hints ---------------------------------------------------------
+    def expand_free(self, engine: Engine, names: list[str]) -> list[str]:
+        """``--free`` names as given (``k``/``c`` are the aliases of both mounts)."""
+        return list(names)
+
+    def drawing(self, engine: Engine) -> list:
+        """``[(name, point, axes)]`` of the mounts in the engine frame (A, B at -+D/2)."""
+        import numpy as np
+
+        from ..mounts import MOUNT_SIDE  # planar u (= spatial y) in units of D/2
+
+        D, zm = engine.mounts.spacing, engine.mounts.height
+        return [(n, np.array([0.0, side * D / 2, zm]), np.eye(3))
+                for n, side in MOUNT_SIDE.items()]
+
+    def quantity_hint(self, engine: Engine, stem: str) -> str:
+        """What makes a signal this engine lacks available (``stem``: a signal's metric
+        stem, e.g. ``lateral``): the lateral degree of freedom."""
+        from ..signals import planar_signals
+
+        def stems(lateral: bool) -> set[str]:
+            states, outputs, _ = planar_signals(lateral)
+            return {s.stem for s in [*states, *outputs] if s.stem}
+
+        if not engine.model.lateral and stem in stems(True) - stems(False):
+            return " (with --set model.lateral=true)"
+        return ""
+
+
 PLANAR = register_kind(Planar())

@@ -236,4 +236,116 @@ class RigidBody(Body):
         return engine_spatial_signals(engine)
 
 
+    # -- modes --------------------------------------------------------------------------
+    #: The held matrices depend on the crank angle (the crank train's bodies move).
+    crank_angle_modes = True
+
+    def modes(self, engine: Engine, params=None, crank_angle: float = 0.0, model=None):
+        """The modes of the held model about rest (source held at ``crank_angle``)."""
+        from ..spatial.modes import modes_from_matrices
+
+        M, C, K = self.held_matrices(engine, params, crank_angle, model)
+        return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle)
+
+    def held_matrices(self, engine: Engine, p=None, crank_angle: float = 0.0, model=None):
+        """Numeric ``(M, C, K)`` of the coordinates after theta, source held."""
+        if model is None:
+            from ..spatial.assemble import build_held
+
+            held, p0 = build_held(engine)
+        else:
+            held, p0 = model.held, model.p0
+        p = p0 if p is None else p
+        return tuple(np.array(a, float) for a in held(crank_angle, p))
+
+    def direction_vectors(self, engine: Engine, ms, P) -> list:
+        """The generalised direction of each internal-state mount direction in (t,
+        rotation) about the origin: ``d = g . (t + rho x r)``."""
+        out = []
+        for d in ms.directions:
+            name, axis = d.label.rsplit("_", 1)
+            g = mount_axes(float(P[f"mount.{name}.rx"]), float(P[f"mount.{name}.ry"]),
+                           float(P[f"mount.{name}.rz"]))[:, "uvw".index(axis)]
+            r = np.array([float(P[f"mount.{name}.{a}"]) for a in "xyz"])
+            out.append(np.concatenate([g, np.cross(r, g)]))
+        return out
+
+    def share_arms(self, engine: Engine, n: int):
+        """Lengths that make the coordinates' shares comparable: rotations times 0.3 m."""
+        return np.array([1.0, 1.0, 1.0, 0.3, 0.3, 0.3] + [1.0] * (n - 6))
+
+    def named_modes(self, model) -> list[tuple[str, float]]:
+        """Natural frequencies (Hz) named by their dominant direction."""
+        modes = self.modes(model.engine, model=model)
+        return [(d["direction"], float(f)) for d, f in
+                zip(modes.dominant(), modes.frequencies_hz, strict=True)]
+
+    # -- mounts -------------------------------------------------------------------------
+    def mount_states(self, engine: Engine):
+        """The internal states of every mount direction (u, v, w)."""
+        from ..mount_states import spatial_states
+
+        return spatial_states(engine)
+
+    #: Mounts are named ``[[mount]]`` tables, each with local directions u, v, w.
+    mount_tables = True
+
+    def mount_directions(self, engine: Engine) -> list:
+        """Every ``[[mount]]`` along u, v, w with its model and values."""
+        from ...mount_keys import spatial_models, spatial_parameter_keys
+        from ..mount_states import EngineMountDirection
+
+        out = []
+        for (name, axis), model in spatial_models(engine).items():
+            par = {n: float(engine.get(k)) for n, k in
+                   spatial_parameter_keys(name, axis, model).items()}
+            out.append(EngineMountDirection(name, axis, model, par))
+        return out
+
+    def rate_key(self, name: str, direction: str) -> str:
+        """The engine key of the rate a mount fit sets: ``mount.<name>.k_<direction>``."""
+        return f"mount.{name}.k_{direction}"
+
+    def check_fit_target(self, engine: Engine, name: str, direction: str) -> None:
+        """A fit sets one ``[[mount]]`` along one local direction."""
+        from ...errors import MountoptInputError
+
+        names = [m.name for m in engine.mount]
+        if name not in names:
+            raise MountoptInputError(f"--name {name}: no mount named {name!r}; mounts: "
+                                     + ", ".join(names))
+        if direction not in ("u", "v", "w"):
+            raise MountoptInputError(f"--direction {direction}: u, v or w")
+
+    def fitted_values(self, engine: Engine, kind: str, parameters: dict, name: str,
+                      direction: str) -> dict:
+        """``{engine key: value}`` that put a fitted model on ``[[mount]]`` ``name``
+        along ``direction``, clearing the keys of any other model."""
+        from ...mount_keys import PARAMETER_NAMES
+
+        pre = f"mount.{name}."
+        values: dict = {f"{pre}model_{direction}": kind}
+        values.update({f"{pre}{n}_{direction}": None for n in PARAMETER_NAMES})
+        for n, v in parameters.items():
+            values[f"{pre}{n}_{direction}"] = v
+        return values
+
+    # -- design, drawing, hints ---------------------------------------------------------
+    def expand_free(self, engine: Engine, names: list[str]) -> list[str]:
+        """``k``/``c`` (the default design of the force targets) stand for every mount's
+        vertical rate and damper, each its own variable (the planar model's
+        both-mounts pair)."""
+        return [key for n in names for key in (
+            [f"mount.{m.name}.{n.strip()}_w" for m in engine.mount]
+            if n.strip() in ("k", "c") else [n])]
+
+    def drawing(self, engine: Engine) -> list:
+        """``[(name, point, axes)]`` of every ``[[mount]]``."""
+        return [(m.name, np.array([m.x, m.y, m.z]), mount_axes(m.rx, m.ry, m.rz))
+                for m in engine.mount]
+
+    def quantity_hint(self, engine: Engine, stem: str) -> str:
+        return ""
+
+
 RIGID_BODY = register_kind(RigidBody())

@@ -324,22 +324,13 @@ def elastic_centre(K: np.ndarray) -> tuple[np.ndarray, float]:
 
 def engine_modes(engine: Engine, params: np.ndarray | None = None, crank_angle: float = 0.0,
                  model=None) -> Modes:
-    """Modes of an engine, spatial or planar (crank held at ``crank_angle``, rad).
+    """Modes of an engine (its body kind's: the source held at ``crank_angle``, rad,
+    where the body's modes depend on it).
 
     ``model``: an already built model of ``engine`` (built here if None); ``params``
     its parameter vector (default the engine's values).
     """
-    if engine.model.dof == "spatial":
-        if model is None:
-            from .assemble import build_held
-
-            held, p0 = build_held(engine)
-        else:
-            held, p0 = model.held, model.p0
-        p = p0 if params is None else params
-        M, C, K = (np.array(a) for a in held(crank_angle, p))
-        return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle)
-    return planar_modes(engine, params)
+    return engine.parts.body.modes(engine, params, crank_angle, model)
 
 
 def planar_modes(engine: Engine, params: np.ndarray | None = None) -> Modes:

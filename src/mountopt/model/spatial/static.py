@@ -63,10 +63,11 @@ class StaticResult:
 def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | None = None,
                  model=None) -> list[StaticResult]:
     """Solve every load case (crank held at TDC); one model build for all of them."""
-    if engine.model.dof != "spatial":
-        raise EngineError(f"model.dof = \"{engine.model.dof}\": static load cases need a "
-                          "spatial engine (model.dof = \"spatial\"); the planar model's "
-                          "static roll under load is mountopt.model.modal.static_deflection")
+    if not engine.parts.body.six_dof:
+        raise EngineError(f"model.dof = \"{engine.parts.body.name}\": static load cases "
+                          "need a six-degree-of-freedom body (model.dof = \"spatial\"); the "
+                          "planar model's static roll under load is "
+                          "mountopt.model.modal.static_deflection")
     from ..params import parameter_keys, parameter_values
 
     keys = model.param_keys if model is not None else parameter_keys(engine)
