@@ -33,11 +33,30 @@ def run(args: Sequence[str] | None = None) -> NoReturn:
         _ignore_sigint()
         try:
             sys.stderr.write("mountopt: error: interrupted\n")
-            sys.stderr.flush()
         except (OSError, ValueError):  # stderr closed: the status still tells
             pass
-        sys.exit(EXIT_INTERRUPTED)
+        _end_interrupted()
+    except SystemExit as err:
+        if err.code == EXIT_INTERRUPTED:
+            _end_interrupted()
+        raise
     sys.exit(0)  # not reached: main() exits with the command's status
+
+
+def _end_interrupted() -> NoReturn:
+    """Exit 130 at once. Every ``finally`` has run on the way here; what is left is the
+    interpreter's shutdown, which in about 1 of 10 Ctrl-C during the imports ended the
+    process *by* the signal (status -2, after the one line) instead of with 130 (seen
+    with ``python -m mountopt``; the pending signal's source in the shutdown was not
+    found), so it is skipped: buffers are flushed, nothing else is left to do."""
+    import os
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    os._exit(EXIT_INTERRUPTED)
 
 
 def _ignore_sigint() -> None:
