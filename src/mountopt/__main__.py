@@ -24,7 +24,7 @@ def run(args: Sequence[str] | None = None) -> NoReturn:
     """Run ``mountopt ARGS`` (default ``sys.argv[1:]``) and exit with its status."""
     try:
         try:
-            from .cli import main
+            from mountopt.cli import main
 
             main(args, prog_name="mountopt")
         finally:

@@ -39,7 +39,7 @@ try:
 except ImportError:  # not POSIX: concurrent first runs may compile twice (harmless)
     fcntl = None
 
-from .jitcache import cache_dir
+from mountopt.jitcache import cache_dir
 
 FLAGS = ("-O1", "-fPIC", "-shared")
 

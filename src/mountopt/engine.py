@@ -27,10 +27,10 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
 from pydantic.fields import FieldInfo
 
-from .description.core import CORE, EngineInfo, ModelOptions, Operation, SourceChoice
-from .description.files import read_text_file
-from .description.kinds import Parts, owner_of, select
-from .description.sections import (
+from mountopt.description.core import CORE, EngineInfo, ModelOptions, Operation, SourceChoice
+from mountopt.description.files import read_text_file
+from mountopt.description.kinds import Parts, owner_of, select
+from mountopt.description.sections import (
     Section,
     entry_names,
     field_of,
@@ -40,8 +40,8 @@ from .description.sections import (
     sections,
     set_value,
 )
-from .errors import EngineError
-from .schema import meaning_of, range_of, type_error_text, unit_of
+from mountopt.errors import EngineError
+from mountopt.schema import meaning_of, range_of, type_error_text, unit_of
 
 __all__ = ["BUILTIN_ENGINES", "DEFAULT_ENGINE", "Engine", "EngineError", "EngineInfo",
            "ModelOptions", "Operation", "SourceChoice", "describe", "engine_to_toml",

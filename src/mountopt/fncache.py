@@ -37,8 +37,8 @@ from pathlib import Path
 
 import casadi as ca
 
-from .errors import MountoptInputError
-from .jitcache import cache_dir
+from mountopt.errors import MountoptInputError
+from mountopt.jitcache import cache_dir
 
 #: Least-recently-used files beyond this total size are deleted after a write.
 MAX_BYTES = 256 * 2**20

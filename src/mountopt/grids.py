@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .errors import MountoptInputError
+from mountopt.errors import MountoptInputError
 
 
 def parse_values(text: str, option: str, log: bool = False, positive: bool = False,

@@ -21,7 +21,7 @@ from __future__ import annotations
 import ctypes
 import os
 
-from .errors import MountoptInputError
+from mountopt.errors import MountoptInputError
 
 #: glibc's ``mallopt`` parameter numbers (malloc.h).
 M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3

@@ -41,9 +41,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MountoptInputError, NotConvergedError, finite_cell
-from .model.mount_models import MountModel, loss_angle_deg, parse_model
-from .model.mount_states import EngineMountDirection
+from mountopt.errors import MountoptInputError, NotConvergedError, finite_cell
+from mountopt.model.mount_models import MountModel, loss_angle_deg, parse_model
+from mountopt.model.mount_states import EngineMountDirection
 
 REQUIRED = ("frequency_hz", "stiffness_N_per_m")
 LOSS_COLUMNS = ("loss_angle_deg", "loss_factor")
@@ -237,8 +237,8 @@ def check_datasheet_range(sheet: Datasheet, key: str) -> None:
     datasheet stiffness outside the plausible range of engine key ``key``."""
     import operator
 
-    from .engine import field_info
-    from .schema import range_of, unit_of
+    from mountopt.engine import field_info
+    from mountopt.schema import range_of, unit_of
 
     f = field_info(key)
     tests = [(getattr(m, a), op) for m in f.metadata

@@ -15,10 +15,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Literal
 
-from .schema import quantity
+from mountopt.schema import quantity
 
 if TYPE_CHECKING:
-    from .model.mount_models import MountModel
+    from mountopt.model.mount_models import MountModel
 
 ModelName = Literal["kelvin-voigt", "maxwell", "hydraulic"]
 MODELS = ("kelvin-voigt", "maxwell", "hydraulic")
@@ -100,7 +100,7 @@ def direction_model(values: dict[str, Any], suffix: str, label: str) -> MountMod
     def given(name: str) -> bool:
         return values.get(f"{name}{suffix}") is not None
 
-    from .model.mount_models import MountModel
+    from mountopt.model.mount_models import MountModel
 
     allowed: set[str] = set()
     model = MountModel()

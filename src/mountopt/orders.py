@@ -23,13 +23,13 @@ from collections.abc import Iterable
 import numpy as np
 import pandas as pd
 
-from .errors import MountoptInputError
-from .metrics import ORDERS, NumericCycle, metrics_for
-from .metrics.reductions import RMS, Amplitude
-from .model.signals import Signal, planar_signals
-from .periodic import OperatingPoint, PeriodicSolution
-from .periodic.continuation import continuation
-from .progress import progress_bar
+from mountopt.errors import MountoptInputError
+from mountopt.metrics import ORDERS, NumericCycle, metrics_for
+from mountopt.metrics.reductions import RMS, Amplitude
+from mountopt.model.signals import Signal, planar_signals
+from mountopt.periodic import OperatingPoint, PeriodicSolution
+from mountopt.periodic.continuation import continuation
+from mountopt.progress import progress_bar
 
 
 def quantities(signals: list[Signal]) -> dict[str, str]:

@@ -31,16 +31,16 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .engine import Engine, engine_to_toml
-from .errors import MountoptInputError, NotConvergedError
-from .metrics import objective_metric
-from .optimize.design import resolve_free
-from .optimize.problem import DesignProblem, OptimizationSpec
-from .pareto_chains import ChainWorkers, solve_chain, split
-from .periodic.collocation import DEFAULT_INTERVALS
-from .progress import Progress, progress_bar
-from .sweep.plan import metric_columns, model_code_hash
-from .sweep.recorder import MemoryRecorder, TableSpec, open_recorder, parse_bool
+from mountopt.engine import Engine, engine_to_toml
+from mountopt.errors import MountoptInputError, NotConvergedError
+from mountopt.metrics import objective_metric
+from mountopt.optimize.design import resolve_free
+from mountopt.optimize.problem import DesignProblem, OptimizationSpec
+from mountopt.pareto_chains import ChainWorkers, solve_chain, split
+from mountopt.periodic.collocation import DEFAULT_INTERVALS
+from mountopt.progress import Progress, progress_bar
+from mountopt.sweep.plan import metric_columns, model_code_hash
+from mountopt.sweep.recorder import MemoryRecorder, TableSpec, open_recorder, parse_bool
 
 #: Fewest front points still to solve per chain when the walk is cut (``jobs``): below
 #: it the cold start of a chain costs more than its share of the walk saves.
@@ -75,8 +75,8 @@ def pareto_front(engine: Engine, objectives: list[str], spec: OptimizationSpec,
     if points < len(objectives):
         raise MountoptInputError(f"--points {points}: must be >= {len(objectives)} (one point per "
                          "single-objective optimum at least)")
-    from .metrics import metrics_for
-    from .model import engine_signals
+    from mountopt.metrics import metrics_for
+    from mountopt.model import engine_signals
 
     available = metrics_for(*engine_signals(engine))
     names = [objective_metric(o, spec.force_metric, available) for o in objectives]

@@ -31,8 +31,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .engine import Engine
-from .optimize.problem import DesignProblem, OptimizationSpec
+from mountopt.engine import Engine
+from mountopt.optimize.problem import DesignProblem, OptimizationSpec
 
 #: A row builder: (point, eps dict, OptimizationResult) -> the table row.
 RowFn = Callable[[int, dict, object], dict]

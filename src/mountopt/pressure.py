@@ -26,9 +26,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .description.files import read_text_file
-from .errors import MountoptInputError, finite_cell
-from .model.gas import gas_pressure
+from mountopt.description.files import read_text_file
+from mountopt.errors import MountoptInputError, finite_cell
+from mountopt.model.gas import gas_pressure
 
 #: Accepted pressure units of the ``pressure_<unit>`` column (factor to Pa).
 PRESSURE_UNITS = {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5}

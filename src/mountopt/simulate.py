@@ -14,9 +14,9 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from .errors import MountoptInputError, NotConvergedError
-from .model import EngineModel
-from .progress import progress_bar
+from mountopt.errors import MountoptInputError, NotConvergedError
+from mountopt.model import EngineModel
+from mountopt.progress import progress_bar
 
 
 @dataclass

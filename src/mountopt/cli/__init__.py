@@ -27,7 +27,7 @@ from typing import NoReturn
 
 import click
 
-from ..errors import MountoptInputError, NotConvergedError
+from mountopt.errors import MountoptInputError, NotConvergedError
 
 SUBCOMMAND_MODULES = (
     "engine_cmd", "simulate_cmd", "periodic_cmd", "optimize_cmd", "sweep_cmd",
@@ -58,7 +58,7 @@ class _Command(click.Command):
     that is an input or another output of the same call (one line, exit 2)."""
 
     def invoke(self, ctx: click.Context):
-        from .common import check_file_collisions
+        from mountopt.cli.common import check_file_collisions
 
         check_file_collisions(ctx)
         return super().invoke(ctx)
@@ -81,7 +81,7 @@ def error_line(message: str) -> None:
 
 def usage_message(err: click.UsageError) -> str:
     """A click parser error as one line naming the option and the command's help."""
-    from .common import OptionValueError, option_name
+    from mountopt.cli.common import OptionValueError, option_name
 
     if isinstance(err, OptionValueError):
         msg = err.message

@@ -29,9 +29,9 @@ from typing import Any, NoReturn
 import click
 import numpy as np
 
-from ..engine import Engine, field_info, load_engine, parse_assignment
-from ..errors import MountoptInputError
-from ..schema import range_of, unit_of
+from mountopt.engine import Engine, field_info, load_engine, parse_assignment
+from mountopt.errors import MountoptInputError
+from mountopt.schema import range_of, unit_of
 
 #: Image formats of ``--plot`` (all written by matplotlib's Agg, PDF, SVG, PS backends).
 PLOT_FORMATS = (".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg")
@@ -60,8 +60,8 @@ def grid(text: str, option: str, *, key: str | None = None, log: bool = False,
     """A grid or list option (``A:B:N`` or ``A,B,...``), each value inside the plausible
     range of engine key ``key`` (if given), at most the sweep size limit of values
     (docs/sweeps.md; ``allow_large`` raises it)."""
-    from ..grids import parse_values
-    from ..sweep.plan import limit_hint, point_limit
+    from mountopt.grids import parse_values
+    from mountopt.sweep.plan import limit_hint, point_limit
 
     with input_errors():
         values = parse_values(text, option, log=log, positive=positive,
@@ -277,7 +277,7 @@ def engine_files(source: str | None, assignments: Sequence[str] = ()
     import tomllib
     from importlib import resources
 
-    from ..engine import BUILTIN_ENGINES, DEFAULT_ENGINE
+    from mountopt.engine import BUILTIN_ENGINES, DEFAULT_ENGINE
 
     found: list[tuple[str, str]] = []
     try:
@@ -415,8 +415,8 @@ def echo_json(data: dict) -> None:
 def engine_metrics(engine: Engine) -> dict:
     """The registry's metrics of ``engine``'s model (:mod:`mountopt.metrics`), known
     without a solve: what targets, constraints and objectives may name."""
-    from ..metrics import metrics_for
-    from ..model import engine_signals
+    from mountopt.metrics import metrics_for
+    from mountopt.model import engine_signals
 
     signals, vectors = engine_signals(engine)
     return metrics_for(signals, vectors)
@@ -448,7 +448,7 @@ def check_metric(name: str, allowed: list[str], option: str, text: str | None = 
 
 # -- the optimisation option group of optimize and pareto ------------------------------
 def _spec_default(name: str) -> Any:
-    from ..optimize import OptimizationSpec
+    from mountopt.optimize import OptimizationSpec
 
     for f in fields(OptimizationSpec):
         if f.name == name:
@@ -468,7 +468,7 @@ def _show(value: Any) -> str:
 def optimization_options(f: Callable) -> Callable:
     """The options ``optimize`` and ``pareto`` share, with the engine options; their
     defaults are :class:`~mountopt.optimize.OptimizationSpec`'s (not restated)."""
-    from ..metrics import FORCE_METRICS
+    from mountopt.metrics import FORCE_METRICS
 
     d = _spec_default
     opts = [
@@ -553,7 +553,7 @@ def parse_constraint(text: str, allowed: list[str], engine: Engine
                                  "NAME>=VALUE, e.g. speed_fluctuation<=0.05")
     name, sense, raw = m.groups()
     check_metric(name, allowed, "--constraint", text)
-    from ..grids import parse_number
+    from mountopt.grids import parse_number
 
     value = parse_number(raw, "--constraint", text)
     if sense == ">=" and upper_bound_only(name, engine):
@@ -565,7 +565,7 @@ def parse_constraint(text: str, allowed: list[str], engine: Engine
 def parse_bound(text: str, engine: Engine) -> tuple[str, tuple[float, float]]:
     """``KEY=LO:HI`` (KEY an alias or engine key): finite, LO < HI, both inside the
     key's plausible range."""
-    from ..optimize import ALIASES
+    from mountopt.optimize import ALIASES
 
     key, sep, rng = text.partition("=")
     lo_s, sep2, hi_s = rng.partition(":")
@@ -592,7 +592,7 @@ def parse_bound(text: str, engine: Engine) -> tuple[str, tuple[float, float]]:
 
 def parse_weights(text: str | None) -> dict[str, float] | None:
     """``--weights force=W,block=W,fluctuation=W``: finite weights >= 0, one > 0."""
-    from ..optimize.problem import WEIGHT_TERMS
+    from mountopt.optimize.problem import WEIGHT_TERMS
 
     if text is None:
         return None
@@ -619,7 +619,7 @@ def parse_weights(text: str | None) -> dict[str, float] | None:
 
 
 def check_target(target: str, allowed: list[str]) -> str:
-    from ..optimize.problem import TARGETS
+    from mountopt.optimize.problem import TARGETS
 
     if target in TARGETS:
         return target
@@ -635,9 +635,9 @@ def check_target(target: str, allowed: list[str]) -> str:
 def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
     """The :class:`~mountopt.optimize.OptimizationSpec` of the shared options (and
     ``extra`` fields such as ``target``), every value checked before any solve."""
-    from ..optimize import OptimizationSpec
-    from ..optimize.design import resolve_free
-    from ..optimize.problem import objective_terms
+    from mountopt.optimize import OptimizationSpec
+    from mountopt.optimize.design import resolve_free
+    from mountopt.optimize.problem import objective_terms
 
     allowed = optimiser_metrics(engine)
     o = options

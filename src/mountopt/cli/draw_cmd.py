@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import click
 
-from ..errors import MountoptInputError
-from .common import engine_options, plot_path, resolve_engine
-from .engine_cmd import engine
+from mountopt.cli.common import engine_options, plot_path, resolve_engine
+from mountopt.cli.engine_cmd import engine
+from mountopt.errors import MountoptInputError
 
 
 @engine.command()
@@ -16,7 +16,7 @@ from .engine_cmd import engine
 @engine_options
 def draw(out, engine_source, assignments):
     """Draw the powertrain, its cylinders, mounts and torque roll axis (PNG)."""
-    from ..plotting.geometry import plot_geometry
+    from mountopt.plotting.geometry import plot_geometry
 
     eng = resolve_engine(engine_source, assignments)
     try:

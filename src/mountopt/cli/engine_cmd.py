@@ -13,11 +13,11 @@ from pathlib import Path
 
 import click
 
-from ..engine import Engine, engine_to_toml, field_info, toml_value
-from ..errors import MountoptInputError
-from ..schema import meaning_of, range_of, unit_of
-from . import main
-from .common import OutputFile, engine_options, resolve_engine
+from mountopt.cli import main
+from mountopt.cli.common import OutputFile, engine_options, resolve_engine
+from mountopt.engine import Engine, engine_to_toml, field_info, toml_value
+from mountopt.errors import MountoptInputError
+from mountopt.schema import meaning_of, range_of, unit_of
 
 #: Header of ``mountopt engine keys`` (a TOML comment, like the columns after ``#``).
 KEY_HEADER = ("# key = value", "unit", "allowed", "meaning")

@@ -10,11 +10,18 @@ from __future__ import annotations
 
 import click
 
-from ..errors import MountoptInputError
-from ..model.spatial.modes import DIRECTIONS, Modes, engine_modes
-from . import main
-from .common import Number, OutputFile, echo_json, engine_options, plot_path, resolve_engine
-from .engine_cmd import write_text
+from mountopt.cli import main
+from mountopt.cli.common import (
+    Number,
+    OutputFile,
+    echo_json,
+    engine_options,
+    plot_path,
+    resolve_engine,
+)
+from mountopt.cli.engine_cmd import write_text
+from mountopt.errors import MountoptInputError
+from mountopt.model.spatial.modes import DIRECTIONS, Modes, engine_modes
 
 
 @main.command()
@@ -42,7 +49,7 @@ def modes(crank_angle, as_json, out, plot, engine_source, assignments):
 
         write_text(out, pd.DataFrame(result.table()).to_csv(index=False), "--out")
     if plot:
-        from ..plotting.modes import plot_modes
+        from mountopt.plotting.modes import plot_modes
 
         try:
             plot_modes(result, plot, title=engine.engine.name)
@@ -63,8 +70,8 @@ def modes(crank_angle, as_json, out, plot, engine_source, assignments):
 
 def _augmented(engine, crank_angle: float):
     """Complex modes with the mounts' internal states, or None for Kelvin-Voigt mounts."""
-    from ..model.mount_modes import augmented_modes
-    from ..model.mount_states import mount_states
+    from mountopt.model.mount_modes import augmented_modes
+    from mountopt.model.mount_states import mount_states
 
     if not mount_states(engine).n:
         return None

@@ -14,10 +14,22 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from ..engine import engine_to_toml, load_engine
-from ..errors import MountoptInputError
-from ..model.mount_models import parse_model
-from ..mount_fit import (
+from mountopt.cli import main
+from mountopt.cli.common import (
+    InputFile,
+    Number,
+    OutputFile,
+    check_in_range,
+    echo_json,
+    engine_options,
+    plot_path,
+    resolve_engine,
+)
+from mountopt.cli.engine_cmd import write_text
+from mountopt.engine import engine_to_toml, load_engine
+from mountopt.errors import MountoptInputError
+from mountopt.model.mount_models import parse_model
+from mountopt.mount_fit import (
     DEFAULT_COMPLIANCE_LOWER,
     DEFAULT_PISTON_AREA,
     MAX_LOSS_ANGLE_RMS_ERROR_DEG,
@@ -31,18 +43,6 @@ from ..mount_fit import (
     rate_key,
     read_datasheet,
 )
-from . import main
-from .common import (
-    InputFile,
-    Number,
-    OutputFile,
-    check_in_range,
-    echo_json,
-    engine_options,
-    plot_path,
-    resolve_engine,
-)
-from .engine_cmd import write_text
 
 #: The reloaded engine's K must equal the fit to this (decimal text of the values).
 ROUND_TRIP_RTOL = 1e-12
@@ -128,7 +128,7 @@ def fit(datasheet, model_name, name, direction, piston_area, compliance_lower, o
     write_text(out, engine_to_toml(engine), "--out")
     _check_written(out, result, name, direction)
     if plot:
-        from ..plotting.mounts import plot_mount_fit
+        from mountopt.plotting.mounts import plot_mount_fit
 
         plot_mount_fit(result, plot)
     if as_json:
@@ -191,8 +191,8 @@ def show(idle_rpm, top_rpm, plot, as_json, engine_source, assignments):
         raise MountoptInputError(f"--top-rpm {top_rpm:g}: must exceed --idle-rpm "
                                  f"{idle_rpm:g}")
     engine = resolve_engine(engine_source, assignments)
-    from ..model import build_model
-    from ..model.excitation import EXCITED_FRACTION, excitation_orders
+    from mountopt.model import build_model
+    from mountopt.model.excitation import EXCITED_FRACTION, excitation_orders
 
     f = np.geomspace(*SHOW_FREQUENCIES_HZ[:2], SHOW_FREQUENCIES_HZ[2])
     rows = []
@@ -224,7 +224,7 @@ def show(idle_rpm, top_rpm, plot, as_json, engine_source, assignments):
             f"{m['order']:g} ({m['idle_hz']:.1f} Hz at {idle_rpm:g} r/min, "
             f"{m['top_hz']:.1f} Hz at {top_rpm:g} r/min)" for m in marks))
     if plot:
-        from ..plotting.mounts import plot_mounts
+        from mountopt.plotting.mounts import plot_mounts
 
         curves = [{**r, "label": f"{r['mount']} {r['direction']} ({r['model']})"}
                   for r in rows]

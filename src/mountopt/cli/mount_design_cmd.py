@@ -13,10 +13,11 @@ from typing import Any
 
 import click
 
-from ..errors import MountoptInputError
-from ..model.spatial.modes import DIRECTIONS
-from ..model.spatial.static import LoadCase
-from ..optimize.mount_rows import (
+from mountopt.cli.common import Number
+from mountopt.errors import MountoptInputError
+from mountopt.model.spatial.modes import DIRECTIONS
+from mountopt.model.spatial.static import LoadCase
+from mountopt.optimize.mount_rows import (
     MAX_ACCEL_G,
     MAX_DEFLECTION_M,
     MAX_FREQUENCY_HZ,
@@ -24,7 +25,6 @@ from ..optimize.mount_rows import (
     MAX_TORQUE_NM,
     MAX_TRA_FORCE,
 )
-from .common import Number
 
 #: Option names as they reach the command function.
 PARAMS = ("ties", "show_bounds", "frequency_window", "min_separation", "decouple_modes",
@@ -79,7 +79,7 @@ def split_constraints(texts: tuple[str, ...]) -> tuple[list, list[str]]:
     """(modal constraints ``(kind, direction, sense, value)``, the other texts); every
     modal value finite and inside its plausible range (docs/optimize.md section 8.3),
     one limit per kind, direction and sense."""
-    from ..grids import parse_number
+    from mountopt.grids import parse_number
 
     modal, rest = [], []
     for text in texts:
@@ -255,7 +255,7 @@ def build_mount_spec(opts: dict[str, Any], modal: list, speeds: list[float],
     by :func:`parse_mount_options`, checked (:func:`~mountopt.optimize.mount_rows.
     check_mount_spec`: the default HI of the window, the separation inside it) when
     ``engine`` is given."""
-    from ..optimize.mount_rows import MountSystemSpec, check_mount_spec
+    from mountopt.optimize.mount_rows import MountSystemSpec, check_mount_spec
 
     spec = MountSystemSpec(decouple=decouple, decouple_modes=opts["decouple_modes"],
                            frequency_window=opts["frequency_window"],
@@ -344,7 +344,7 @@ def format_mount_result(res) -> str:
     lines.append(f"independent check ({what}): {n_ok}/{len(res.check or [])} requirements "
                  "met")
     if res.periodic is not None:
-        from .optimize_cmd import format_result
+        from mountopt.cli.optimize_cmd import format_result
 
         text = format_result(res.periodic).splitlines()
         start = next((i for i, t in enumerate(text) if t.startswith("at ")), len(text))
@@ -373,12 +373,12 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
     """A mount-system request of ``mountopt optimize`` (see the module doc); ``opts``
     parsed by :func:`parse_mount_options`. Not converged: exit 1 with one line, nothing
     on stdout, nothing written."""
-    from ..engine import engine_to_toml
-    from ..optimize.mount_design import MountDesignProblem, combined_design, combined_spec
-    from ..optimize.mount_variables import bounds_table, mount_variables, parse_tie
-    from . import NotConverged
-    from .common import echo_json, parse_bound, speeds_option
-    from .engine_cmd import write_text
+    from mountopt.cli import NotConverged
+    from mountopt.cli.common import echo_json, parse_bound, speeds_option
+    from mountopt.cli.engine_cmd import write_text
+    from mountopt.engine import engine_to_toml
+    from mountopt.optimize.mount_design import MountDesignProblem, combined_design, combined_spec
+    from mountopt.optimize.mount_variables import bounds_table, mount_variables, parse_tie
 
     if not engine.parts.body.six_dof:
         asked = wanted_by(target, opts, modal, shared.get("free")) or "the request"
@@ -420,6 +420,6 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
     if out:
         write_text(out, engine_to_toml(res.engine_optimum), "--out")
     if plot:
-        from ..plotting.mount_design import plot_mount_design
+        from mountopt.plotting.mount_design import plot_mount_design
 
         plot_mount_design(res, plot)

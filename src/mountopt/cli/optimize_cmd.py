@@ -7,14 +7,8 @@ from collections.abc import Iterable
 import click
 from click.core import ParameterSource
 
-from ..engine import engine_to_toml
-from ..errors import MountoptInputError
-from ..optimize import OptimizationSpec, optimize
-from ..optimize.problem import TARGETS
-from ..pressure import warn_outside_traces
-from ..progress import progress_bar
-from . import NotConverged, main
-from .common import (
+from mountopt.cli import NotConverged, main
+from mountopt.cli.common import (
     Integer,
     OutputFile,
     build_spec,
@@ -25,10 +19,16 @@ from .common import (
     plot_path,
     resolve_engine,
 )
-from .engine_cmd import write_text
-from .mount_design_cmd import PARAMS as MOUNT_PARAMS
-from .mount_design_cmd import mount_system_options, no_optimum
-from .robust_cmd import tolerance_options
+from mountopt.cli.engine_cmd import write_text
+from mountopt.cli.mount_design_cmd import PARAMS as MOUNT_PARAMS
+from mountopt.cli.mount_design_cmd import mount_system_options, no_optimum
+from mountopt.cli.robust_cmd import tolerance_options
+from mountopt.engine import engine_to_toml
+from mountopt.errors import MountoptInputError
+from mountopt.optimize import OptimizationSpec, optimize
+from mountopt.optimize.problem import TARGETS
+from mountopt.pressure import warn_outside_traces
+from mountopt.progress import progress_bar
 
 REPORT_METRICS = [
     ("transmitted_force_amplitude_N", "F_A + F_B amplitude", 1, "N"),
@@ -190,7 +190,7 @@ def speed_count(text: str | None) -> int:
 def check_bound_keys(texts: Iterable[str]) -> None:
     """One-line error if two ``--bound`` give the same key (an alias and its key
     count as one): the later one would silently win."""
-    from ..optimize import ALIASES
+    from mountopt.optimize import ALIASES
 
     seen: dict[str, str] = {}
     for text in texts:
@@ -249,7 +249,7 @@ def request_facts(target: str | None, starts: int | None, robust: str | None,
 def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, tolerances,
                  groups, robust, robust_measure, **shared):
     """Optimise the design for minimum transmitted force, block motion or fluctuation."""
-    from . import mount_design_cmd as mdc
+    from mountopt.cli import mount_design_cmd as mdc
 
     ctx = click.get_current_context()
     # Every option checked before the engine is loaded and anything is built: the
@@ -294,7 +294,7 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, to
     if out:
         write_text(out, engine_to_toml(result.engine_optimum), "--out")
     if plot:
-        from ..plotting.optimize import plot_optimization
+        from mountopt.plotting.optimize import plot_optimization
 
         plot_optimization(result, plot)
 
@@ -302,8 +302,8 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, to
 def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json, out,
             progress) -> None:
     """``--robust``: nominal and robust optima side by side with their worst cases."""
-    from ..robust.design import robust_design, scenarios
-    from .robust_cmd import resolve_tolerance_options
+    from mountopt.cli.robust_cmd import resolve_tolerance_options
+    from mountopt.robust.design import robust_design, scenarios
 
     method, _, n_text = robust.partition(":")
     if method not in ("corners", "samples") or (method == "samples") != bool(n_text):
@@ -318,7 +318,7 @@ def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json,
     spec.scenarios = scenarios(ts, method, n, spec.seed)
     spec.robust_measure = measure
     spec.follow = dict(ts.ties)
-    from ..optimize.problem import check_spec
+    from mountopt.optimize.problem import check_spec
 
     check_spec(spec)
     warn_outside_traces(engine, spec.speeds_rpm)

@@ -12,22 +12,9 @@ from __future__ import annotations
 import click
 import numpy as np
 
-from ..api import make_solver
-from ..errors import MountoptInputError
-from ..model import build_model, engine_signals
-from ..orders import (
-    DEFAULT_QUANTITY,
-    block_modes,
-    columns,
-    default_quantity,
-    order_map,
-    quantities,
-)
-from ..pressure import warn_outside_traces
-from ..progress import compiling_notice
-from ..sweep.runner import JIT_CHOICES, resolve_jit
-from . import NotConverged, main
-from .common import (
+from mountopt.api import make_solver
+from mountopt.cli import NotConverged, main
+from mountopt.cli.common import (
     Choice,
     Integer,
     OutputFile,
@@ -36,6 +23,19 @@ from .common import (
     resolve_engine,
     speeds_option,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.model import build_model, engine_signals
+from mountopt.orders import (
+    DEFAULT_QUANTITY,
+    block_modes,
+    columns,
+    default_quantity,
+    order_map,
+    quantities,
+)
+from mountopt.pressure import warn_outside_traces
+from mountopt.progress import compiling_notice
+from mountopt.sweep.runner import JIT_CHOICES, resolve_jit
 
 DEFAULT_SPEEDS = "800:5000:43"
 
@@ -86,7 +86,7 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
     if out:
         table.to_csv(out, index=False)
     if plot:
-        from ..plotting.orders import plot_order_map
+        from mountopt.plotting.orders import plot_order_map
 
         plot_order_map(table, plot, quantity, natural_hz=modes)
     _summary(table, quantity, modes, model.signals)

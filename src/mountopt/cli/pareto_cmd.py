@@ -4,12 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ..errors import MountoptInputError
-from ..metrics import OBJECTIVE_ALIASES, objective_metric
-from ..pareto import pareto_front
-from ..pressure import warn_outside_traces
-from . import main
-from .common import (
+from mountopt.cli import main
+from mountopt.cli.common import (
     Integer,
     OutputFile,
     build_spec,
@@ -19,6 +15,10 @@ from .common import (
     plot_path,
     resolve_engine,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.metrics import OBJECTIVE_ALIASES, objective_metric
+from mountopt.pareto import pareto_front
+from mountopt.pressure import warn_outside_traces
 
 #: The objective names besides the metric names (``mount-force`` follows --force-metric).
 OBJECTIVE_NAMES = ("mount-force", *OBJECTIVE_ALIASES)
@@ -49,7 +49,7 @@ DEFAULT_POINTS = 25
 def pareto_cmd(objectives, points, out, jobs, retry_failed, progress, plot, **shared):
     """Trade-off front between transmitted force, static roll, block motion and speed
     fluctuation. (--jit defaults to auto here, i.e. on: a front solves many NLPs.)"""
-    from .optimize_cmd import check_bound_keys, refuse_unread, speed_count
+    from mountopt.cli.optimize_cmd import check_bound_keys, refuse_unread, speed_count
 
     # No option given that the front does not read (as for `mountopt optimize`).
     ctx = click.get_current_context()
@@ -83,7 +83,7 @@ def pareto_cmd(objectives, points, out, jobs, retry_failed, progress, plot, **sh
                                                  and not v.startswith("epsilon")]]]
                    .to_string(index=False, float_format="%.5g"))
     if plot:
-        from ..plotting.pareto import plot_pareto
+        from mountopt.plotting.pareto import plot_pareto
 
         plot_pareto(df, plot)
 

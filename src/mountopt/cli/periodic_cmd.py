@@ -8,15 +8,9 @@ import click
 import numpy as np
 import pandas as pd
 
-from ..api import make_solver
-from ..errors import MountoptInputError
-from ..metrics import compute_metrics, model_metrics
-from ..model import build_model
-from ..periodic import METHODS, OperatingPoint
-from ..periodic.continuation import continuation
-from ..pressure import warn_outside_traces
-from . import NotConverged, main
-from .common import (
+from mountopt.api import make_solver
+from mountopt.cli import NotConverged, main
+from mountopt.cli.common import (
     Choice,
     Integer,
     Number,
@@ -27,6 +21,12 @@ from .common import (
     resolve_engine,
     speeds_option,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.metrics import compute_metrics, model_metrics
+from mountopt.model import build_model
+from mountopt.periodic import METHODS, OperatingPoint
+from mountopt.periodic.continuation import continuation
+from mountopt.pressure import warn_outside_traces
 
 SUMMARY = [  # (metric key, label, scale, unit) of the readable table
     ("mean_speed_rpm", "mean speed", 1, "r/min"),
@@ -150,7 +150,7 @@ def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_js
         if out:
             sol.samples().to_csv(out, index=False)
         if plot:
-            from ..plotting.periodic import plot_periodic
+            from mountopt.plotting.periodic import plot_periodic
 
             plot_periodic(sol, plot)
         if as_json:

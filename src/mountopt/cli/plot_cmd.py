@@ -15,10 +15,10 @@ import click
 import numpy as np
 import pandas as pd
 
-from ..errors import MountoptInputError
-from ..sweep.recorder import EXACT_FLOATS
-from . import main
-from .common import InputFile, check_output_path, plot_path, same_file
+from mountopt.cli import main
+from mountopt.cli.common import InputFile, check_output_path, plot_path, same_file
+from mountopt.errors import MountoptInputError
+from mountopt.sweep.recorder import EXACT_FLOATS
 
 
 def read_any_table(path: str | Path) -> pd.DataFrame:
@@ -61,8 +61,8 @@ def table_kind(df: pd.DataFrame, path: str | Path) -> str:
 def plot_sweep_table(df: pd.DataFrame, path: Path, x: str | None, y: str | None,
                      z: str | None, where: dict[str, float], out: Path) -> None:
     """Contour (``x``, ``y``, ``z``) or lines (``x``, ``z``) of a sweep table."""
-    from ..plotting.sweep import input_columns, plot_sweep
-    from ..sweep.recorder import typed
+    from mountopt.plotting.sweep import input_columns, plot_sweep
+    from mountopt.sweep.recorder import typed
 
     df = typed(df)
     inputs = input_columns(df)
@@ -102,7 +102,7 @@ def _select(df: pd.DataFrame, where: dict[str, float], inputs: list[str],
 #: Plot functions by table kind (see the module docstring to add one).
 def plot_pareto_table(df: pd.DataFrame, path: Path, x, y, z, where, out_path: Path) -> None:
     """A ``mountopt pareto`` table: the front with the ends and the paper design."""
-    from ..plotting.pareto import plot_pareto
+    from mountopt.plotting.pareto import plot_pareto
 
     if any(v is not None for v in (x, y, z)) or where:
         raise MountoptInputError("--x/--y/--z/--where: not used for Pareto tables (the first two "

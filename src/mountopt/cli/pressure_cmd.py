@@ -18,19 +18,8 @@ from pathlib import Path
 import click
 import numpy as np
 
-from ..engine import EngineError, engine_to_toml, load_engine
-from ..errors import MountoptInputError
-from ..model.gas import gas_pressure
-from ..model.kinds.crank_train import gas_coefficients, gas_traces
-from ..pressure import (
-    DEFAULT_HARMONICS,
-    engine_with_fit,
-    engine_with_traces,
-    fit_fourier,
-    read_trace,
-)
-from . import main
-from .common import (
+from mountopt.cli import main
+from mountopt.cli.common import (
     InputFile,
     Integer,
     OutputFile,
@@ -39,7 +28,18 @@ from .common import (
     plot_path,
     resolve_engine,
 )
-from .engine_cmd import write_text
+from mountopt.cli.engine_cmd import write_text
+from mountopt.engine import EngineError, engine_to_toml, load_engine
+from mountopt.errors import MountoptInputError
+from mountopt.model.gas import gas_pressure
+from mountopt.model.kinds.crank_train import gas_coefficients, gas_traces
+from mountopt.pressure import (
+    DEFAULT_HARMONICS,
+    engine_with_fit,
+    engine_with_traces,
+    fit_fourier,
+    read_trace,
+)
 
 #: The reloaded engine's pressure must equal the fit to this, relative to the peak
 #: (the coefficients pass through decimal text in kPa: a few ulp each).
@@ -120,7 +120,7 @@ def fit(traces, harmonics, speeds, loads, out, plot, engine_source, assignments)
             f"[gas] as {len(traces)} traces inline in kPa")
     click.echo(f"wrote {out} (engine {base.engine.name!r} with {what})")
     if plot:
-        from ..plotting.pressure import plot_pressure_fit
+        from mountopt.plotting.pressure import plot_pressure_fit
 
         for point, (theta, p, f) in zip(points, fits, strict=True):
             if point is None:

@@ -4,11 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ..errors import MountoptInputError
-from ..robust import METHODS, parse_groups, parse_tolerance, resolve_tolerances
-from ..robust.study import default_metrics, robustness
-from . import main
-from .common import (
+from mountopt.cli import main
+from mountopt.cli.common import (
     Choice,
     Integer,
     OutputFile,
@@ -19,6 +16,9 @@ from .common import (
     resolve_engine,
     speeds_option,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.robust import METHODS, parse_groups, parse_tolerance, resolve_tolerances
+from mountopt.robust.study import default_metrics, robustness
 
 
 def tolerance_options(f):
@@ -98,7 +98,7 @@ def robust_cmd(tolerances, groups, method, samples, seed, speed_rpm, metrics, jo
                                          "corners (it solves every corner of the tolerance "
                                          "box); give it with --method lhs or sobol")
     names = None if metrics is None else parse_metric_list(metrics, "--metrics")
-    from .optimize_cmd import speed_count
+    from mountopt.cli.optimize_cmd import speed_count
 
     speed_count(speed_rpm)  # each speed once
     engine = resolve_engine(engine_source, assignments)
@@ -107,7 +107,7 @@ def robust_cmd(tolerances, groups, method, samples, seed, speed_rpm, metrics, jo
     shown = default_metrics(available) if names is None else names
     for m in shown:
         if m not in available:
-            from ..metrics import lookup
+            from mountopt.metrics import lookup
 
             lookup(m, available, "--metrics")
     speeds = speeds_option(speed_rpm, engine)
@@ -118,7 +118,7 @@ def robust_cmd(tolerances, groups, method, samples, seed, speed_rpm, metrics, jo
     else:
         click.echo(format_summary(result, shown))
     if plot:
-        from ..plotting.robust import plot_robustness
+        from mountopt.plotting.robust import plot_robustness
 
         plot_robustness(result, shown, plot)
 

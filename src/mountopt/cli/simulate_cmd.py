@@ -6,11 +6,11 @@ import math
 
 import click
 
-from ..errors import MountoptInputError
-from ..model import build_model
-from ..simulate import SimulationResult, simulate_startup
-from . import NotConverged, main
-from .common import Number, OutputFile, engine_options, plot_path, resolve_engine
+from mountopt.cli import NotConverged, main
+from mountopt.cli.common import Number, OutputFile, engine_options, plot_path, resolve_engine
+from mountopt.errors import MountoptInputError
+from mountopt.model import build_model
+from mountopt.simulate import SimulationResult, simulate_startup
 
 SUMMARY_WINDOW_S = 0.1
 #: Longest simulated time accepted (s): one hour of engine time at the paper's step.
@@ -53,7 +53,7 @@ def simulate(engine_source: str | None, assignments: tuple[str, ...], t_end: flo
         click.echo(format_summary(transient_summary(result)))
     click.echo(f"wrote {out}")
     if plot is not None:
-        from ..plotting.transient import plot_transient
+        from mountopt.plotting.transient import plot_transient
 
         plot_transient(result.table, plot, title=f"{eng.engine.name}: start-up",
                        startup_end_s=result.startup_end_s, load_at_s=result.load_at_s,

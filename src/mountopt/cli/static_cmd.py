@@ -21,10 +21,10 @@ import math
 
 import click
 
-from ..errors import MountoptInputError
-from ..model.spatial.static import LoadCase, StaticResult, static_cases
-from . import main
-from .common import Number, echo_json, engine_options, resolve_engine
+from mountopt.cli import main
+from mountopt.cli.common import Number, echo_json, engine_options, resolve_engine
+from mountopt.errors import MountoptInputError
+from mountopt.model.spatial.static import LoadCase, StaticResult, static_cases
 
 #: Plausible ranges of the load options (module doc): N m, g.
 MAX_TORQUE_NM = 1.0e5

@@ -7,14 +7,8 @@ import sys
 import click
 import numpy as np
 
-from ..errors import MountoptInputError
-from ..pressure import warn_outside_traces
-from ..sweep import parse_sample, sweep
-from ..sweep.plan import check_key
-from ..sweep.recorder import read_table
-from ..sweep.runner import JIT_CHOICES
-from . import main
-from .common import (
+from mountopt.cli import main
+from mountopt.cli.common import (
     Choice,
     Integer,
     OutputFile,
@@ -24,6 +18,12 @@ from .common import (
     resolve_engine,
     speeds_option,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.pressure import warn_outside_traces
+from mountopt.sweep import parse_sample, sweep
+from mountopt.sweep.plan import check_key
+from mountopt.sweep.recorder import read_table
+from mountopt.sweep.runner import JIT_CHOICES
 
 
 def parse_vary(text: str) -> tuple[str, str]:

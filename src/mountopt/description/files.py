@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import EngineError, MountoptInputError
+from mountopt.errors import EngineError, MountoptInputError
 
 
 def read_text_file(path: Path, what: str,

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from importlib import import_module
 from typing import Any, ClassVar
 
-from .sections import Section, register_section, unregister_section
+from mountopt.description.sections import Section, register_section, unregister_section
 
 ROLES = ("body", "source", "receiver")
 #: The built-in kind modules, each registering its kinds when imported.
@@ -100,7 +100,7 @@ def load_builtin() -> None:
     if _LOADED[0]:
         return
     _LOADED[0] = True
-    from . import core  # noqa: F401  (the description's own sections, first)
+    from mountopt.description import core  # noqa: F401  (the description's own sections, first)
 
     for module in BUILTIN:
         import_module(module)

@@ -9,8 +9,14 @@ n/2 is the n-th harmonic of the cycle in time (the cycle is two revolutions, so
 order 1 is once per revolution).
 """
 
-from .numeric import STATUS_FIELDS, NumericCycle, amplitude, compute_metrics, order_spectrum
-from .registry import (
+from mountopt.metrics.numeric import (
+    STATUS_FIELDS,
+    NumericCycle,
+    amplitude,
+    compute_metrics,
+    order_spectrum,
+)
+from mountopt.metrics.registry import (
     FORCE_METRICS,
     MAX_ORDER,
     OBJECTIVE_ALIASES,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..periodic.solution import PeriodicSolution
-from .reductions import Amplitude, fourier
-from .registry import ORDERS, lookup, metrics_for
+from mountopt.metrics.reductions import Amplitude, fourier
+from mountopt.metrics.registry import ORDERS, lookup, metrics_for
+from mountopt.periodic.solution import PeriodicSolution
 
 #: Status fields of every metrics dict (before the numbers).
 STATUS_FIELDS = ("converged", "status", "message", "method")

@@ -29,9 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import MountoptInputError
-from ..model.signals import Signal, Vector
-from .reductions import (
+from mountopt.errors import MountoptInputError
+from mountopt.metrics.reductions import (
     RMS,
     Amplitude,
     Hypot,
@@ -50,6 +49,7 @@ from .reductions import (
     VectorAmplitude,
     VectorRMS,
 )
+from mountopt.model.signals import Signal, Vector
 
 #: Engine orders of the spectra: 0.5, 1.0, ..., MAX_ORDER (order 1 = once per rev).
 MAX_ORDER = 10.0

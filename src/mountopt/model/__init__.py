@@ -1,6 +1,6 @@
 """The engine model: physics as pure CasADi expressions, assembled in :mod:`.system`."""
 
-from .system import (
+from mountopt.model.system import (
     FORMULATIONS,
     LATERAL_OUTPUTS,
     LATERAL_STATE_NAMES,

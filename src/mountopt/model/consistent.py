@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .counterweights import counterweight_position
-from .cylinders import Cylinder
-from .friction import piston_friction
-from .mounts import (
+from mountopt.model.counterweights import counterweight_position
+from mountopt.model.cylinders import Cylinder
+from mountopt.model.friction import piston_friction
+from mountopt.model.mounts import (
     lateral_mount_forces,
     lateral_mount_potential,
     mount_displacements,
@@ -32,7 +32,7 @@ from .mounts import (
     mount_moment,
     mount_potential,
 )
-from .params import Params
+from mountopt.model.params import Params
 
 
 def _rot(phi, v):

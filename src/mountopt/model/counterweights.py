@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .kinematics import Expr
+from mountopt.model.kinematics import Expr
 
 
 def counterweight_position(theta_i: Expr, radius: Expr, angle: Expr) -> Expr:

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .gas import RPM_PER_RAD_S, GasTable, gas_pressure, piston_area
-from .kinematics import Expr, conrod_angle, gudgeon_height
-from .params import Params
+from mountopt.model.gas import RPM_PER_RAD_S, GasTable, gas_pressure, piston_area
+from mountopt.model.kinematics import Expr, conrod_angle, gudgeon_height
+from mountopt.model.params import Params
 
 
 @dataclass

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..engine import Engine
-from .system import EngineModel, build_model
+from mountopt.engine import Engine
+from mountopt.model.system import EngineModel, build_model
 
 #: An order counts as excited above this fraction of the largest order's amplitude in
 #: some direction. Orders that cancel by symmetry come out at 1e-12 (rounding) to 1e-6

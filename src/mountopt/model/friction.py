@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .kinematics import Expr
+from mountopt.model.kinematics import Expr
 
 V_REF = 1.0  # m/s: sliding-speed scale of the sign regularisation
 N_REF = 1000.0  # N: side-force scale of the absolute-value regularisation

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .kinds.crank_train import gas_grid
-from .kinematics import Expr
+from mountopt.model.kinds.crank_train import gas_grid
+from mountopt.model.kinematics import Expr
 
 #: r/min per rad/s.
 RPM_PER_RAD_S = 30.0 / math.pi

@@ -9,10 +9,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .cylinders import cylinders
-from .gas import GasTable
-from .params import Params
-from .system import FORMULATIONS, EngineModel
+from mountopt.model.cylinders import cylinders
+from mountopt.model.gas import GasTable
+from mountopt.model.params import Params
+from mountopt.model.system import FORMULATIONS, EngineModel
 
 
 def held_crank_state_matrix(model: EngineModel, params: np.ndarray | None = None

@@ -18,8 +18,8 @@ Pure functions of the parameters: numbers in, numbers out; CasADi in, CasADi out
 
 from __future__ import annotations
 
-from .mounts import MOUNT_SIDE
-from .params import Params
+from mountopt.model.mounts import MOUNT_SIDE
+from mountopt.model.params import Params
 
 
 def block_matrices(P: Params, formulation: str):

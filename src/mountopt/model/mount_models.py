@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..mount_keys import (  # the parameter tables live with the engine keys
+from mountopt.mount_keys import (  # the parameter tables live with the engine keys
     DECOUPLER_PARAMETERS,
     HYDRAULIC_PARAMETERS,
     MAX_BRANCHES,

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..engine import Engine
-from .mount_states import MountStates, mount_states, static_extra
-from .params import Params, parameter_keys, parameter_values
+from mountopt.engine import Engine
+from mountopt.model.mount_states import MountStates, mount_states, static_extra
+from mountopt.model.params import Params, parameter_keys, parameter_values
 
 
 @dataclass

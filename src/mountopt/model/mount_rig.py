@@ -17,10 +17,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..engine import load_engine
-from .mount_models import MountModel
-from .signals import Signal
-from .system import EngineModel
+from mountopt.engine import load_engine
+from mountopt.model.mount_models import MountModel
+from mountopt.model.signals import Signal
+from mountopt.model.system import EngineModel
 
 #: The outputs the periodic solvers' load guess averages, zero on the rig.
 _GUESS = ("gas_torque_Nm", "friction_power_W")
@@ -74,7 +74,7 @@ def rig_stiffness(solver, frequencies_hz, params: np.ndarray) -> np.ndarray:
     """Dynamic stiffness (N/m, complex) of the rig's mount from periodic solves at each
     drive frequency (Hz); ``solver`` a periodic solver on :func:`build_rig`'s model.
     Raises NotConvergedError if a solve fails."""
-    from ..periodic import OperatingPoint
+    from mountopt.periodic import OperatingPoint
 
     out = []
     for f in np.atleast_1d(frequencies_hz):

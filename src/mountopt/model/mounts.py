@@ -10,7 +10,7 @@ positive roll moves A down. mountopt's bounce ``y`` is positive up, hence
 
 from __future__ import annotations
 
-from .kinematics import Expr
+from mountopt.model.kinematics import Expr
 
 #: Block-frame u coordinate of each mount in units of D/2.
 MOUNT_SIDE = {"A": -1.0, "B": 1.0}

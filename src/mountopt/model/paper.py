@@ -34,11 +34,11 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .counterweights import counterweight_lateral_force, counterweight_vertical_force
-from .cylinders import Cylinder
-from .friction import piston_friction
-from .mounts import lateral_mount_forces, mount_forces, mount_moment
-from .params import Params
+from mountopt.model.counterweights import counterweight_lateral_force, counterweight_vertical_force
+from mountopt.model.cylinders import Cylinder
+from mountopt.model.friction import piston_friction
+from mountopt.model.mounts import lateral_mount_forces, mount_forces, mount_moment
+from mountopt.model.params import Params
 
 #: Readings of eq (19)'s inertia term: I_CR times theta'' + phi'' or theta''.
 CRANK_INERTIA = ("absolute", "relative")

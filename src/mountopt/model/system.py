@@ -15,16 +15,16 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..compiled import find_compiler
-from ..engine import Engine
-from . import consistent, paper
-from .cylinders import cylinders
-from .gas import GasTable
-from .modal import mode_matrices, static_deflection
-from .mount_states import MountStates, direction_terms, planar_states, static_extra
-from .mounts import mount_displacements
-from .params import Params, parameter_keys, parameter_values
-from .signals import Signal, Vector, planar_signals
+from mountopt.compiled import find_compiler
+from mountopt.engine import Engine
+from mountopt.model import consistent, paper
+from mountopt.model.cylinders import cylinders
+from mountopt.model.gas import GasTable
+from mountopt.model.modal import mode_matrices, static_deflection
+from mountopt.model.mount_states import MountStates, direction_terms, planar_states, static_extra
+from mountopt.model.mounts import mount_displacements
+from mountopt.model.params import Params, parameter_keys, parameter_values
+from mountopt.model.signals import Signal, Vector, planar_signals
 
 FORMULATIONS = {"paper": paper.equations, "consistent": consistent.equations}
 STATE_NAMES = ("theta", "phi", "y", "theta_dot", "phi_dot", "y_dot")

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import Engine, EngineError
+from mountopt.engine import Engine, EngineError
 
 #: alias -> engine key
 ALIASES = {

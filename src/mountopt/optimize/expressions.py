@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..metrics import Metric
-from ..periodic import CollocationSolver
+from mountopt.metrics import Metric
+from mountopt.periodic import CollocationSolver
 
 
 @dataclass

@@ -33,7 +33,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ..model.spatial.modes import DIRECTIONS
+from mountopt.model.spatial.modes import DIRECTIONS
 
 N = 6
 

@@ -21,18 +21,23 @@ from dataclasses import dataclass, replace
 import casadi as ca
 import numpy as np
 
-from ..engine import Engine, EngineError
-from ..errors import MountoptInputError
-from ..model.spatial.modes import DIRECTIONS, engine_modes
-from ..model.spatial.static import static_cases
-from .design import DesignVariable
-from .modal_nlp import (
+from mountopt.engine import Engine, EngineError
+from mountopt.errors import MountoptInputError
+from mountopt.model.spatial.modes import DIRECTIONS, engine_modes
+from mountopt.model.spatial.static import static_cases
+from mountopt.optimize.design import DesignVariable
+from mountopt.optimize.modal_nlp import (
     ModalBaseline,
     baseline_modes,
     track,
 )
-from .mount_rows import MountSystemSpec, check_mount_spec, mount_system_rows, window_of
-from .mount_variables import mount_variables, tied_parameters, tied_value
+from mountopt.optimize.mount_rows import (
+    MountSystemSpec,
+    check_mount_spec,
+    mount_system_rows,
+    window_of,
+)
+from mountopt.optimize.mount_variables import mount_variables, tied_parameters, tied_value
 
 
 # -- the modal/static-only NLP --------------------------------------------------------
@@ -134,9 +139,9 @@ class MountDesignProblem:
         if not engine.parts.body.six_dof:
             raise MountoptInputError("mount-system design: needs a spatial engine "
                                      "(model.dof = \"spatial\")")
-        from ..model.params import parameter_keys
-        from ..model.spatial.assemble import build_held
-        from .expressions import Extras
+        from mountopt.model.params import parameter_keys
+        from mountopt.model.spatial.assemble import build_held
+        from mountopt.optimize.expressions import Extras
 
         check_mount_spec(spec, engine)
         self.t_start = _time.perf_counter()
@@ -343,7 +348,7 @@ def tra_force(modes) -> float:
     """Force (N/rad) of the mounts for a unit rotation about the torque roll axis through
     the centre of mass (0: the elastic decoupling of the torque roll axis), from the
     numeric matrices of ``mountopt modes``."""
-    from ..model.spatial.modes import _to_centre
+    from mountopt.model.spatial.modes import _to_centre
 
     T, _, _ = _to_centre(modes.matrices["M"], modes.coords)
     Ti = np.linalg.inv(T)
@@ -365,7 +370,7 @@ def design_problem_rows(problem, p: ca.MX, extras) -> list:
     :class:`~mountopt.optimize.problem.Constraint` records of a
     :class:`~mountopt.optimize.problem.DesignProblem` (its modes and load cases at the
     nominal design ``p``); kept on the problem as ``mount_parts`` and ``mount_base``."""
-    from .problem import Constraint
+    from mountopt.optimize.problem import Constraint
 
     spec: MountSystemSpec = problem.spec.mount_system
     model = problem.model
@@ -393,7 +398,7 @@ def combined_spec(engine: Engine, spec: MountSystemSpec, target: str | None,
     combined design, every option checked (:func:`mountopt.cli.common.build_spec`,
     :func:`~mountopt.optimize.mount_rows.check_mount_spec`), nothing solved: what
     :func:`combined_design` solves and ``--show-bounds`` checks."""
-    from ..cli.common import build_spec
+    from mountopt.cli.common import build_spec
 
     check_mount_spec(spec, engine)
     variables, follow, eng = mount_variables(engine, free, bounds, ties)
@@ -420,7 +425,7 @@ def combined_design(engine: Engine, spec: MountSystemSpec, target: str | None,
     build_spec`; ``weights``: those of ``--target weighted``). The optimum is
     re-checked by ``mountopt modes``, ``mountopt static`` and the periodic re-solve of
     :meth:`DesignProblem.result`."""
-    from .problem import DesignProblem
+    from mountopt.optimize.problem import DesignProblem
 
     t0 = _time.perf_counter()
     _, follow, eng, ospec = combined_spec(engine, spec, target, shared, free, bounds,

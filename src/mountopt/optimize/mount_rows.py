@@ -15,12 +15,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..engine import Engine
-from ..errors import MountoptInputError
-from ..model.spatial.frame import cross, rotation
-from ..model.spatial.modes import DIRECTIONS
-from ..model.spatial.static import G0, LoadCase
-from .modal_nlp import (
+from mountopt.engine import Engine
+from mountopt.errors import MountoptInputError
+from mountopt.model.spatial.frame import cross, rotation
+from mountopt.model.spatial.modes import DIRECTIONS
+from mountopt.model.spatial.static import G0, LoadCase
+from mountopt.optimize.modal_nlp import (
     ModalBaseline,
     centre_transform,
     modal_block,
@@ -108,7 +108,7 @@ class Rows:
 
 def excitation_limit_hz(engine: Engine, speeds_rpm: list[float]) -> float:
     """Lowest excitation order at the lowest speed / sqrt 2 (Hz)."""
-    from ..model.excitation import lowest_excitation_order
+    from mountopt.model.excitation import lowest_excitation_order
 
     order = lowest_excitation_order(engine)
     return order * min(speeds_rpm) / 60.0 / math.sqrt(2)

@@ -16,10 +16,10 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..engine import Engine, field_info
-from ..errors import MountoptInputError
-from ..schema import range_of, unit_of
-from .design import DesignVariable, design_parameters, resolve_free
+from mountopt.engine import Engine, field_info
+from mountopt.errors import MountoptInputError
+from mountopt.optimize.design import DesignVariable, design_parameters, resolve_free
+from mountopt.schema import range_of, unit_of
 
 #: Default free variables of the decoupling target: the nine rates of three mounts.
 DEFAULT_FREE = ["mount.*.k_u", "mount.*.k_v", "mount.*.k_w"]

@@ -25,10 +25,10 @@ from itertools import combinations
 import casadi as ca
 import numpy as np
 
-from ..engine import Engine
-from ..errors import MountoptInputError
-from ..heap import keep_freed_memory
-from ..metrics import (
+from mountopt.engine import Engine
+from mountopt.errors import MountoptInputError
+from mountopt.heap import keep_freed_memory
+from mountopt.metrics import (
     Metric,
     compute_metrics,
     force_metric_name,
@@ -36,14 +36,14 @@ from ..metrics import (
     model_metrics,
     objective_metric,
 )
-from ..metrics.reductions import RMS, Order, VectorRMS
-from ..model import build_model
-from ..model.excitation import lowest_excitation_order
-from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
-from ..periodic.continuation import continuation
-from .design import DesignVariable, design_parameters, resolve_free
-from .expressions import Extras, SymbolicCycle
-from .structured import CollocationDerivatives, rest_derivatives
+from mountopt.metrics.reductions import RMS, Order, VectorRMS
+from mountopt.model import build_model
+from mountopt.model.excitation import lowest_excitation_order
+from mountopt.optimize.design import DesignVariable, design_parameters, resolve_free
+from mountopt.optimize.expressions import Extras, SymbolicCycle
+from mountopt.optimize.structured import CollocationDerivatives, rest_derivatives
+from mountopt.periodic import CollocationSolver, OperatingPoint, PeriodicSolution
+from mountopt.periodic.continuation import continuation
 
 TARGETS = ("min-mount-force", "min-block-amplitude", "min-speed-fluctuation", "weighted")
 #: Default design variables of each target (``--free`` not given).
@@ -432,7 +432,7 @@ class DesignProblem:
         objective, agg = self._robust(per_scenario, extras)
         constraints += agg
         if spec.mount_system is not None:  # docs/optimize.md section 8
-            from .mount_design import design_problem_rows
+            from mountopt.optimize.mount_design import design_problem_rows
 
             constraints += design_problem_rows(self, p, extras)
         self.constraints = constraints
@@ -758,7 +758,7 @@ class DesignProblem:
         (the scenario's term of the robust objective), ``violations`` (label ->
         scaled value > 0 of every constraint not met) and ``solutions``; None if a
         periodic solve fails there."""
-        from ..metrics import NumericCycle
+        from mountopt.metrics import NumericCycle
 
         mult, add = self._scenario_vectors(scenario)
         p = design_parameters(self.model, self.variables, np.asarray(unit, float),

@@ -12,9 +12,9 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..metrics import lookup, model_metrics
-from ..periodic import CollocationSolver, OperatingPoint
-from .expressions import SymbolicCycle
+from mountopt.metrics import lookup, model_metrics
+from mountopt.optimize.expressions import SymbolicCycle
+from mountopt.periodic import CollocationSolver, OperatingPoint
 
 
 def metric_function(solver: CollocationSolver, keys: list[str], metrics: list[str],

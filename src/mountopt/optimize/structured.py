@@ -27,11 +27,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..compiled import CompileError, compile_functions
-from ..fncache import cached
-from ..periodic import CollocationSolver
-from ..periodic.pointwise import point_derivatives, scatter
-from .design import DesignVariable, design_parameters
+from mountopt.compiled import CompileError, compile_functions
+from mountopt.fncache import cached
+from mountopt.optimize.design import DesignVariable, design_parameters
+from mountopt.periodic import CollocationSolver
+from mountopt.periodic.pointwise import point_derivatives, scatter
 
 #: How the per-point derivative Functions are mapped ("thread", (2,) halves their wall
 #: time on two idle cores; serial is the default: the same CPU time, no contention).

@@ -5,11 +5,11 @@ is the registry the CLI and the tests iterate over, ``MESSAGES`` the fixed table
 reasons a solve ends.
 """
 
-from ..errors import NotConvergedError
-from .base import MESSAGES, PeriodicSolver
-from .collocation import CollocationLayout, CollocationSolver
-from .shooting import ShootingSolver
-from .solution import CYCLE, OperatingPoint, PeriodicSolution
+from mountopt.errors import NotConvergedError
+from mountopt.periodic.base import MESSAGES, PeriodicSolver
+from mountopt.periodic.collocation import CollocationLayout, CollocationSolver
+from mountopt.periodic.shooting import ShootingSolver
+from mountopt.periodic.solution import CYCLE, OperatingPoint, PeriodicSolution
 
 __all__ = ["CYCLE", "MESSAGES", "METHODS", "CollocationLayout", "CollocationSolver",
            "NotConvergedError", "OperatingPoint", "PeriodicSolution", "PeriodicSolver",

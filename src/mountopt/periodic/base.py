@@ -48,10 +48,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import MountoptInputError
-from ..model import EngineModel
-from .outputs import OutputEvaluator
-from .solution import CYCLE, OperatingPoint, PeriodicSolution
+from mountopt.errors import MountoptInputError
+from mountopt.model import EngineModel
+from mountopt.periodic.outputs import OutputEvaluator
+from mountopt.periodic.solution import CYCLE, OperatingPoint, PeriodicSolution
 
 #: Typical cycle time (s) used to scale the time unknowns (3000 r/min).
 TIME_SCALE = 0.04

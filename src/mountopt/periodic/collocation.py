@@ -39,15 +39,15 @@ import casadi as ca
 import numpy as np
 import scipy.sparse as sps
 
-from ..compiled import Bound, maybe_compiled
-from ..errors import MountoptInputError
-from ..fncache import cached
-from ..model import EngineModel
-from .base import GUESS_SAMPLES, PeriodicSolver
-from .linalg import Blocks, Factorisation, StructuredSolver
-from .newton import newton
-from .pointwise import PointDerivatives, point_derivatives, scatter, split_fixed
-from .solution import CYCLE, OperatingPoint, PeriodicSolution
+from mountopt.compiled import Bound, maybe_compiled
+from mountopt.errors import MountoptInputError
+from mountopt.fncache import cached
+from mountopt.model import EngineModel
+from mountopt.periodic.base import GUESS_SAMPLES, PeriodicSolver
+from mountopt.periodic.linalg import Blocks, Factorisation, StructuredSolver
+from mountopt.periodic.newton import newton
+from mountopt.periodic.pointwise import PointDerivatives, point_derivatives, scatter, split_fixed
+from mountopt.periodic.solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_INTERVALS = 60
 DEFAULT_DEGREE = 4

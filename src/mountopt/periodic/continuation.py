@@ -6,7 +6,7 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
-from .solution import OperatingPoint, PeriodicSolution
+from mountopt.periodic.solution import OperatingPoint, PeriodicSolution
 
 
 def continuation(solver, points: Iterable[OperatingPoint],

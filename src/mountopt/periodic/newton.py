@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .linalg import SingularJacobian
+from mountopt.periodic.linalg import SingularJacobian
 
 #: Keep the factorisation while every step reduces the residual at least 30 times
 #: and, at the last step's rate, at most MAX_FROZEN more steps reach the tolerance.

@@ -13,8 +13,8 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..compiled import Bound, maybe_compiled
-from ..model import EngineModel
+from mountopt.compiled import Bound, maybe_compiled
+from mountopt.model import EngineModel
 
 
 class OutputEvaluator:

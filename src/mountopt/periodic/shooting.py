@@ -13,10 +13,10 @@ import time as _time
 import casadi as ca
 import numpy as np
 
-from ..errors import MountoptInputError
-from ..model import EngineModel
-from .base import PeriodicSolver
-from .solution import CYCLE, OperatingPoint, PeriodicSolution
+from mountopt.errors import MountoptInputError
+from mountopt.model import EngineModel
+from mountopt.periodic.base import PeriodicSolver
+from mountopt.periodic.solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_SAMPLES = 720
 

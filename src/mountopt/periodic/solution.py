@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..errors import NotConvergedError
+from mountopt.errors import NotConvergedError
 
 CYCLE = 4 * np.pi  # rad of crank angle per 4-stroke cycle
 
@@ -154,7 +154,7 @@ class PeriodicSolution:
         for n, col in zip(todo, values.T, strict=True):
             self._output_values[n] = col
         if bad and self.converged:
-            from .base import status_message  # base imports this module
+            from mountopt.periodic.base import status_message  # base imports this module
 
             self.converged, self.status = False, "non_finite"
             self.message = status_message("non_finite", detail="outputs " + ", ".join(bad[:3]))

@@ -13,7 +13,7 @@ def plot_modes(modes, path: str | Path, title: str | None = None) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from ..model.spatial.modes import DIRECTIONS
+    from mountopt.model.spatial.modes import DIRECTIONS
 
     rows = sorted(modes.coords)
     E = modes.kinetic_energy_percent[rows]

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import legend_beside
+from mountopt.plotting import legend_beside
 
 
 def _figure():

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..metrics import ORDERS, order_spectrum
-from . import wrap_title
+from mountopt.metrics import ORDERS, order_spectrum
+from mountopt.plotting import wrap_title
 
 
 def plot_optimization(result, path: str | Path) -> None:

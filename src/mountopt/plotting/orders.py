@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import legend_beside
+from mountopt.plotting import legend_beside
 
 #: Display scale and unit of each quantity's SI unit.
 DISPLAY = {"N": (1.0, "N"), "Nm": (1.0, "N m"), "rad": (1e3, "mrad"), "m": (1e3, "mm")}
@@ -41,7 +41,7 @@ def plot_order_map(table: pd.DataFrame, path: str | Path, quantity: str | None =
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
-    from ..orders import order_columns
+    from mountopt.orders import order_columns
 
     quantity = quantity or table.attrs.get("quantity") or _infer_quantity(table)
     unit = table.attrs.get("unit") or _unit_of(table, quantity)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from . import axis_label, legend_beside
+from mountopt.plotting import axis_label, legend_beside
 
 
 def plot_pareto(df: pd.DataFrame, path: str | Path, baseline: dict | None = None) -> None:

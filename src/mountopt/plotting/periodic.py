@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..metrics import ORDERS, order_spectrum
-from ..periodic import PeriodicSolution
-from . import legend_beside, wrap_title
+from mountopt.metrics import ORDERS, order_spectrum
+from mountopt.periodic import PeriodicSolution
+from mountopt.plotting import legend_beside, wrap_title
 
 
 def plot_periodic(sol: PeriodicSolution, path: str | Path, title: str | None = None) -> None:

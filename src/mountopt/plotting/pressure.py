@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model.gas import gas_pressure
-from . import legend_beside
+from mountopt.model.gas import gas_pressure
+from mountopt.plotting import legend_beside
 
 
 def plot_pressure_fit(theta_deg: np.ndarray, p_pa: np.ndarray, a: np.ndarray,

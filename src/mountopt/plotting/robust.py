@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import axis_label, legend_beside, wrap_title
+from mountopt.plotting import axis_label, legend_beside, wrap_title
 
 
 def plot_robustness(result, metrics: list[str], path: str | Path) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import axis_label, legend_beside
+from mountopt.plotting import axis_label, legend_beside
 
 
 def input_columns(df: pd.DataFrame) -> list[str]:

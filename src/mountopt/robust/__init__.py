@@ -1,8 +1,8 @@
 """Designs that survive production: tolerances, samples, statistics, Sobol' indices."""
 
-from .analysis import sobol_indices, statistics
-from .sampling import METHODS, sample
-from .tolerances import (
+from mountopt.robust.analysis import sobol_indices, statistics
+from mountopt.robust.sampling import METHODS, sample
+from mountopt.robust.tolerances import (
     Factor,
     Tolerance,
     ToleranceSet,

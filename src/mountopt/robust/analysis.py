@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import NotConvergedError
-from .sampling import salib_problem
+from mountopt.errors import NotConvergedError
+from mountopt.robust.sampling import salib_problem
 
 
 def statistics(values: np.ndarray, nominal: float) -> dict[str, float]:

@@ -7,16 +7,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..metrics import compute_metrics
-from ..optimize.problem import (
+from mountopt.metrics import compute_metrics
+from mountopt.optimize.problem import (
     DesignProblem,
     OptimizationResult,
     OptimizationSpec,
     multistart,
     optimize,
 )
-from .sampling import sample
-from .tolerances import ToleranceSet
+from mountopt.robust.sampling import sample
+from mountopt.robust.tolerances import ToleranceSet
 
 
 def scenarios(ts: ToleranceSet, method: str, n: int | None = None, seed: int = 0

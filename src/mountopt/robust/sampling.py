@@ -16,7 +16,7 @@ import itertools
 
 import numpy as np
 
-from ..errors import MountoptInputError
+from mountopt.errors import MountoptInputError
 
 METHODS = ("lhs", "sobol", "corners")
 #: More corners than this need --allow-large (2^12 solves).

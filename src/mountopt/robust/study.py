@@ -17,11 +17,11 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import NotConvergedError
-from ..sweep import sweep
-from .analysis import sobol_indices, statistics
-from .sampling import sample
-from .tolerances import ToleranceSet
+from mountopt.errors import NotConvergedError
+from mountopt.robust.analysis import sobol_indices, statistics
+from mountopt.robust.sampling import sample
+from mountopt.robust.tolerances import ToleranceSet
+from mountopt.sweep import sweep
 
 #: Metrics summarised on screen unless ``metrics`` says otherwise (all are in the table
 #: and in the JSON): objective aliases of :mod:`mountopt.metrics`, resolved per model.
@@ -32,7 +32,7 @@ DEFAULT_METRICS = (("mount-force", "amplitude"), ("mount-force", "rms"),
 
 def default_metrics(available) -> list[str]:
     """:data:`DEFAULT_METRICS` as metric names of a model (those it has)."""
-    from ..metrics import objective_metric
+    from mountopt.metrics import objective_metric
 
     names = [objective_metric(a, fm, available) for a, fm in DEFAULT_METRICS]
     return list(dict.fromkeys(n for n in names if n in available))

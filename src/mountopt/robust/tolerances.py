@@ -30,8 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import norm
 
-from ..engine import Engine, EngineError
-from ..errors import MountoptInputError
+from mountopt.engine import Engine, EngineError
+from mountopt.errors import MountoptInputError
 
 #: Normal tolerances are truncated at this many standard deviations.
 NORMAL_TRUNCATION = 3.0

@@ -5,9 +5,9 @@ local processes or Dask; warm starts within a chunk) -> recorder (:mod:`.recorde
 CSV or Parquet, row by row, resumable). Usage and file format: ``docs/sweeps.md``.
 """
 
-from .plan import SweepPlan, make_plan, metric_columns, parse_sample, sweepable_keys
-from .recorder import read_table, sidecar_path
-from .run import sweep
+from mountopt.sweep.plan import SweepPlan, make_plan, metric_columns, parse_sample, sweepable_keys
+from mountopt.sweep.recorder import read_table, sidecar_path
+from mountopt.sweep.run import sweep
 
 __all__ = ["SweepPlan", "make_plan", "metric_columns", "parse_sample", "read_table",
            "sidecar_path", "sweep", "sweepable_keys"]

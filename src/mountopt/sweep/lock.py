@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import MountoptInputError
+from mountopt.errors import MountoptInputError
 
 try:
     import fcntl

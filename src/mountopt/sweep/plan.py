@@ -33,11 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from ..description.sections import parse_key, sections
-from ..engine import Engine, EngineError, engine_to_toml, load_engine
-from ..errors import MountoptInputError
-from ..grids import parse_values
-from ..periodic.collocation import (
+from mountopt.description.sections import parse_key, sections
+from mountopt.engine import Engine, EngineError, engine_to_toml, load_engine
+from mountopt.errors import MountoptInputError
+from mountopt.grids import parse_values
+from mountopt.periodic.collocation import (
     DEFAULT_DEGREE,
     DEFAULT_INTERVALS,
     DEFAULT_SAMPLES_PER_INTERVAL,
@@ -386,7 +386,7 @@ _CHECKS_SHOWN = 2000
 def _validate_points(base: Engine, keys: list[str], inner: np.ndarray,
                      progress: bool = False) -> None:
     """Apply every point's values to the engine, so bad values fail before any solve."""
-    from ..progress import progress_bar
+    from mountopt.progress import progress_bar
 
     singles = [np.unique(inner[:, j]) for j in range(len(keys))]
     combos = np.unique(inner, axis=0) if len(keys) > 1 else np.zeros((0, len(keys)))
@@ -471,8 +471,8 @@ def metric_columns(engine: Engine, spectra: bool = False) -> list[str]:
     """Names of the metric columns of ``engine``'s model: the registry's metrics of its
     signals (known without building it), spectra included if asked for, in the
     registry's order (:func:`mountopt.metrics.metrics_for`)."""
-    from ..metrics import metrics_for
-    from ..model import engine_signals
+    from mountopt.metrics import metrics_for
+    from mountopt.model import engine_signals
 
     signals, vectors = engine_signals(engine)
     return list(metrics_for(signals, vectors, spectra=spectra))

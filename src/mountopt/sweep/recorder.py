@@ -37,9 +37,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import MountoptInputError
-from .lock import TableLock
-from .plan import SweepPlan
+from mountopt.errors import MountoptInputError
+from mountopt.sweep.lock import TableLock
+from mountopt.sweep.plan import SweepPlan
 
 FORMATS = {".csv": "csv", ".parquet": "parquet"}
 INT_COLUMNS = ("point", "iterations")

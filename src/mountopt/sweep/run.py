@@ -10,12 +10,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..engine import Engine, load_engine
-from ..errors import MountoptInputError
-from ..progress import progress_bar
-from .plan import make_plan
-from .recorder import open_recorder
-from .runner import make_tasks, resolve_jit, run_dask, run_processes, run_serial
+from mountopt.engine import Engine, load_engine
+from mountopt.errors import MountoptInputError
+from mountopt.progress import progress_bar
+from mountopt.sweep.plan import make_plan
+from mountopt.sweep.recorder import open_recorder
+from mountopt.sweep.runner import make_tasks, resolve_jit, run_dask, run_processes, run_serial
 
 
 def sweep(engine: Engine | str | Path | None,

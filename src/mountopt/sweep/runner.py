@@ -41,12 +41,12 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from typing import Any
 
-from ..engine import Engine
-from ..errors import MountoptInputError
-from ..metrics import compute_metrics, model_metrics
-from ..model import EngineModel, build_model
-from ..periodic import CollocationSolver, OperatingPoint, PeriodicSolution
-from .plan import SOLVER_SETTINGS, SweepPlan, metric_columns
+from mountopt.engine import Engine
+from mountopt.errors import MountoptInputError
+from mountopt.metrics import compute_metrics, model_metrics
+from mountopt.model import EngineModel, build_model
+from mountopt.periodic import CollocationSolver, OperatingPoint, PeriodicSolution
+from mountopt.sweep.plan import SOLVER_SETTINGS, SweepPlan, metric_columns
 
 #: ``jit="auto"`` compiles the model when a sweep has at least this many points.
 #: Measured (benchmarks/sweep.py, 2 cores): a JIT build costs ~15-17 s of CPU per

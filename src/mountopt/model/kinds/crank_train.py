@@ -25,15 +25,15 @@ from typing import TYPE_CHECKING, Any, Literal, NamedTuple
 import numpy as np
 from pydantic import field_validator, model_validator
 
-from ...description.files import read_text_file
-from ...description.kinds import Parts, Source, register_kind
-from ...description.sections import Section
-from ...errors import EngineError
-from ...schema import SectionModel as _Section
-from ...schema import quantity
+from mountopt.description.files import read_text_file
+from mountopt.description.kinds import Parts, Source, register_kind
+from mountopt.description.sections import Section
+from mountopt.errors import EngineError
+from mountopt.schema import SectionModel as _Section
+from mountopt.schema import quantity
 
 if TYPE_CHECKING:
-    from ...engine import Engine
+    from mountopt.engine import Engine
 
 PI = math.pi
 _Entry = _Section
@@ -665,7 +665,7 @@ class CrankTrain(Source):
     # -- what the rigid body asks of its source (model/spatial/parts.py) ----------------
     def spatial_terms(self, engine: Engine, P, q, qd, qdd, w_b, u):
         """The crank train's bodies, forces and outputs in the rigid-body model."""
-        from ..spatial.crank_train import source_terms
+        from mountopt.model.spatial.crank_train import source_terms
 
         return source_terms(engine, P, q, qd, qdd, w_b, u)
 
@@ -693,7 +693,7 @@ class CrankTrain(Source):
 
     def spatial_signals(self, engine: Engine) -> tuple[list, list]:
         """Its output signals and vectors, without building the model."""
-        from ..spatial.crank_train import crank_train_signals
+        from mountopt.model.spatial.crank_train import crank_train_signals
 
         return crank_train_signals([c["name"] for c in cylinder_table(engine)])
 

@@ -3,7 +3,7 @@ far ends do not move; it adds no coordinates, no sections and nothing to check."
 
 from __future__ import annotations
 
-from ...description.kinds import Receiver, register_kind
+from mountopt.description.kinds import Receiver, register_kind
 
 
 class Ground(Receiver):
@@ -23,7 +23,7 @@ class Ground(Receiver):
 
     def spatial_terms(self, engine, P, q, qd):
         """Nothing moves: the mounts' far ends are fixed."""
-        from ..spatial.parts import ReceiverTerms
+        from mountopt.model.spatial.parts import ReceiverTerms
 
         return ReceiverTerms()
 

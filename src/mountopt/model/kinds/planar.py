@@ -13,14 +13,14 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from ... import mount_keys
-from ...description.kinds import Body, Parts, register_kind
-from ...description.sections import Section
-from ...schema import SectionModel as _Section
-from ...schema import quantity
+from mountopt import mount_keys
+from mountopt.description.kinds import Body, Parts, register_kind
+from mountopt.description.sections import Section
+from mountopt.schema import SectionModel as _Section
+from mountopt.schema import quantity
 
 if TYPE_CHECKING:
-    from ...engine import Engine
+    from mountopt.engine import Engine
 
 # Plausible ranges (docs/engine_format.md): wide enough for any road-vehicle or small
 # industrial engine and for the modelling devices the physics checks use (a block or
@@ -79,13 +79,13 @@ class Planar(Body):
     # -- what the model asks of its body ------------------------------------------------
     def build(self, engine: Engine, jit: bool = False):
         """The planar model (:func:`mountopt.model.system.build_planar`)."""
-        from ..system import build_planar
+        from mountopt.model.system import build_planar
 
         return build_planar(engine, jit)
 
     def signals(self, engine: Engine) -> tuple[list, list]:
         """Its signals and vectors, without building it."""
-        from ..system import planar_engine_signals
+        from mountopt.model.system import planar_engine_signals
 
         return planar_engine_signals(engine)
 
@@ -97,7 +97,7 @@ class Planar(Body):
     def modes(self, engine: Engine, params=None, crank_angle: float = 0.0, model=None):
         """The 2 (roll, bounce) or 3 (with lateral) modes, crank held at TDC
         (:func:`mountopt.model.spatial.modes.planar_modes`)."""
-        from ..spatial.modes import planar_modes
+        from mountopt.model.spatial.modes import planar_modes
 
         return planar_modes(engine, params)
 
@@ -105,9 +105,9 @@ class Planar(Body):
         """Numeric ``(M, C, K)`` of (phi, y[, x]) with the mounts' static rates."""
         import numpy as np
 
-        from ..mount_states import planar_states
-        from ..params import parameter_keys
-        from ..system import planar_held
+        from mountopt.model.mount_states import planar_states
+        from mountopt.model.params import parameter_keys
+        from mountopt.model.system import planar_held
 
         held = planar_held(parameter_keys(engine), engine.model.formulation,
                            engine.model.lateral, planar_states(engine))
@@ -137,8 +137,8 @@ class Planar(Body):
         the largest kinetic-energy share (:func:`mountopt.model.modal.named_modes`)."""
         import numpy as np
 
-        from ..modal import named_modes
-        from ..params import Params
+        from mountopt.model.modal import named_modes
+        from mountopt.model.params import Params
 
         P = Params(model.param_keys, model.p0)
         return [(name, w / (2 * np.pi)) for name, w in
@@ -147,7 +147,7 @@ class Planar(Body):
     # -- mounts -------------------------------------------------------------------------
     def mount_states(self, engine: Engine):
         """The internal states of mounts A and B (vertical direction)."""
-        from ..mount_states import planar_states
+        from mountopt.model.mount_states import planar_states
 
         return planar_states(engine)
 
@@ -158,9 +158,9 @@ class Planar(Body):
     def mount_directions(self, engine: Engine) -> list:
         """Every mount direction with its model and values: A and B vertical (and
         lateral, Kelvin-Voigt, with ``model.lateral``)."""
-        from ...mount_keys import planar_model, planar_parameter_keys
-        from ..mount_models import MountModel
-        from ..mount_states import EngineMountDirection
+        from mountopt.model.mount_models import MountModel
+        from mountopt.model.mount_states import EngineMountDirection
+        from mountopt.mount_keys import planar_model, planar_parameter_keys
 
         model = planar_model(engine)
         keys = planar_parameter_keys(model)
@@ -186,7 +186,7 @@ class Planar(Body):
 
     def check_fit_target(self, engine: Engine, name: str, direction: str) -> None:
         """A fit sets the vertical model both mounts share (``--name A``)."""
-        from ...errors import MountoptInputError
+        from mountopt.errors import MountoptInputError
 
         if name != "A":
             raise MountoptInputError(f"--name {name}: the planar model's mounts A and B "
@@ -197,7 +197,7 @@ class Planar(Body):
                       direction: str) -> dict:
         """``{engine key: value}`` that put a fitted model on the vertical direction of A
         and B, clearing the keys of any other model (and B's own k, c)."""
-        from ...mount_keys import PARAMETER_NAMES
+        from mountopt.mount_keys import PARAMETER_NAMES
 
         values: dict = {"mounts.model": kind}
         values.update({f"mounts.{n}": None for n in PARAMETER_NAMES})
@@ -215,7 +215,7 @@ class Planar(Body):
         """``[(name, point, axes)]`` of the mounts in the engine frame (A, B at -+D/2)."""
         import numpy as np
 
-        from ..mounts import MOUNT_SIDE  # planar u (= spatial y) in units of D/2
+        from mountopt.model.mounts import MOUNT_SIDE  # planar u (= spatial y) in units of D/2
 
         D, zm = engine.mounts.spacing, engine.mounts.height
         return [(n, np.array([0.0, side * D / 2, zm]), np.eye(3))
@@ -224,7 +224,7 @@ class Planar(Body):
     def quantity_hint(self, engine: Engine, stem: str) -> str:
         """What makes a signal this engine lacks available (``stem``: a signal's metric
         stem, e.g. ``lateral``): the lateral degree of freedom."""
-        from ..signals import planar_signals
+        from mountopt.model.signals import planar_signals
 
         def stems(lateral: bool) -> set[str]:
             states, outputs, _ = planar_signals(lateral)

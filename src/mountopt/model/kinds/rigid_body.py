@@ -17,14 +17,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydantic import model_validator
 
-from ... import mount_keys
-from ...description.kinds import Body, Parts, register_kind
-from ...description.sections import Section
-from ...schema import SectionModel as _Entry
-from ...schema import quantity
+from mountopt import mount_keys
+from mountopt.description.kinds import Body, Parts, register_kind
+from mountopt.description.sections import Section
+from mountopt.schema import SectionModel as _Entry
+from mountopt.schema import quantity
 
 if TYPE_CHECKING:
-    from ...engine import Engine
+    from mountopt.engine import Engine
 
 PI = math.pi
 _AXES = ("x", "y", "z")
@@ -225,13 +225,13 @@ class RigidBody(Body):
     def build(self, engine: Engine, jit: bool = False):
         """The rigid-body model, assembled with the engine's source and receiver
         (:mod:`mountopt.model.spatial.assemble`)."""
-        from ..spatial.assemble import build_spatial_model
+        from mountopt.model.spatial.assemble import build_spatial_model
 
         return build_spatial_model(engine, jit)
 
     def signals(self, engine: Engine) -> tuple[list, list]:
         """Its signals and vectors, without building it."""
-        from ..spatial.signals import engine_spatial_signals
+        from mountopt.model.spatial.signals import engine_spatial_signals
 
         return engine_spatial_signals(engine)
 
@@ -242,7 +242,7 @@ class RigidBody(Body):
 
     def modes(self, engine: Engine, params=None, crank_angle: float = 0.0, model=None):
         """The modes of the held model about rest (source held at ``crank_angle``)."""
-        from ..spatial.modes import modes_from_matrices
+        from mountopt.model.spatial.modes import modes_from_matrices
 
         M, C, K = self.held_matrices(engine, params, crank_angle, model)
         return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle)
@@ -250,7 +250,7 @@ class RigidBody(Body):
     def held_matrices(self, engine: Engine, p=None, crank_angle: float = 0.0, model=None):
         """Numeric ``(M, C, K)`` of the coordinates after theta, source held."""
         if model is None:
-            from ..spatial.assemble import build_held
+            from mountopt.model.spatial.assemble import build_held
 
             held, p0 = build_held(engine)
         else:
@@ -283,7 +283,7 @@ class RigidBody(Body):
     # -- mounts -------------------------------------------------------------------------
     def mount_states(self, engine: Engine):
         """The internal states of every mount direction (u, v, w)."""
-        from ..mount_states import spatial_states
+        from mountopt.model.mount_states import spatial_states
 
         return spatial_states(engine)
 
@@ -292,8 +292,8 @@ class RigidBody(Body):
 
     def mount_directions(self, engine: Engine) -> list:
         """Every ``[[mount]]`` along u, v, w with its model and values."""
-        from ...mount_keys import spatial_models, spatial_parameter_keys
-        from ..mount_states import EngineMountDirection
+        from mountopt.model.mount_states import EngineMountDirection
+        from mountopt.mount_keys import spatial_models, spatial_parameter_keys
 
         out = []
         for (name, axis), model in spatial_models(engine).items():
@@ -308,7 +308,7 @@ class RigidBody(Body):
 
     def check_fit_target(self, engine: Engine, name: str, direction: str) -> None:
         """A fit sets one ``[[mount]]`` along one local direction."""
-        from ...errors import MountoptInputError
+        from mountopt.errors import MountoptInputError
 
         names = [m.name for m in engine.mount]
         if name not in names:
@@ -321,7 +321,7 @@ class RigidBody(Body):
                       direction: str) -> dict:
         """``{engine key: value}`` that put a fitted model on ``[[mount]]`` ``name``
         along ``direction``, clearing the keys of any other model."""
-        from ...mount_keys import PARAMETER_NAMES
+        from mountopt.mount_keys import PARAMETER_NAMES
 
         pre = f"mount.{name}."
         values: dict = {f"{pre}model_{direction}": kind}

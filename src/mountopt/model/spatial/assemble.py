@@ -24,14 +24,19 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ...engine import Engine
-from ..mount_states import MountStates, direction_terms, spatial_states, static_extra
-from ..params import parameter_keys, parameter_values
-from ..system import EngineModel, function_options
-from . import inertia, layout, mounts, powertrain
-from .frame import body_angular_velocity, cross
-from .parts import ReceiverTerms, SourceTerms
-from .signals import STATE_COLUMNS, block_signals, mount_output_signals, mount_point_signals
+from mountopt.engine import Engine
+from mountopt.model.mount_states import MountStates, direction_terms, spatial_states, static_extra
+from mountopt.model.params import parameter_keys, parameter_values
+from mountopt.model.spatial import inertia, layout, mounts, powertrain
+from mountopt.model.spatial.frame import body_angular_velocity, cross
+from mountopt.model.spatial.parts import ReceiverTerms, SourceTerms
+from mountopt.model.spatial.signals import (
+    STATE_COLUMNS,
+    block_signals,
+    mount_output_signals,
+    mount_point_signals,
+)
+from mountopt.model.system import EngineModel, function_options
 
 #: Coordinates of the powertrain (the phase angle and the six block coordinates).
 N_BODY = 7
@@ -326,8 +331,8 @@ def _mount_points(mts, q) -> dict:
 
 
 def _acceleration_signals(coords: list) -> list:
-    from ..signals import Signal
-    from .signals import WORDS
+    from mountopt.model.signals import Signal
+    from mountopt.model.spatial.signals import WORDS
 
     out = [Signal("theta_ddot", "rad/s^2", "crank angular acceleration")]
     for a in ("x", "y", "z", "rx", "ry", "rz"):

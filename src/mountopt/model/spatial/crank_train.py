@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from ..counterweights import counterweight_position
-from ..cylinders import Cylinder, cylinder, gas_series
-from ..friction import piston_friction
-from .frame import Expr, cross, cylinder_axes, radial, rotation
-from .inertia import Point, Spin, point
-from .layout import BalanceShaftSpec, CounterweightSpec, CylinderSpec
+from mountopt.model.counterweights import counterweight_position
+from mountopt.model.cylinders import Cylinder, cylinder, gas_series
+from mountopt.model.friction import piston_friction
+from mountopt.model.spatial.frame import Expr, cross, cylinder_axes, radial, rotation
+from mountopt.model.spatial.inertia import Point, Spin, point
+from mountopt.model.spatial.layout import BalanceShaftSpec, CounterweightSpec, CylinderSpec
 
 
 @dataclass
@@ -157,9 +157,9 @@ def source_terms(engine, P: Mapping[str, Expr], q: Expr, qd: Expr, qdd: Expr, w_
     """The crank train's :class:`~.parts.SourceTerms`: its bodies, the forces on theta
     (gas, big-end and main-bearing friction, the starter) and the load on the crank's
     absolute rate, the piston friction closed by the side-force loop, its outputs."""
-    from ..gas import GasTable
-    from . import layout
-    from .parts import SourceTerms
+    from mountopt.model.gas import GasTable
+    from mountopt.model.spatial import layout
+    from mountopt.model.spatial.parts import SourceTerms
 
     load, startup = u[0], u[1]
     n_q = q.numel()
@@ -268,8 +268,8 @@ def _outputs(engine, P, ct, specs, q, qd, qdd, w_b, load, sides, frictions) -> d
 
 def crank_train_signals(cylinders: list[str]) -> tuple[list, list]:
     """The crank train's output signals and vectors, in the order of its outputs."""
-    from ..signals import Signal
-    from .signals import load_signals
+    from mountopt.model.signals import Signal
+    from mountopt.model.spatial.signals import load_signals
 
     outputs, vectors = load_signals((("free_force", "N", "crank-train free force", "force"),
                                      ("free_moment", "Nm", "crank-train free moment",

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .frame import Expr, cross
+from mountopt.model.spatial.frame import Expr, cross
 
 
 @dataclass

@@ -11,10 +11,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from ...engine import Engine
-from ..gas import piston_area
-from ..kinds.crank_train import cylinder_table
-from ..kinematics import Expr
+from mountopt.engine import Engine
+from mountopt.model.gas import piston_area
+from mountopt.model.kinds.crank_train import cylinder_table
+from mountopt.model.kinematics import Expr
 
 
 @dataclass

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...engine import Engine
+from mountopt.engine import Engine
 
 DIRECTIONS = ("x", "y", "z", "rx", "ry", "rz")
 
@@ -336,16 +336,16 @@ def engine_modes(engine: Engine, params: np.ndarray | None = None, crank_angle: 
 def planar_modes(engine: Engine, params: np.ndarray | None = None) -> Modes:
     """The planar model's 2 (roll, bounce) or 3 (with lateral) modes, crank held at TDC
     (:func:`mountopt.model.modal.mode_matrices`): roll -> rx, bounce -> z, lateral -> y."""
-    from ..modal import mode_matrices
-    from ..params import parameter_keys, parameter_values
+    from mountopt.model.modal import mode_matrices
+    from mountopt.model.params import parameter_keys, parameter_values
 
     keys = parameter_keys(engine)
     p = parameter_values(engine, keys) if params is None else params
     lateral = engine.model.lateral
     # The mounts' static rates K(0) (issue 15: hydraulic states carry static load; for
     # Kelvin-Voigt and Maxwell mounts this is Params(keys, p) itself).
-    from ..mount_states import planar_states
-    from ..system import static_params
+    from mountopt.model.mount_states import planar_states
+    from mountopt.model.system import static_params
 
     M, C, K = (np.array([[float(v) for v in row] for row in a]) for a in mode_matrices(
         static_params(keys, p, planar_states(engine)), engine.model.formulation, lateral))
@@ -364,9 +364,9 @@ def rigid_body_matrices(mass: float, centre_of_mass, inertia, mounts: list[dict]
     """
     import casadi as ca
 
-    from . import mounts as mount_model
-    from . import powertrain
-    from .layout import MountSpec
+    from mountopt.model.spatial import mounts as mount_model
+    from mountopt.model.spatial import powertrain
+    from mountopt.model.spatial.layout import MountSpec
 
     I = np.asarray(inertia, float)
     P = {"powertrain.mass": float(mass)}

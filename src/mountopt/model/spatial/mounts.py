@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .frame import Expr, rotation, small_rotation_displacement
-from .layout import MountSpec
+from mountopt.model.spatial.frame import Expr, rotation, small_rotation_displacement
+from mountopt.model.spatial.layout import MountSpec
 
 
 def mount_axes(m: MountSpec) -> Expr:

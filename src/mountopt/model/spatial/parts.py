@@ -21,8 +21,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from .frame import Expr
-from .inertia import Point, Spin
+from mountopt.model.spatial.frame import Expr
+from mountopt.model.spatial.inertia import Point, Spin
 
 
 @dataclass

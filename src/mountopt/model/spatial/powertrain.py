@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .frame import Expr, body_angular_velocity, rotation
+from mountopt.model.spatial.frame import Expr, body_angular_velocity, rotation
 
 
 @dataclass
@@ -79,7 +79,7 @@ def kinetic_energy(q: Expr, qd: Expr, b: Body) -> Expr:
 
 def centre_point(q: Expr, qd: Expr, b: Body):
     """The body's translation as a point mass at its centre (:class:`~.inertia.Point`)."""
-    from .inertia import point
+    from mountopt.model.spatial.inertia import point
 
     r_G = q[1:4] + rotation(q[4], q[5], q[6]) @ b.centre
     return point(b.mass, r_G, q, qd)

@@ -4,7 +4,7 @@ source's and the receiver's come with their terms (:mod:`.parts`)."""
 
 from __future__ import annotations
 
-from ..signals import Signal, Vector
+from mountopt.model.signals import Signal, Vector
 
 #: Table column of each state of the powertrain.
 STATE_COLUMNS = {
@@ -90,8 +90,8 @@ def mount_point_signals(mounts: list[str]) -> list[Signal]:
 def engine_spatial_signals(engine) -> tuple[list[Signal], list[Vector]]:
     """(signals, vectors) of a rigid-body engine's model without building it: the same
     records, in the same order, as the model's."""
-    from ..mount_states import spatial_states
-    from .assemble import _acceleration_signals
+    from mountopt.model.mount_states import spatial_states
+    from mountopt.model.spatial.assemble import _acceleration_signals
 
     parts = engine.parts
     coords = list(parts.receiver.coordinates(engine))

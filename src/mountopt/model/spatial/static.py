@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...engine import Engine, EngineError
-from ..kinds.rigid_body import mount_axes
-from .modes import engine_modes
+from mountopt.engine import Engine, EngineError
+from mountopt.model.kinds.rigid_body import mount_axes
+from mountopt.model.spatial.modes import engine_modes
 
 G0 = 9.80665  # m/s^2, standard gravity
 
@@ -68,7 +68,7 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
                           "need a six-degree-of-freedom body (model.dof = \"spatial\"); the "
                           "planar model's static roll under load is "
                           "mountopt.model.modal.static_deflection")
-    from ..params import parameter_keys, parameter_values
+    from mountopt.model.params import parameter_keys, parameter_values
 
     keys = model.param_keys if model is not None else parameter_keys(engine)
     p = (model.p0 if model is not None else parameter_values(engine, keys)) if (
@@ -78,7 +78,7 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
     mass, c = modes.mass, modes.centre_of_mass
     # The mount data at these parameter values (the engine's own, or overrides).
     values = dict(zip(keys, p, strict=True))
-    from ..mount_states import spatial_states, static_extra
+    from mountopt.model.mount_states import spatial_states, static_extra
 
     extra = static_extra(spatial_states(engine), values)
     out = []
