@@ -32,12 +32,13 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design.modal_nlp import modal_values
+from mountopt.design.mount_design import MountDesignProblem, combined_design
+from mountopt.design.mount_rows import MountSystemSpec
+from mountopt.design.mount_variables import tied_parameters
+from mountopt.design.problem import OptimizationSpec
 from mountopt.model.spatial.static import LoadCase
-from mountopt.optimize.modal_nlp import modal_values
-from mountopt.optimize.mount_design import MountDesignProblem, combined_design
-from mountopt.optimize.mount_rows import MountSystemSpec
-from mountopt.optimize.mount_variables import tied_parameters
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "mount_system.csv"
 FREE15 = ["mount.*.k_?", "mount.*.rx", "mount.*.ry"]
@@ -53,14 +54,12 @@ def combined_spec() -> MountSystemSpec:
         max_deflection=(0.01,) * 3, max_rotation=0.03, speeds_rpm=[850.0, 6000.0])
 
 
-def combined_options(intervals: int) -> dict:
-    from mountopt.cli.common import OPTIMIZATION_PARAMS
-
-    shared = {k: None for k in OPTIMIZATION_PARAMS}
-    shared.update(bounds=(), constraints=(), intervals=intervals, jit="off",
-                  speed_rpm="850,6000", max_fluctuation="none", isolation=False,
-                  damping_ratio="none", max_static_roll="none", max_static_bounce="none")
-    return shared
+def force_spec() -> OptimizationSpec:
+    """The periodic part of the combined design: the target at 850 and 6000 r/min, the
+    practitioners' defaults off (the window and static limits replace them)."""
+    return OptimizationSpec(target=f"min:{FORCE}", speeds_rpm=[850.0, 6000.0],
+                            max_fluctuation=None, isolation=False, damping_ratio=None,
+                            max_static_roll=None, max_static_bounce=None, jit=False)
 
 
 def de_objective(pb: MountDesignProblem):
@@ -160,8 +159,7 @@ def main() -> None:
 
     # (b) combined design
     t0 = time.perf_counter()
-    rb = combined_design(engine, combined_spec(), f"min:{FORCE}",
-                         combined_options(args.intervals), None, {}, [])
+    rb = combined_design(engine, combined_spec(), force_spec(), intervals=args.intervals)
     t_b = time.perf_counter() - t0
     note = f"{rb.iterations} it., converged {rb.converged}"
     if rb.converged:

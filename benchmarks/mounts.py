@@ -21,10 +21,10 @@ from pathlib import Path
 import pandas as pd
 from timing import Table, median_time
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design.mount_fit import fit_mount, read_datasheet
 from mountopt.model import build_model
-from mountopt.mount_fit import fit_mount, read_datasheet
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "results" / "benchmarks" / "mounts.csv"

@@ -52,13 +52,13 @@ import numpy as np
 import pandas as pd
 from timing import derived_files
 
-from mountopt.compiled import cache_dir
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design.problem import DesignProblem, OptimizationSpec
+from mountopt.infra.compiled import cache_dir
 from mountopt.metrics import compute_metrics, force_metric_name
 from mountopt.model import build_model
-from mountopt.optimize.problem import DesignProblem, OptimizationSpec
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.periodic.continuation import continuation
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic.continuation import continuation
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "optimize.csv"
 FIVE = ["k", "c", "cw_mass", "cw_angle", "flywheel"]
@@ -128,7 +128,7 @@ def run_ipopt(case, label, engine, spec, n_intervals=None):
         problem = DesignProblem(engine, spec, n_intervals)
     derived = len(derived_files() - before)
     print(f"  derived Functions: {derived} derived now (0: all loaded from "
-          "mountopt.fncache)")
+          "mountopt.infra.fncache)")
     if spec.jit:
         print(f"  jit: {problem.jit_compiled} Function(s) compiled now (0: all from the cache"
               f" in {cache_dir()})" + (f"; {problem.jit_notice}" if problem.jit_notice else ""))
@@ -293,7 +293,7 @@ def main(argv=None) -> int:
                     help="case c also with aggregate=sum and with 30 intervals (adds "
                          "about 4 minutes)")
     ap.add_argument("--jit", action="store_true",
-                    help="compiled per-point derivative code (mountopt.compiled; cache in "
+                    help="compiled per-point derivative code (mountopt.infra.compiled; cache in "
                          "$MOUNTOPT_CACHE or ~/.cache/mountopt: the first run compiles, "
                          "'jit' column cold, later runs load it, warm)")
     ap.add_argument("--out", type=Path, default=OUT, help=f"CSV (default {OUT})")

@@ -6,7 +6,7 @@ default collocation mesh, with the model's JIT off and on:
 
 * set-up: model build, solver build (with JIT: the compile on first use) and one
   throw-away solve (with JIT on, the C compile happens here, once);
-* the order map itself (:func:`mountopt.orders.order_map`, transmitted force): wall
+* the order map itself (:func:`mountopt.runs.orders.order_map`, transmitted force): wall
   time of the whole map (continuation from a cold start at 800 r/min, each later
   speed warm-started from the previous one, plus the spectrum of every solution),
   Newton iterations in total and per speed, and the number of converged speeds;
@@ -39,11 +39,11 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import order_spectrum
 from mountopt.model import build_model
-from mountopt.orders import order_columns, order_map, order_row
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.runs.orders import order_columns, order_map, order_row
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 SPEEDS = np.linspace(800.0, 5000.0, 43)
 TARGET_S = 5.0

@@ -1,4 +1,4 @@
-"""Benchmark of ``mountopt.pareto.pareto_front``: a 25-point force / block-motion front.
+"""Benchmark of ``mountopt.runs.pareto.pareto_front``: a 25-point force / block-motion front.
 
 The setting of ``studies/mount_sweeps`` (``mountopt pareto --speed-rpm 1200
 --max-fluctuation none --points 25``: k and c free in their default bounds, the
@@ -8,7 +8,7 @@ Run as ``python benchmarks/pareto.py`` (a few minutes; ``--points N`` and
 CasADi's ``expand`` option, i.e. the NLP's functions rewritten as SX expressions,
 ``--jit`` with the compiled per-point derivative code, ``--jobs N`` also the front cut
 into N chains on N processes, ``mountopt pareto --jobs N``). NLP builds load their
-derived Functions from ``mountopt.fncache`` when the same problem was built before (the
+derived Functions from ``mountopt.infra.fncache`` when the same problem was built before (the
 first run after a code change derives them: about 0.3 s more per build).
 
 Every NLP build, IPOPT solve (with CasADi's per-function timings) and recorded row is
@@ -38,11 +38,11 @@ import casadi as ca
 import numpy as np
 import pandas as pd
 
-import mountopt.optimize.problem as problem_mod
-import mountopt.pareto as pareto
-from mountopt.engine import load_engine
-from mountopt.optimize import OptimizationSpec
-from mountopt.sweep.recorder import FileRecorder
+import mountopt.design.problem as problem_mod
+import mountopt.runs.pareto as pareto
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec
+from mountopt.runs.sweep.recorder import FileRecorder
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "pareto.csv"
 TARGET_S = 10.0
@@ -203,7 +203,7 @@ def main() -> None:
                              "(OptimizationSpec.jit; the compiled code is cached on disk)")
     parser.add_argument("--jobs", type=int, default=1,
                         help="also time the front (with --jit: the jit front) cut into this "
-                             "many chains on as many processes (mountopt.pareto_chains)")
+                             "many chains on as many processes (mountopt.runs.pareto_chains)")
     parser.add_argument("--out", type=Path, default=OUT)
     args = parser.parse_args()
     args.out.parent.mkdir(parents=True, exist_ok=True)

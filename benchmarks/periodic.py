@@ -50,11 +50,11 @@ import numpy as np
 import pandas as pd
 from timing import Table, load_avg, median_time
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.periodic import CollocationSolver, OperatingPoint, ShootingSolver
-from mountopt.periodic.solution import CYCLE
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint, ShootingSolver
+from mountopt.solvers.periodic.solution import CYCLE
 
 RPM = 3000.0
 NEIGHBOUR_RPM = 2950.0

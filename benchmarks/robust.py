@@ -30,12 +30,12 @@ from pathlib import Path
 
 import pandas as pd
 
-from mountopt.engine import load_engine
-from mountopt.optimize import OptimizationSpec
-from mountopt.optimize.problem import DesignProblem, optimize
-from mountopt.robust import parse_tolerance, resolve_tolerances
-from mountopt.robust.design import scenarios
-from mountopt.robust.study import robustness
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec
+from mountopt.design.problem import DesignProblem, optimize
+from mountopt.runs.robust import parse_tolerance, resolve_tolerances
+from mountopt.runs.robust.design import scenarios
+from mountopt.runs.robust.study import robustness
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "robust.csv"
 TARGETS = {"lhs256": 10.0, "sobol1024": 60.0, "robust_corners": 20.0}

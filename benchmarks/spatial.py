@@ -24,10 +24,10 @@ from pathlib import Path
 import pandas as pd
 from timing import Table, median_time
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model import build_model
-from mountopt.model.spatial.modes import engine_modes
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.model.modes import engine_modes
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "spatial.csv"
 TARGETS = {"build": 2.0, "modes": 0.005, "warm": 0.020, "cold": 0.200}

@@ -3,7 +3,7 @@
 Run as ``python benchmarks/sweep.py`` (3-5 minutes on 2 cores; ``--quick`` skips the
 10 000-point run). Writes ``results/benchmarks/sweep.csv`` (one row per run, written
 as each run finishes, each with the 1-minute load average at its start) and prints a
-summary. Every run goes through :func:`mountopt.sweep.sweep` as the CLI does (plan,
+summary. Every run goes through :func:`mountopt.runs.sweep.sweep` as the CLI does (plan,
 workers started fresh, table written), mounts.k 1e5..1e6 log-spaced x mounts.c
 500..5000:
 
@@ -35,8 +35,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.sweep import runner as sweep_runner
-from mountopt.sweep import sweep
+from mountopt.runs.sweep import runner as sweep_runner
+from mountopt.runs.sweep import sweep
 
 OUT = Path(__file__).resolve().parents[1] / "results" / "benchmarks" / "sweep.csv"
 RPM = 3000.0

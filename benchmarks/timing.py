@@ -23,9 +23,9 @@ def load_avg() -> float:
 
 
 def derived_files() -> set[str]:
-    """The files of the derived-Function cache (mountopt.fncache) now: the difference
+    """The files of the derived-Function cache (mountopt.infra.fncache) now: the difference
     before and after a build says how many derivations it ran (the rest it loaded)."""
-    from mountopt import fncache
+    from mountopt.infra import fncache
 
     return {p.name for p in fncache.folder().glob("*.casadi.z")} if fncache.enabled() \
         else set()

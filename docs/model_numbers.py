@@ -33,15 +33,15 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import amplitude, compute_metrics
 from mountopt.model import consistent, paper
 from mountopt.model.cylinders import cylinders
-from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.model.mounts import mount_forces, mount_moment
 from mountopt.model.params import Params, parameter_keys, parameter_values
+from mountopt.model.pressure import gas_coefficients
 from mountopt.model.system import build_model
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 RPM = 3000.0
 DOC = Path(__file__).with_name("model.md")

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mountopt.design.mount_fit import synthetic_datasheet, write_datasheet
 from mountopt.model.mount_models import MountModel
-from mountopt.mount_fit import synthetic_datasheet, write_datasheet
 
 HERE = Path(__file__).resolve().parent
 FREQUENCIES_HZ = np.geomspace(1.0, 500.0, 40)

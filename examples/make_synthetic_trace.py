@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model.gas import gas_pressure
-from mountopt.model.kinds.crank_train import gas_coefficients
+from mountopt.model.pressure import gas_coefficients
 
 NOISE_BAR = 0.02
 NOISE_REL = 0.005

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from mountopt.engine import Engine, load_engine
+from mountopt.description.engine import Engine, load_engine
 
 LOSSLESS = {  # gas, crankcase pressure and friction off (mount damping: per mount)
     "gas.file": None, "gas.a": [0.0, 0.0], "gas.b": [0.0],

@@ -29,10 +29,10 @@ from cli_checks import one_line_error
 from mountopt.cli import _Command, _Group, main
 from mountopt.cli.common import EngineSource, InputFile, OutputFile
 from mountopt.cli.plot_cmd import read_any_table
-from mountopt.engine import load_engine
-from mountopt.model.kinds.crank_train import gas_coefficients
-from mountopt.mount_fit import read_datasheet
-from mountopt.pressure import read_trace
+from mountopt.description.engine import load_engine
+from mountopt.design.mount_fit import read_datasheet
+from mountopt.design.pressure_fit import read_trace
+from mountopt.model.pressure import gas_coefficients
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 BOM = b"\xef\xbb\xbf"

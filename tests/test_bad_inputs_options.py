@@ -23,7 +23,7 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.errors import MountoptInputError, NotConvergedError
 
 SPATIAL = ["optimize", "--engine", "inline4-transverse"]
@@ -32,9 +32,9 @@ DECOUPLE = [*SPATIAL, "--target", "decouple"]
 #: The commands' solves: replaced by a guard in every test of this file.
 SOLVERS = [
     ("mountopt.cli.optimize_cmd", "optimize"),
-    ("mountopt.optimize.mount_design", "MountDesignProblem"),
-    ("mountopt.optimize.mount_design", "combined_design"),
-    ("mountopt.robust.design", "robust_design"),
+    ("mountopt.design.mount_design", "MountDesignProblem"),
+    ("mountopt.design.mount_design", "combined_design"),
+    ("mountopt.runs.robust.design", "robust_design"),
     ("mountopt.cli.pareto_cmd", "pareto_front"),
     ("mountopt.cli.sweep_cmd", "sweep"),
     ("mountopt.cli.robust_cmd", "robustness"),
@@ -161,8 +161,8 @@ def test_show_bounds_of_a_valid_request_prints_the_variables(reached):
 def test_library_refuses_the_same_limits_before_building():
     """The library checks its own spec (not only the CLI): MountDesignProblem raises
     before any NLP is built."""
-    from mountopt.optimize.mount_design import MountDesignProblem
-    from mountopt.optimize.mount_rows import MountSystemSpec
+    from mountopt.design.mount_design import MountDesignProblem
+    from mountopt.design.mount_rows import MountSystemSpec
 
     engine = load_engine("inline4-transverse")
     bad = [MountSystemSpec(frequency_window=(6.0, math.inf)),
@@ -221,7 +221,7 @@ def test_unconverged_planar_optimum_prints_nothing_on_stdout(tmp_path, monkeypat
 def test_unconverged_combined_and_checked_designs_print_nothing(tmp_path, monkeypatch):
     """A combined design that did not converge, and a modal design whose independent
     check fails at IPOPT's optimum: exit 1, one line, empty stdout, no --out."""
-    import mountopt.optimize.mount_design as md
+    import mountopt.design.mount_design as md
 
     failed = _unconverged(target="min:transmitted_force_z_rms_N",
                           message="IPOPT: Restoration_Failed", status="Restoration_Failed",
@@ -253,7 +253,7 @@ def test_unconverged_combined_and_checked_designs_print_nothing(tmp_path, monkey
 
 
 def test_unconverged_robust_design_prints_nothing(tmp_path, monkeypatch):
-    import mountopt.robust.design as rd
+    import mountopt.runs.robust.design as rd
 
     cmp = SimpleNamespace(robust=_unconverged(message="IPOPT: Infeasible_Problem_Detected",
                                               status="Infeasible_Problem_Detected"),
@@ -387,18 +387,19 @@ def test_options_the_request_reads_still_work(tmp_path, reached, args, solver):
 def test_combined_weighted_design_gets_its_weights(monkeypatch):
     """--weights with a force target and mount-system rows used to be dropped; the
     combined design now receives them."""
-    import mountopt.optimize.mount_design as md
+    import mountopt.design.mount_design as md
 
     seen = {}
 
-    def recording(*args, **kwargs):
-        seen.update(kwargs)
+    def recording(engine, spec, ospec, *args, **kwargs):
+        seen["ospec"] = ospec
         raise SolverReached("combined_design")
 
     monkeypatch.setattr(md, "combined_design", recording)
     run(*SPATIAL, "--target", "weighted", "--weights", "force=2,block=0.5",
         "--max-rotation", "0.02")
-    assert seen["weights"] == {"force": 2.0, "block": 0.5}
+    assert seen["ospec"].target == "weighted"
+    assert seen["ospec"].weights == {"force": 2.0, "block": 0.5}
 
 
 def test_the_option_table_names_every_option_of_optimize():
@@ -511,7 +512,7 @@ def test_datasheet_rates_outside_the_schema_range_are_refused(tmp_path, reached,
 ], ids=["1e11", "zigzag stiffness", "zigzag loss angle"])
 def test_a_fit_beyond_its_error_bound_is_exit_1_and_writes_nothing(tmp_path, stiffness,
                                                                    loss, model):
-    from mountopt.mount_fit import MAX_LOSS_ANGLE_RMS_ERROR_DEG, MAX_RMS_ERROR_PERCENT
+    from mountopt.design.mount_fit import MAX_LOSS_ANGLE_RMS_ERROR_DEG, MAX_RMS_ERROR_PERCENT
 
     sheet = _datasheet(tmp_path / "sheet.csv", [f"{k:g}" for k in stiffness], loss)
     before = digest(sheet)
@@ -530,14 +531,14 @@ def test_a_fit_beyond_its_error_bound_is_exit_1_and_writes_nothing(tmp_path, sti
 
 def test_check_fit_passes_a_fit_within_the_bound_and_names_a_failed_one():
     """The library's check: the errors are recomputed here from the fitted curve."""
-    from mountopt.model.mount_models import MountModel
-    from mountopt.mount_fit import (
+    from mountopt.design.mount_fit import (
         MAX_RMS_ERROR_PERCENT,
         Datasheet,
         check_fit,
         fit_mount,
         synthetic_datasheet,
     )
+    from mountopt.model.mount_models import MountModel
 
     par = dict(k=3e5, c=0.0, k1=5e4, tau1=2e-4, k2=1e5, tau2=2e-3)
     good = fit_mount(synthetic_datasheet(MountModel("maxwell", 2), par, FREQS, 0.02, 0.5),

@@ -20,9 +20,9 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error
 from mountopt.cli import main
-from mountopt.engine import engine_to_toml, field_info, load_engine, parse_assignment
-from mountopt.model.kinds.crank_train import gas_coefficients
-from mountopt.schema import meaning_of
+from mountopt.description.engine import engine_to_toml, field_info, load_engine, parse_assignment
+from mountopt.description.schema import meaning_of
+from mountopt.model.pressure import gas_coefficients
 
 TABLE2_FILE = Path("/work/shared/data/karabulut2012_table2_parameters.toml")
 

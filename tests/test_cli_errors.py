@@ -152,7 +152,7 @@ def test_metric_names_without_a_solve_are_those_of_compute_metrics(lateral):
     exactly the keys compute_metrics returns (a real solve here)."""
     import mountopt
     from mountopt.cli.common import optimiser_metrics
-    from mountopt.engine import load_engine
+    from mountopt.description.engine import load_engine
     from mountopt.metrics import STATUS_FIELDS, compute_metrics
 
     sol = mountopt.solve_periodic(speed_rpm=3000, overrides={"model.lateral": lateral},

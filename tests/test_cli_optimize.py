@@ -24,9 +24,9 @@ from click.testing import CliRunner
 import mountopt.cli.optimize_cmd as optimize_cmd
 from cli_checks import one_line_error
 from mountopt.cli import main
-from mountopt.engine import load_engine, parse_assignment
+from mountopt.description.engine import load_engine, parse_assignment
 from mountopt.model import build_model
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 JSON_KEYS = {"converged", "target", "objective_baseline", "objective_optimum", "design",
              "metrics_baseline", "metrics_optimum"}

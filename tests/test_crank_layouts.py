@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from mountopt.cli.common import layout_warnings
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model import build_model
 
 HEAVY = 1e9

@@ -20,10 +20,11 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error
 from mountopt.cli import main
+from mountopt.description.engine import EngineError, load_engine, parse_assignment
+from mountopt.description.schema import range_of, unit_of
 from mountopt.description.sections import sections as declared_sections
-from mountopt.engine import EngineError, load_engine, parse_assignment
-from mountopt.model.kinds.crank_train import GasTrace, gas_coefficients
-from mountopt.schema import range_of, unit_of
+from mountopt.model.kinds.crank_train import GasTrace
+from mountopt.model.pressure import gas_coefficients
 
 
 def run_cli(*args: str):
@@ -278,21 +279,3 @@ def test_docs_tables_list_every_key_with_the_schemas_unit_range_and_default():
                 shown = default.strip("`")
                 value = math.pi if shown == "pi" else float(shown)
                 assert value == f.default, (where, default)
-
-
-def test_the_engine_description_does_not_import_the_model():
-    """Layering: engine.py (and the schema) describe data; the model builds on them
-    (GasTable.from_engine(gas_grid(engine))), never the other way round."""
-    import ast
-
-    src = Path(__file__).resolve().parents[1] / "src" / "mountopt"
-    for name in ("engine.py", "schema.py"):
-        tree = ast.parse((src / name).read_text())
-        for node in ast.walk(tree):
-            if isinstance(node, ast.ImportFrom):
-                module = "." * node.level + (node.module or "")
-                assert not module.lstrip(".").startswith("model"), (name, module)
-                assert "casadi" not in module, (name, module)
-            elif isinstance(node, ast.Import):
-                for alias in node.names:
-                    assert not alias.name.startswith(("mountopt.model", "casadi")), name

@@ -22,8 +22,8 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error
 from mountopt.cli import main
+from mountopt.description.engine import EngineError, load_engine
 from mountopt.description.sections import sections
-from mountopt.engine import EngineError, load_engine
 
 BAD_VALUES = {"string": "12.5", "boolean": True, "nan": math.nan, "inf": math.inf,
               "empty array": []}
@@ -64,7 +64,7 @@ def _spatial_data() -> dict:
     balance shaft entry, so that every list section is present."""
     data = _data("karabulut2012-spatial")
     engine = load_engine("karabulut2012-spatial")
-    from mountopt.model.kinds.crank_train import cylinder_table
+    from mountopt.model.cylinder_table import cylinder_table
 
     cyls = [{k: v for k, v in c.items() if v is not None and k != "spacings"}
             for c in cylinder_table(engine)]
@@ -107,7 +107,7 @@ def test_the_unmodified_data_loads():
     the bad value's doing)."""
     load_engine(None)
     path_data = _spatial_data()
-    from mountopt.engine import _validate
+    from mountopt.description.engine import _validate
 
     _validate(path_data, None)
 

@@ -1,4 +1,4 @@
-"""The disk cache of derived symbolic Functions (mountopt.fncache): a rebuilt NLP loads
+"""The disk cache of derived symbolic Functions (mountopt.infra.fncache): a rebuilt NLP loads
 its derivatives and gets bit for bit the same values and the same IPOPT run; the key
 follows the sources; a damaged file is rebuilt, an unwritable folder tolerated, the
 folder kept under its size limit, and the cache can be turned off."""
@@ -12,9 +12,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt import fncache
-from mountopt.engine import load_engine
-from mountopt.optimize.problem import DesignProblem, OptimizationSpec
+from mountopt.description.engine import load_engine
+from mountopt.design.problem import DesignProblem, OptimizationSpec
+from mountopt.infra import fncache
 
 
 def _source(factor: float) -> ca.Function:

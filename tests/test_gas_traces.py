@@ -25,12 +25,12 @@ from click.testing import CliRunner
 
 import mountopt
 from mountopt.cli import main
-from mountopt.engine import EngineError, engine_to_toml, load_engine
+from mountopt.description.engine import EngineError, engine_to_toml, load_engine
+from mountopt.design.pressure_fit import trace_range_warning, warn_outside_traces
 from mountopt.model.cylinders import cylinders
 from mountopt.model.gas import GasTable, gas_pressure, hat_weights, piston_area
-from mountopt.model.kinds.crank_train import gas_coefficients, gas_traces
 from mountopt.model.params import Params
-from mountopt.pressure import trace_range_warning, warn_outside_traces
+from mountopt.model.pressure import gas_coefficients, gas_traces
 
 
 def _table1_kpa() -> tuple[np.ndarray, np.ndarray]:
@@ -332,7 +332,7 @@ def test_bad_traces_are_one_line_errors(tmp_path, assignment, clear, fragments):
     engine.write_text(text)
     assert_one_line_error(run_cli("engine", "show", "--engine", str(engine),
                                   "--set", assignment), *fragments)
-    from mountopt.engine import parse_assignment
+    from mountopt.description.engine import parse_assignment
 
     with pytest.raises(EngineError) as err:
         load_engine(engine, dict([parse_assignment(assignment)]))
@@ -435,7 +435,7 @@ def test_pressure_fit_load_needs_speed(tmp_path):
 def test_optimiser_default_bounds_of_gas_load_are_the_traces_loads():
     """Outside the traces' loads the pressure is held (zero gradient), so ``--free
     gas.load`` defaults to their range; one load only: nothing to choose, an error."""
-    from mountopt.optimize.design import resolve_free
+    from mountopt.design.design import resolve_free
 
     eng = traces_engine([trace(2000, 1.0, 0.5), trace(2000, 1.0, 1.0),
                          trace(4000, 1.0, 0.5), trace(4000, 1.0, 1.0)])
@@ -447,7 +447,7 @@ def test_optimiser_default_bounds_of_gas_load_are_the_traces_loads():
 
 @pytest.mark.slow
 def test_commands_warn_when_the_speed_is_outside_the_traces(tmp_path):
-    from mountopt.engine import engine_to_toml
+    from mountopt.description.engine import engine_to_toml
 
     path = tmp_path / "traces.toml"
     path.write_text(engine_to_toml(traces_engine([trace(2000.0), trace(4000.0)])))
@@ -461,7 +461,7 @@ def test_commands_warn_when_the_speed_is_outside_the_traces(tmp_path):
 def test_engine_keys_prints_traces_as_toml_and_errors_index_them(tmp_path):
     import tomllib
 
-    from mountopt.engine import engine_to_toml
+    from mountopt.description.engine import engine_to_toml
 
     path = tmp_path / "traces.toml"
     path.write_text(engine_to_toml(traces_engine([trace(2000.0), trace(4000.0)])))

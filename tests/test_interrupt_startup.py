@@ -73,7 +73,7 @@ def test_the_console_script_points_at_the_entry():
     assert "from mountopt.__main__ import run" in text, text
     # importing the entry loads neither the subcommands nor CasADi
     code = ("import sys, mountopt.__main__; print(sorted(m for m in ('casadi', 'pandas', "
-            "'mountopt.cli', 'mountopt.engine') if m in sys.modules))")
+            "'mountopt.cli', 'mountopt.description.engine') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
     assert out.strip() == "[]", out

@@ -1,5 +1,5 @@
-"""The on-disk cache of compiled Functions (mountopt.compiled, folder from
-mountopt.jitcache): a hit needs no compiler, a changed Function misses, and a cached
+"""The on-disk cache of compiled Functions (mountopt.infra.compiled, folder from
+mountopt.infra.cache): a hit needs no compiler, a changed Function misses, and a cached
 library evaluates bit for bit like a freshly compiled one and like interpreted code to
 rounding."""
 
@@ -11,8 +11,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt import compiled
-from mountopt.jitcache import cache_dir
+from mountopt.infra import compiled
+from mountopt.infra.cache import cache_dir
 
 CC = compiled.find_compiler()
 pytestmark = pytest.mark.skipif(CC is None, reason="needs a C compiler")

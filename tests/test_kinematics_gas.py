@@ -22,10 +22,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model.cylinders import cylinders
 from mountopt.model.gas import gas_pressure, piston_area
-from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.model.kinematics import (
     conrod_angle,
     gudgeon_height,
@@ -33,6 +32,7 @@ from mountopt.model.kinematics import (
     piston_displacement,
 )
 from mountopt.model.params import Params
+from mountopt.model.pressure import gas_coefficients
 from mountopt.model.system import build_model
 
 EPS_MACH = np.finfo(float).eps

@@ -20,11 +20,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
 from mountopt.model.linearise import held_crank_state_matrix
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 FORMS = ("paper", "consistent")
 E0 = load_engine()
@@ -293,7 +293,7 @@ def test_modal_closed_forms_match_the_linearised_model(form):
 
 @pytest.mark.slow
 def test_order_map_of_lateral_force_and_its_error_on_a_3dof_model():
-    from mountopt.orders import order_map
+    from mountopt.runs.orders import order_map
 
     m4 = model(**{"model.lateral": True})
     sols: list = []
@@ -312,7 +312,7 @@ def test_cli_periodic_and_sweep_with_lateral_motion(tmp_path):
     from click.testing import CliRunner
 
     from mountopt.cli import main
-    from mountopt.sweep import sweep
+    from mountopt.runs.sweep import sweep
 
     r = CliRunner().invoke(main, ["periodic", "--set", "model.lateral=true"])
     assert r.exit_code == 0, r.output
@@ -351,7 +351,7 @@ def test_optimiser_counterweight_tradeoff_matches_periodic_solver_minimum():
     so it does not move the minimiser) and the speed fluctuation's coupling: 2e-3."""
     from scipy.optimize import minimize_scalar
 
-    from mountopt.optimize import OptimizationSpec, optimize
+    from mountopt.design import OptimizationSpec, optimize
 
     eng = load_engine(None, {"model.lateral": True})
     full = M_P * R / E0.counterweights.radius
@@ -387,9 +387,9 @@ def test_isolation_limit_covers_the_lateral_mode():
     """With lateral motion, the default isolation constraint bounds all three block
     modes: minimum transmitted force with k, c, k_lat free at 1200 r/min (limit 14.1 Hz
     = order 1 / sqrt 2). Checked at the optimum with the closed-form modes."""
+    from mountopt.design import OptimizationSpec, optimize
     from mountopt.model.modal import named_modes
     from mountopt.model.params import Params
-    from mountopt.optimize import OptimizationSpec, optimize
 
     eng = load_engine(None, {"model.lateral": True, "mounts.height": -0.1})
     spec = OptimizationSpec(free=["k", "c", "k_lat"], speeds_rpm=[1200.0],
@@ -415,7 +415,7 @@ def test_collocation_and_shooting_agree_with_lateral_motion():
     (~3e-6 relative, docs/periodic.md) plus CVODES (rtol 1e-10) and the shooting
     Newton tolerance (1e-8 on the scaled defect); the friction-loss integrand jumps at
     the dead centres, so metrics are compared to 1e-4 and the load torque to 2e-5."""
-    from mountopt.periodic import ShootingSolver
+    from mountopt.solvers.periodic import ShootingSolver
 
     over = {"model.formulation": "consistent", "model.lateral": True, "mounts.height": -0.1}
     m = model(**over)

@@ -29,13 +29,13 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design.expressions import SymbolicCycle
 from mountopt.metrics import Metric, compute_metrics, metrics_for, register, unregister
 from mountopt.metrics.reductions import Order
 from mountopt.model import build_model
-from mountopt.optimize.expressions import SymbolicCycle
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.sweep import sweep
+from mountopt.runs.sweep import sweep
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 NEW = "mount_a_third_order_N"
 RPM = 3000.0

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -88,7 +88,7 @@ def metrics(form: str) -> dict:
     """
     model, sol = NUM.periodic(form)
     assert model.engine.model.formulation == form
-    from mountopt.periodic import collocation as col
+    from mountopt.solvers.periodic import collocation as col
 
     assert isinstance(sol.settings, dict) and sol.settings == {
         "n_intervals": col.DEFAULT_INTERVALS, "degree": col.DEFAULT_DEGREE,
@@ -272,7 +272,7 @@ def test_mass_split_table():
     The "on top" column is the same model with m_e + 2 m_u and I_CR + 2 m_u R_u^2
     (written out here, not taken from the script), solved like the page."""
     from mountopt.model.system import build_model
-    from mountopt.periodic import CollocationSolver, OperatingPoint
+    from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
     e = load_engine(None, {"model.formulation": "consistent"})
     m_u, R_u = e.counterweights.mass, e.counterweights.radius

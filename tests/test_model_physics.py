@@ -20,14 +20,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model import consistent
 from mountopt.model.cylinders import cylinders
-from mountopt.model.kinds.crank_train import gas_coefficients
 from mountopt.model.linearise import held_crank_state_matrix
 from mountopt.model.params import Params
+from mountopt.model.pressure import gas_coefficients
 from mountopt.model.system import build_model
-from mountopt.simulate import Simulator, simulate_startup
+from mountopt.solvers.simulate import Simulator, simulate_startup
 
 # Gas, crankcase pressure, friction and mount damping off: a conservative mechanism.
 LOSSLESS = {

@@ -27,9 +27,9 @@ import scipy.linalg
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.model.modes import engine_modes
 from mountopt.model.mount_modes import augmented_modes
-from mountopt.model.spatial.modes import engine_modes
 
 EPS = np.finfo(float).eps
 I4 = "inline4-transverse"

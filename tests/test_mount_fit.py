@@ -11,15 +11,15 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
-from mountopt.model.mount_models import MountModel
-from mountopt.mount_fit import (
+from mountopt.description.engine import load_engine
+from mountopt.design.mount_fit import (
     engine_mount_directions,
     fit_mount,
     read_datasheet,
     synthetic_datasheet,
     write_datasheet,
 )
+from mountopt.model.mount_models import MountModel
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 FREQUENCIES_HZ = np.geomspace(1.0, 500.0, 40)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model import build_model
 from mountopt.model.modal import static_deflection
 from mountopt.model.mounts import mount_displacements

@@ -3,7 +3,7 @@ periodic forced response of their own ODEs, the standard linear solid, the hydra
 loss-angle peak, and energy.
 
 The forced responses come from the project's collocation solver on a one-mount rig
-(:mod:`mountopt.model.mount_rig`): the drive is one sinusoid per 4 pi cycle, resolved
+(:mod:`mountopt.solvers.mount_rig`): the drive is one sinusoid per 4 pi cycle, resolved
 by 20 intervals of degree-4 Gauss-Legendre polynomials to ~1e-11 (the Newton tolerance
 1e-10 on residuals scaled to the states' size), well inside the asserted 1e-7.
 """
@@ -24,8 +24,8 @@ from mountopt.model.mount_models import (
     parse_model,
     smooth_dead_zone,
 )
-from mountopt.model.mount_rig import build_rig, rig_stiffness
-from mountopt.periodic import CollocationSolver
+from mountopt.solvers.mount_rig import build_rig, rig_stiffness
+from mountopt.solvers.periodic import CollocationSolver
 
 #: A hydromount tuned near 10 Hz (values of the synthetic example datasheet).
 HYDRAULIC = dict(k=2e5, c=20.0, piston_area=5e-3, compliance_upper=8e-11,

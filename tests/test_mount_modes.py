@@ -9,9 +9,9 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.model.modes import engine_modes
 from mountopt.model.mount_modes import augmented_modes, dynamic_stiffness_matrix
-from mountopt.model.spatial.modes import engine_modes
 
 HYD = {"piston_area": 5e-3, "compliance_upper": 8e-11, "compliance_lower": 1e-8,
        "track_inertance": 2e6, "track_resistance": 1.2e8}

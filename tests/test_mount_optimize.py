@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec, optimize
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 HYD = {"mounts.model": "hydraulic", "mounts.piston_area": 5e-3,
        "mounts.compliance_upper": 8e-11, "mounts.compliance_lower": 1e-8,

@@ -17,12 +17,12 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.model.spatial.modes import engine_modes
+from mountopt.model.modes import engine_modes
 from mountopt.model.spatial.static import LoadCase, static_cases
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 KEYS = ("mount.engine.k_w", "mount.transmission.k_w")
 LO, HI = 1.0e5, 5.0e5

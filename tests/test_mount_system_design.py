@@ -22,10 +22,10 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error
 from mountopt.cli import main
-from mountopt.engine import load_engine
-from mountopt.optimize.mount_design import design_mount_system
-from mountopt.optimize.mount_rows import MountSystemSpec
-from mountopt.optimize.mount_variables import mount_variables
+from mountopt.description.engine import load_engine
+from mountopt.design.mount_design import design_mount_system
+from mountopt.design.mount_rows import MountSystemSpec
+from mountopt.design.mount_variables import mount_variables
 from spatial_engines import decoupled_data, engine_from
 
 B, H, K_P, K_Q = 0.2, 0.05, 3.0e5, 1.0e5  # half track, depth below G (m), k_w, k_v (N/m)
@@ -164,8 +164,8 @@ def test_variables_patterns_ties_and_default_bounds():
 def test_static_rows_equal_mountopt_static():
     """The NLP's load-case rows (gravity, full torque 150 N m, a 3 g bump) at the
     baseline reproduce ``mountopt static``'s mount deflections and block rotations."""
+    from mountopt.design.mount_design import MountDesignProblem
     from mountopt.model.spatial.static import LoadCase, static_cases
-    from mountopt.optimize.mount_design import MountDesignProblem
 
     engine = load_engine("inline4-transverse")
     spec = MountSystemSpec(torque_Nm=150.0, load_cases=[LoadCase("bump", (0, 0, -3))],
@@ -192,7 +192,7 @@ def test_static_rows_equal_mountopt_static():
 def test_torque_roll_axis_alignment_and_elastic_decoupling():
     """tra_angle <= 5 deg and tra_force <= 1 kN/rad (baseline 8.7 deg, 31.5 kN/rad),
     rates and angles free: met, as `mountopt modes` recomputes them."""
-    from mountopt.optimize.mount_design import tra_force
+    from mountopt.design.mount_design import tra_force
 
     engine = load_engine("inline4-transverse")
     spec = MountSystemSpec(decouple=True, constraints=[("tra_force", None, "<=", 1000.0),

@@ -15,13 +15,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design.modal_nlp import baseline_modes, modal_function
+from mountopt.design.mount_design import design_mount_system
+from mountopt.design.mount_rows import MountSystemSpec
+from mountopt.model.modes import engine_modes
 from mountopt.model.params import parameter_keys
 from mountopt.model.spatial.assemble import build_held
-from mountopt.model.spatial.modes import engine_modes
-from mountopt.optimize.modal_nlp import baseline_modes, modal_function
-from mountopt.optimize.mount_design import design_mount_system
-from mountopt.optimize.mount_rows import MountSystemSpec
 
 KEYS = ["mount.engine.k_w", "mount.torque_rod.k_u", "mount.transmission.k_v",
         "mount.transmission.x", "mount.engine.z", "mount.torque_rod.ry",

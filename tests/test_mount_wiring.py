@@ -8,11 +8,11 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import EngineError, load_engine
+from mountopt.description.engine import EngineError, load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.simulate import Simulator
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.simulate import Simulator
 
 #: The hydromount of examples/ (tuned near 10 Hz), on both planar mounts.
 HYDRAULIC = {"mounts.model": "hydraulic", "mounts.piston_area": 5e-3,
@@ -109,7 +109,7 @@ def test_periodic_equals_transient_with_hydraulic_mounts(hydraulic_periodic):
 
 def test_sweep_over_a_hydraulic_parameter():
     """A model parameter is an engine key like any other: swept without rebuilding."""
-    from mountopt.sweep import sweep
+    from mountopt.runs.sweep import sweep
 
     df = sweep(load_engine().with_values(HYDRAULIC),
                vary={"mounts.track_inertance": [1e6, 4e6]}, speeds_rpm=[3000])

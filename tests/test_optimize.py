@@ -28,15 +28,15 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec, optimize
+from mountopt.design.problem import DesignProblem, lowest_excitation_order, squared_term
+from mountopt.design.sensitivity import metric_function
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
 from mountopt.model.modal import damping_ratios, natural_frequencies, static_deflection
 from mountopt.model.params import Params
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.optimize.problem import DesignProblem, lowest_excitation_order, squared_term
-from mountopt.optimize.sensitivity import metric_function
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 N = 30
 RPM = 3000.0

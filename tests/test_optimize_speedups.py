@@ -1,6 +1,6 @@
 """The optimiser's fast paths give the same derivatives and optimum as the generic ones.
 
-* structured derivatives (:mod:`mountopt.optimize.structured`): the constraint Jacobian
+* structured derivatives (:mod:`mountopt.design.structured`): the constraint Jacobian
   and the Lagrangian Hessian equal CasADi's generic MX derivatives of the same NLP at a
   random point (random multipliers), for one and two speeds, five design variables,
   both formulations and the lateral model;
@@ -14,8 +14,8 @@ import shutil
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
-from mountopt.optimize.problem import DesignProblem, OptimizationSpec
+from mountopt.description.engine import load_engine
+from mountopt.design.problem import DesignProblem, OptimizationSpec
 
 FIVE = ["k", "c", "cw_mass", "cw_angle", "flywheel"]
 
@@ -101,7 +101,7 @@ def test_shared_solver_and_warm_start_copy_reuse_one_build():
 
 def test_heap_setting_is_checked(monkeypatch):
     """MOUNTOPT_MALLOC: default leaves glibc alone, anything but tuned is refused."""
-    from mountopt import heap
+    from mountopt.infra import heap
 
     monkeypatch.setattr(heap, "_done", False)
     monkeypatch.setenv("MOUNTOPT_MALLOC", "default")

@@ -1,4 +1,4 @@
-"""Order maps (``mountopt.orders``, ``mountopt orders``).
+"""Order maps (``mountopt.runs.orders``, ``mountopt orders``).
 
 The central check: a row of the order map (solved by continuation along the speed
 list, warm-started from the previous speed) equals the order spectrum
@@ -30,12 +30,12 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import ORDERS, compute_metrics, order_spectrum
 from mountopt.model import build_model
 from mountopt.model.modal import natural_frequencies
 from mountopt.model.params import Params
-from mountopt.orders import (
+from mountopt.runs.orders import (
     LATERAL_QUANTITIES,
     QUANTITIES,
     block_modes,
@@ -43,7 +43,7 @@ from mountopt.orders import (
     order_map,
     order_row,
 )
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 INTERVALS = 24  # a coarse mesh keeps the tests fast; the identity holds on any mesh
 SPEEDS = [2500.0, 3000.0]

@@ -1,4 +1,4 @@
-"""Pareto fronts (``mountopt.pareto``, ``mountopt pareto``): force against block motion.
+"""Pareto fronts (``mountopt.runs.pareto``, ``mountopt pareto``): force against block motion.
 
 The setting has a real trade-off (studies/mount_sweeps/README.md): 1200 r/min, k and c
 free in a box k 1e5..4e5 N/m, c 200..4000 N s/m, the default practitioner constraints
@@ -31,18 +31,18 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-import mountopt.pareto as pareto
+import mountopt.runs.pareto as pareto
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec, optimize
+from mountopt.design.problem import lowest_excitation_order
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
 from mountopt.model.modal import damping_ratios, natural_frequencies, static_deflection
 from mountopt.model.params import Params
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.optimize.problem import lowest_excitation_order
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.sweep.lock import TableLock, lock_path
-from mountopt.sweep.recorder import FileRecorder, read_table, sidecar_path
+from mountopt.runs.sweep.lock import TableLock, lock_path
+from mountopt.runs.sweep.recorder import FileRecorder, read_table, sidecar_path
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 

@@ -1,4 +1,4 @@
-"""A Pareto walk cut into chains on several processes (mountopt.pareto_chains): the
+"""A Pareto walk cut into chains on several processes (mountopt.runs.pareto_chains): the
 same rows as one process's walk, balanced contiguous chains, a failing worker raised as
 a bug, and no worker outliving its parent (not even one killed with SIGKILL), whose
 table the same call then resumes."""
@@ -18,10 +18,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import mountopt.pareto as pareto
-from mountopt.engine import load_engine
-from mountopt.optimize import OptimizationSpec
-from mountopt.pareto_chains import ChainWorkers, split
+import mountopt.runs.pareto as pareto
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec
+from mountopt.runs.pareto_chains import ChainWorkers, split
 
 SPEC = dict(speeds_rpm=[1200.0], max_fluctuation=None,
             bounds={"mounts.k": (1e5, 4e5), "mounts.c": (200.0, 4000.0)})
@@ -102,9 +102,9 @@ def test_killed_parent_takes_its_workers(tmp_path):
     out = tmp_path / "front.csv"
     script = textwrap.dedent(f"""
         from pathlib import Path
-        import mountopt.pareto as pareto
-        from mountopt.engine import load_engine
-        from mountopt.optimize import OptimizationSpec
+        import mountopt.runs.pareto as pareto
+        from mountopt.description.engine import load_engine
+        from mountopt.design import OptimizationSpec
         if __name__ == "__main__":
             pareto.pareto_front(load_engine(), ["mount-force", "block-amplitude"],
                                 OptimizationSpec(**{SPEC!r}), points=40, n_intervals=20,

@@ -14,9 +14,9 @@ from __future__ import annotations
 
 import pytest
 
-from mountopt.engine import load_engine
-from mountopt.optimize import OptimizationSpec
-from mountopt.pareto import COLLAPSE_RTOL, pareto_front
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec
+from mountopt.runs.pareto import COLLAPSE_RTOL, pareto_front
 
 SPEC = dict(speeds_rpm=[3000.0],
             bounds={"mounts.k": (1e5, 1e6)})

@@ -17,10 +17,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics, order_spectrum
 from mountopt.model import build_model
-from mountopt.periodic import (
+from mountopt.solvers.periodic import (
     CYCLE,
     MESSAGES,
     CollocationSolver,
@@ -28,8 +28,8 @@ from mountopt.periodic import (
     OperatingPoint,
     ShootingSolver,
 )
-from mountopt.periodic.continuation import continuation
-from mountopt.simulate import Simulator
+from mountopt.solvers.periodic.continuation import continuation
+from mountopt.solvers.simulate import Simulator
 
 RPM = 3000.0
 #: Dry (Coulomb) friction off: the right-hand side is then analytic in the states and

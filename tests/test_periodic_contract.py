@@ -1,4 +1,4 @@
-"""The periodic-solver contract (mountopt.periodic.base), for every method in METHODS.
+"""The periodic-solver contract (mountopt.solvers.periodic.base), for every method in METHODS.
 
 Same inputs, same result fields, same failure behaviour; and the collocation
 residual's public structure (layout, point residual, affine part) checked against an
@@ -13,11 +13,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.errors import MountoptInputError, NotConvergedError
 from mountopt.metrics import STATUS_FIELDS, compute_metrics
 from mountopt.model import build_model
-from mountopt.periodic import (
+from mountopt.solvers.periodic import (
     CYCLE,
     MESSAGES,
     METHODS,

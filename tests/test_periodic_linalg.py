@@ -1,4 +1,4 @@
-"""The structured factorisation of the collocation Jacobian (mountopt.periodic.linalg).
+"""The structured factorisation of the collocation Jacobian (mountopt.solvers.periodic.linalg).
 
 It must solve every system with the solver's sparsity as accurately as a dense LU
 with partial pivoting. Accuracy is measured by the normwise backward error
@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model import build_model
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.periodic.linalg import SingularJacobian, StructuredSolver
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic.linalg import SingularJacobian, StructuredSolver
 
 EPS = np.finfo(float).eps
 

@@ -1,6 +1,6 @@
 """The collocation Newton solver's structured parts against CasADi's generic ones.
 
-* The Jacobian Newton factorises, assembled from per-point blocks (mountopt.periodic.
+* The Jacobian Newton factorises, assembled from per-point blocks (mountopt.solvers.periodic.
   pointwise) plus the constant affine part, equals CasADi's own AD Jacobian of the
   whole residual expression to 1e-12 relative, at random points, for the planar model
   with and without lateral motion, speed and load modes; and the blocks Newton
@@ -18,11 +18,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from mountopt.compiled import find_compiler
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.infra.compiled import find_compiler
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 RPM = 3000.0
 

@@ -23,10 +23,10 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design.pressure_fit import check_trace, fit_fourier, read_trace
 from mountopt.model.gas import gas_pressure
-from mountopt.model.kinds.crank_train import gas_coefficients
-from mountopt.pressure import check_trace, fit_fourier, read_trace
+from mountopt.model.pressure import gas_coefficients
 
 A_TABLE, B_TABLE = gas_coefficients(load_engine())  # Pa
 THETA = np.arange(1440) * 0.5  # deg, 0 .. 719.5

@@ -1,4 +1,4 @@
-"""The one progress helper (``mountopt.progress``) and the options of the long commands.
+"""The one progress helper (``mountopt.infra.progress``) and the options of the long commands.
 
 The bars are drawn on a stand-in terminal (a text buffer that says it is a tty), so
 the tests read exactly what a user would see.
@@ -14,8 +14,8 @@ import click
 import pytest
 
 from mountopt.cli import main
-from mountopt.progress import COMPILING, compiling_notice, progress_bar
-from mountopt.sweep.runner import JIT_CHOICES, resolve_jit
+from mountopt.infra.progress import COMPILING, compiling_notice, progress_bar
+from mountopt.runs.sweep.runner import JIT_CHOICES, resolve_jit
 
 LONG_COMMANDS = ("sweep", "pareto", "orders", "optimize", "simulate")
 

@@ -16,12 +16,12 @@ import math
 import numpy as np
 import pytest
 
-from mountopt.engine import EngineError, field_info, load_engine
+from mountopt.description.engine import EngineError, field_info, load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.orders import order_map
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.sweep import sweep
+from mountopt.runs.orders import order_map
+from mountopt.runs.sweep import sweep
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 ENGINE = load_engine()
 KEYS = [k for k in ENGINE.numeric_keys() if k != "operation.speed_rpm"]

@@ -9,14 +9,14 @@ import pandas as pd
 import pytest
 from click.testing import CliRunner
 
-import mountopt.robust.study as study
+import mountopt.runs.robust.study as study
 from mountopt.api import solve_periodic
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
-from mountopt.robust import parse_groups, parse_tolerance, resolve_tolerances
-from mountopt.robust.study import robustness
-from mountopt.sweep import recorder as sweep_recorder
+from mountopt.runs.robust import parse_groups, parse_tolerance, resolve_tolerances
+from mountopt.runs.robust.study import robustness
+from mountopt.runs.sweep import recorder as sweep_recorder
 
 TOL = ["mounts.k=+-15%", "masses.block_mass=+-3%"]
 METRIC = "transmitted_force_amplitude_N"
@@ -171,8 +171,8 @@ def test_robust_optimum_trades_nominal_for_worst_case():
     vertical force, so the robust optimum balances more. Its worst case is no worse
     than the nominal optimum's over the same scenarios, its nominal value no better (a
     trade-off): to the NLP tolerance (IPOPT 1e-8, periodic re-solves 1e-10), 1e-7."""
-    from mountopt.optimize import OptimizationSpec
-    from mountopt.robust.design import robust_design, scenarios
+    from mountopt.design import OptimizationSpec
+    from mountopt.runs.robust.design import robust_design, scenarios
 
     engine = load_engine(None, {"model.lateral": True})
     ts = resolve_tolerances(engine, [parse_tolerance("mounts.k=+-30%"),

@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model import build_model
 from spatial_engines import builtin_data, engine_from
 

@@ -74,8 +74,8 @@ def test_orders_default_quantity_follows_the_model():
 def test_default_design_of_a_spatial_engine_is_every_mounts_vertical_rate_and_damper():
     """`optimize`/`pareto` without --free on a spatial engine: k and c stand for each
     mount's k_w and c_w (the planar default's meaning, one variable per mount)."""
-    from mountopt.engine import load_engine
-    from mountopt.optimize.design import resolve_free
+    from mountopt.description.engine import load_engine
+    from mountopt.design.design import resolve_free
 
     engine = load_engine("inline4-transverse")
     variables, _ = resolve_free(["k", "c", "flywheel"], engine, {})

@@ -8,7 +8,7 @@ from click.testing import CliRunner
 
 from cli_checks import one_line_error as assert_one_line_error
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from spatial_engines import builtin_data, write
 
 

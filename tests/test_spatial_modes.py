@@ -20,9 +20,10 @@ import pytest
 from click.testing import CliRunner
 
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.model import build_model
-from mountopt.model.spatial.modes import engine_modes, modes_from_matrices, rigid_body_matrices
+from mountopt.model.modes import engine_modes, modes_from_matrices
+from mountopt.model.spatial.rigid_body import rigid_body_matrices
 from spatial_engines import (
     builtin_data,
     decoupled_closed_forms,

@@ -17,12 +17,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
 from mountopt.model.mounts import MOUNT_SIDE
-from mountopt.periodic import CYCLE, CollocationSolver, OperatingPoint, ShootingSolver
-from mountopt.simulate import Simulator
+from mountopt.solvers.periodic import CYCLE, CollocationSolver, OperatingPoint, ShootingSolver
+from mountopt.solvers.simulate import Simulator
 
 RPM = 3000.0
 pytestmark = pytest.mark.slow

@@ -28,13 +28,13 @@ from click.testing import CliRunner
 
 from mountopt.api import solve_periodic
 from mountopt.cli import main
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.errors import MountoptInputError
 from mountopt.metrics import compute_metrics
-from mountopt.sweep import make_plan, metric_columns, read_table, sidecar_path, sweep
-from mountopt.sweep import plan as sweep_plan
-from mountopt.sweep import runner as sweep_runner
-from mountopt.sweep.lock import lock_path
+from mountopt.runs.sweep import make_plan, metric_columns, read_table, sidecar_path, sweep
+from mountopt.runs.sweep import plan as sweep_plan
+from mountopt.runs.sweep import runner as sweep_runner
+from mountopt.runs.sweep.lock import lock_path
 
 K_GRID = "1e5:1e6:3"
 C_GRID = "500:5000:3"
@@ -67,12 +67,12 @@ def reference(tmp_path_factory) -> pd.DataFrame:
 #: ``mountopt`` with a test hook: after the run has recorded ``$HOOK_AFTER`` rows the
 #: process kills itself (``$HOOK_SIGNAL=KILL``), or a helper thread waits until the
 #: main thread is inside the Newton solve of the next point (its Python stack:
-#: ``mountopt.periodic.newton.newton``) and sends SIGINT, as Ctrl-C
+#: ``mountopt.solvers.periodic.newton.newton``) and sends SIGINT, as Ctrl-C
 #: would, writing the moment (time.monotonic) to ``$HOOK_STAMP``.
 HOOK = r"""
 import os, signal, time
-from mountopt.periodic import collocation
-from mountopt.sweep import recorder
+from mountopt.solvers.periodic import collocation
+from mountopt.runs.sweep import recorder
 
 # A terminal user's Ctrl-C: Python's own handler, even when this test runs as a
 # background job (whose children inherit SIGINT ignored, which the sweep respects).
@@ -313,7 +313,7 @@ def test_killed_jobs_sweep_leaves_no_worker_and_a_locked_out_is_refused(tmp_path
         os.kill(pid, signal.SIGKILL)
     assert not alive, f"processes of the killed sweep still alive after 10 s: {alive}"
     # The kernel dropped the dead run's lock: the table can be resumed.
-    from mountopt.sweep.lock import TableLock
+    from mountopt.runs.sweep.lock import TableLock
 
     with TableLock(out) as lock:
         assert lock.held

@@ -1,9 +1,9 @@
 """mountopt: engine mount, counterweight and flywheel design from engine dynamics.
 
 The model (Karabulut 2012) is in :mod:`mountopt.model`, the periodic steady state in
-:mod:`mountopt.periodic`, the metrics in :mod:`mountopt.metrics`, the design NLP in
-:mod:`mountopt.optimize`, sweeps in :mod:`mountopt.sweep` and Pareto fronts in
-:mod:`mountopt.pareto`. matplotlib is imported only by the plotting functions.
+:mod:`mountopt.solvers.periodic`, the metrics in :mod:`mountopt.metrics`, the design NLP in
+:mod:`mountopt.design`, sweeps in :mod:`mountopt.runs.sweep` and Pareto fronts in
+:mod:`mountopt.runs.pareto`. matplotlib is imported only by the plotting functions.
 
 The names below are imported on first use (PEP 562), so that ``import mountopt`` is
 instant: the command line's entry (:mod:`mountopt.__main__`) must be running before
@@ -11,8 +11,8 @@ CasADi and pandas load, to turn a Ctrl-C during start-up into exit status 130.
 """
 
 #: Public name -> the module that defines it.
-_EXPORTS = {"make_solver": "api", "solve_periodic": "api", "Engine": "engine",
-            "EngineError": "engine", "load_engine": "engine",
+_EXPORTS = {"make_solver": "api", "solve_periodic": "api", "Engine": "description.engine",
+            "EngineError": "errors", "load_engine": "description.engine",
             "compute_metrics": "metrics", "build_model": "model"}
 
 __all__ = ["Engine", "EngineError", "build_model", "compute_metrics", "load_engine",

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from typing import Any
 
-from mountopt.engine import Engine, load_engine
+from mountopt.description.engine import Engine, load_engine
 from mountopt.errors import MountoptInputError
 from mountopt.model import EngineModel, build_model
-from mountopt.periodic import METHODS, OperatingPoint, PeriodicSolution
+from mountopt.solvers.periodic import METHODS, OperatingPoint, PeriodicSolution
 
 
 def make_solver(model: EngineModel, method: str = "collocation", **options: Any):

@@ -33,11 +33,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.periodic import CollocationSolver, OperatingPoint, ShootingSolver
-from mountopt.periodic.solution import CYCLE
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint, ShootingSolver
+from mountopt.solvers.periodic.solution import CYCLE
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT_DIR = ROOT / "results" / "convergence"

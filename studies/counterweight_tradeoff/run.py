@@ -6,7 +6,7 @@ its 3-DOF model cannot see. With ``model.lateral = true`` (4th degree of freedom
 docs/model.md section 12) mountopt sees it. This study
 
 1. sweeps the counterweight from 0 to 100 % of m_p R (``counterweights.mass``, 21
-   values, ``mountopt.sweep.sweep``: resumable CSV written row by row) at 3000 r/min
+   values, ``mountopt.runs.sweep.sweep``: resumable CSV written row by row) at 3000 r/min
    for three engines: the paper formulation with the mounts at the crank centre's
    height (the paper's geometry, ``mounts.height = 0``), the consistent formulation,
    and the paper formulation with the mounts 0.1 m below the crank centre (roll then
@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.sweep import sweep
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec, optimize
+from mountopt.runs.sweep import sweep
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = REPO / "results" / "counterweight_tradeoff"

@@ -6,7 +6,7 @@ Five designs of its two mounts A and B, each judged by the amplitude of the
 transmitted force F_A + F_B at idle, 3000 and 6000 r/min:
 
 * ``paper``: the paper's rubber mounts, Kelvin-Voigt k = 250 kN/m, c = 2000 N s/m;
-* ``kelvin-voigt idle``: the best Kelvin-Voigt mounts for idle, ``mountopt.optimize``
+* ``kelvin-voigt idle``: the best Kelvin-Voigt mounts for idle, ``mountopt.design``
   over k and c (target min-mount-force at 1000 r/min);
 * ``hydraulic idle``: both mounts hydraulic (piston area 5e-3 m^2, lower compliance
   1e-8 m^5/N as the example hydromount), the optimiser choosing k, c, the upper
@@ -45,12 +45,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec, optimize
+from mountopt.design.mount_fit import engine_mount_directions
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.mount_fit import engine_mount_directions
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT_DIR = ROOT / "results" / "hydromount"

@@ -21,12 +21,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model, paper, system
-from mountopt.periodic import CYCLE, CollocationSolver, OperatingPoint
-from mountopt.periodic.continuation import continuation
-from mountopt.simulate import Simulator, simulate_startup
+from mountopt.solvers.periodic import CYCLE, CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic.continuation import continuation
+from mountopt.solvers.simulate import Simulator, simulate_startup
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = REPO / "results" / "karabulut2012"

@@ -29,7 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
 from mountopt.model.mounts import mount_displacements  # noqa: E402
-from mountopt.periodic import OperatingPoint  # noqa: E402
+from mountopt.solvers.periodic import OperatingPoint  # noqa: E402
 
 STEM = "fig11_mount_a_force"
 STIFFNESSES = (250000.0, 750000.0)  # N/m

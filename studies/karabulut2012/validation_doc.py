@@ -31,10 +31,10 @@ sys.path.insert(0, str(HERE))
 import common  # noqa: E402
 import readings  # noqa: E402
 
-from mountopt.engine import load_engine  # noqa: E402
+from mountopt.description.engine import load_engine  # noqa: E402
 from mountopt.model.modal import damping_ratios, natural_frequencies  # noqa: E402
 from mountopt.model.params import Params, parameter_keys, parameter_values  # noqa: E402
-from mountopt.periodic import collocation  # noqa: E402
+from mountopt.solvers.periodic import collocation  # noqa: E402
 
 TEMPLATE = HERE / "validation_template.md"
 DOC = common.REPO / "docs" / "validation.md"

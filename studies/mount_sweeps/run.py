@@ -3,7 +3,7 @@
 1. Sweeps of ``mounts.k`` (1e5..1e6 N/m, 12 log-spaced values) and ``mounts.c``
    (500..5000 N s/m, 10 values) around the paper's design (k = 250 000 N/m,
    c = 2000 N s/m; the ranges of its Figure 11) at 3000 and 1200 r/min, periodic
-   steady states on the default mesh (``mountopt.sweep.sweep``). Each row is also
+   steady states on the default mesh (``mountopt.runs.sweep.sweep``). Each row is also
    checked against the optimiser's default practitioner constraints (static roll
    <= 0.01 rad, static bounce <= 1 mm, natural frequencies <= order 1 / sqrt 2,
    damping ratios 0.05..0.5, speed fluctuation <= the paper design's times
@@ -17,7 +17,7 @@
    constraints): minimum transmitted force and minimum cylinder-top motion. They are
    the same design -- the front is a single point.
 3. The Pareto front of transmitted force against cylinder-top motion at 1200 r/min
-   (``mountopt.pareto.pareto_front``, 25 points), where there is a trade-off: order 1
+   (``mountopt.runs.pareto.pareto_front``, 25 points), where there is a trade-off: order 1
    (20 Hz) lies above the natural frequencies (isolation), so damping lowers the block
    motion a little and raises the transmitted force a lot. The speed-fluctuation
    bound is dropped there (the mounts change the fluctuation by less than 3e-4
@@ -42,19 +42,19 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec, optimize
+from mountopt.design.problem import lowest_excitation_order
 from mountopt.model import build_model
 from mountopt.model.modal import damping_ratios, natural_frequencies, static_deflection
 from mountopt.model.params import Params
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.optimize.problem import lowest_excitation_order
 
 try:  # "baseline" fluctuation limit: the baseline's value times this margin
-    from mountopt.optimize.problem import BASELINE_MARGIN
+    from mountopt.design.problem import BASELINE_MARGIN
 except ImportError:  # before the margin was introduced: the value itself
     BASELINE_MARGIN = 1.0
-from mountopt.pareto import pareto_front
-from mountopt.sweep import sweep
+from mountopt.runs.pareto import pareto_front
+from mountopt.runs.sweep import sweep
 
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = REPO / "results" / "mount_sweeps"

@@ -34,15 +34,15 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import linear_sum_assignment
 
-from mountopt.cli.common import OPTIMIZATION_PARAMS
-from mountopt.engine import engine_to_toml, load_engine
+from mountopt.description.engine import engine_to_toml, load_engine
+from mountopt.design.mount_design import MountDesignProblem, combined_design
+from mountopt.design.mount_rows import MountSystemSpec
+from mountopt.design.problem import OptimizationSpec
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.model.spatial.modes import DIRECTIONS, engine_modes
+from mountopt.model.modes import DIRECTIONS, engine_modes
 from mountopt.model.spatial.static import LoadCase, static_cases
-from mountopt.optimize.mount_design import MountDesignProblem, combined_design
-from mountopt.optimize.mount_rows import MountSystemSpec
-from mountopt.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "mount_system_design"
@@ -62,15 +62,12 @@ def combined_spec() -> MountSystemSpec:
                            max_deflection=(0.01,) * 3, max_rotation=0.03, speeds_rpm=SPEEDS)
 
 
-def options(intervals: int) -> dict:
-    """The ``mountopt optimize`` options of the force designs (defaults of section 3
-    off: the window and static limits replace them)."""
-    o = {k: None for k in OPTIMIZATION_PARAMS}
-    o.update(bounds=(), constraints=(), intervals=intervals, jit="off",
-             speed_rpm=",".join(f"{s:g}" for s in SPEEDS), max_fluctuation="none",
-             isolation=False, damping_ratio="none", max_static_roll="none",
-             max_static_bounce="none")
-    return o
+def force_spec() -> OptimizationSpec:
+    """The periodic part of the force designs: the target at SPEEDS, the defaults of
+    docs/optimize.md section 3 off (the window and static limits replace them)."""
+    return OptimizationSpec(target=f"min:{FORCE}", speeds_rpm=list(SPEEDS),
+                            max_fluctuation=None, isolation=False, damping_ratio=None,
+                            max_static_roll=None, max_static_bounce=None, jit=False)
 
 
 def describe(name: str, engine, solver_of) -> dict:
@@ -128,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, spec in (("force", MountSystemSpec(speeds_rpm=SPEEDS)),
                        ("combined", combined_spec())):
         t0 = time.perf_counter()
-        res = combined_design(base, spec, f"min:{FORCE}", options(n), None, {}, [])
+        res = combined_design(base, spec, force_spec(), intervals=n)
         notes[name] = {"converged": res.converged, "iterations": res.iterations,
                        "time_s": time.perf_counter() - t0, "message": res.message,
                        "design": res.design if res.converged else None}

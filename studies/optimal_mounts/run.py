@@ -1,6 +1,6 @@
 """Optimal mounts, counterweight and flywheel for the paper's engine (design review).
 
-Runs ``mountopt.optimize`` (target ``min-mount-force``: amplitude of F_A + F_B; the
+Runs ``mountopt.design`` (target ``min-mount-force``: amplitude of F_A + F_B; the
 default constraints: speed fluctuation no worse than the baseline's, static roll
 <= 0.01 rad, static bounce <= 1 mm, block natural frequencies below the lowest
 excitation / sqrt 2, roll and bounce damping ratios in [0.05, 0.5]) on the built-in
@@ -48,15 +48,15 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec, optimize
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
 from mountopt.model.modal import static_deflection
 from mountopt.model.params import Params
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.periodic.continuation import continuation
 from mountopt.plotting.optimize import plot_optimization
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic.continuation import continuation
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT_DIR = ROOT / "results" / "optimal_mounts"

@@ -21,11 +21,11 @@ import sys
 import tempfile
 from pathlib import Path
 
-from mountopt.engine import load_engine
-from mountopt.optimize import OptimizationSpec
-from mountopt.robust import parse_tolerance, resolve_tolerances
-from mountopt.robust.design import robust_design, scenarios
-from mountopt.robust.study import robustness
+from mountopt.description.engine import load_engine
+from mountopt.design import OptimizationSpec
+from mountopt.runs.robust import parse_tolerance, resolve_tolerances
+from mountopt.runs.robust.design import robust_design, scenarios
+from mountopt.runs.robust.study import robustness
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "robust_mounts"

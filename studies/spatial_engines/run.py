@@ -32,13 +32,13 @@ import numpy as np
 import pandas as pd
 import tomli_w
 
-from mountopt.engine import load_engine
+from mountopt.description.engine import load_engine
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
-from mountopt.model.spatial.modes import engine_modes
-from mountopt.orders import order_map
-from mountopt.periodic import CollocationSolver, OperatingPoint
-from mountopt.periodic.continuation import continuation
+from mountopt.model.modes import engine_modes
+from mountopt.runs.orders import order_map
+from mountopt.solvers.periodic import CollocationSolver, OperatingPoint
+from mountopt.solvers.periodic.continuation import continuation
 
 ROOT = Path(__file__).resolve().parents[2]
 OUT = ROOT / "results" / "spatial_engines"
@@ -213,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     (out / "inline4_modes.json").write_text(json.dumps(info, indent=2))
     print(ke.round(1).to_string())
     print(periodic.to_string(index=False, float_format="%.4g"))
-    from mountopt.model.spatial.modes import engine_modes as _modes
+    from mountopt.model.modes import engine_modes as _modes
     from mountopt.plotting.modes import plot_modes
     from mountopt.plotting.orders import plot_order_map
 

@@ -29,9 +29,9 @@ from typing import Any, NoReturn
 import click
 import numpy as np
 
-from mountopt.engine import Engine, field_info, load_engine, parse_assignment
+from mountopt.description.engine import Engine, field_info, load_engine, parse_assignment
+from mountopt.description.schema import range_of, unit_of
 from mountopt.errors import MountoptInputError
-from mountopt.schema import range_of, unit_of
 
 #: Image formats of ``--plot`` (all written by matplotlib's Agg, PDF, SVG, PS backends).
 PLOT_FORMATS = (".png", ".pdf", ".svg", ".eps", ".ps", ".jpg", ".jpeg")
@@ -60,8 +60,8 @@ def grid(text: str, option: str, *, key: str | None = None, log: bool = False,
     """A grid or list option (``A:B:N`` or ``A,B,...``), each value inside the plausible
     range of engine key ``key`` (if given), at most the sweep size limit of values
     (docs/sweeps.md; ``allow_large`` raises it)."""
-    from mountopt.grids import parse_values
-    from mountopt.sweep.plan import limit_hint, point_limit
+    from mountopt.infra.grids import parse_values
+    from mountopt.runs.sweep.plan import limit_hint, point_limit
 
     with input_errors():
         values = parse_values(text, option, log=log, positive=positive,
@@ -251,7 +251,7 @@ def check_input_file(path: str, name: str) -> None:
 
 class EngineSource(click.ParamType):
     """``--engine FILE|NAME``: a built-in engine name or an engine TOML file, passed on
-    as given (:func:`mountopt.engine.load_engine` checks it, with its own message).
+    as given (:func:`mountopt.description.engine.load_engine` checks it, with its own message).
     The file and the pressure files it names are inputs of the call
     (:func:`engine_files`)."""
 
@@ -271,13 +271,13 @@ def engine_files(source: str | None, assignments: Sequence[str] = ()
                  ) -> list[tuple[str, str]]:
     """``(what, path)`` of the files an engine reads: its TOML file (unless built in)
     and the existing pressure files it names (``gas.file``, ``gas.traces[i].file``,
-    ``--set gas.file=...``), resolved as :func:`~mountopt.engine.load_engine` resolves
+    ``--set gas.file=...``), resolved as :func:`~mountopt.description.engine.load_engine` resolves
     them. Only what is cheap to know: a file that does not parse gives what it can (the
     command reports the error itself, before writing anything)."""
     import tomllib
     from importlib import resources
 
-    from mountopt.engine import BUILTIN_ENGINES, DEFAULT_ENGINE
+    from mountopt.description.engine import BUILTIN_ENGINES, DEFAULT_ENGINE
 
     found: list[tuple[str, str]] = []
     try:
@@ -448,7 +448,7 @@ def check_metric(name: str, allowed: list[str], option: str, text: str | None = 
 
 # -- the optimisation option group of optimize and pareto ------------------------------
 def _spec_default(name: str) -> Any:
-    from mountopt.optimize import OptimizationSpec
+    from mountopt.design import OptimizationSpec
 
     for f in fields(OptimizationSpec):
         if f.name == name:
@@ -467,7 +467,7 @@ def _show(value: Any) -> str:
 
 def optimization_options(f: Callable) -> Callable:
     """The options ``optimize`` and ``pareto`` share, with the engine options; their
-    defaults are :class:`~mountopt.optimize.OptimizationSpec`'s (not restated)."""
+    defaults are :class:`~mountopt.design.OptimizationSpec`'s (not restated)."""
     from mountopt.metrics import FORCE_METRICS
 
     d = _spec_default
@@ -553,7 +553,7 @@ def parse_constraint(text: str, allowed: list[str], engine: Engine
                                  "NAME>=VALUE, e.g. speed_fluctuation<=0.05")
     name, sense, raw = m.groups()
     check_metric(name, allowed, "--constraint", text)
-    from mountopt.grids import parse_number
+    from mountopt.infra.grids import parse_number
 
     value = parse_number(raw, "--constraint", text)
     if sense == ">=" and upper_bound_only(name, engine):
@@ -565,7 +565,7 @@ def parse_constraint(text: str, allowed: list[str], engine: Engine
 def parse_bound(text: str, engine: Engine) -> tuple[str, tuple[float, float]]:
     """``KEY=LO:HI`` (KEY an alias or engine key): finite, LO < HI, both inside the
     key's plausible range."""
-    from mountopt.optimize import ALIASES
+    from mountopt.design import ALIASES
 
     key, sep, rng = text.partition("=")
     lo_s, sep2, hi_s = rng.partition(":")
@@ -592,7 +592,7 @@ def parse_bound(text: str, engine: Engine) -> tuple[str, tuple[float, float]]:
 
 def parse_weights(text: str | None) -> dict[str, float] | None:
     """``--weights force=W,block=W,fluctuation=W``: finite weights >= 0, one > 0."""
-    from mountopt.optimize.problem import WEIGHT_TERMS
+    from mountopt.design.problem import WEIGHT_TERMS
 
     if text is None:
         return None
@@ -619,7 +619,7 @@ def parse_weights(text: str | None) -> dict[str, float] | None:
 
 
 def check_target(target: str, allowed: list[str]) -> str:
-    from mountopt.optimize.problem import TARGETS
+    from mountopt.design.problem import TARGETS
 
     if target in TARGETS:
         return target
@@ -633,11 +633,11 @@ def check_target(target: str, allowed: list[str]) -> str:
 
 
 def build_spec(engine: Engine, options: dict[str, Any], **extra: Any):
-    """The :class:`~mountopt.optimize.OptimizationSpec` of the shared options (and
+    """The :class:`~mountopt.design.OptimizationSpec` of the shared options (and
     ``extra`` fields such as ``target``), every value checked before any solve."""
-    from mountopt.optimize import OptimizationSpec
-    from mountopt.optimize.design import resolve_free
-    from mountopt.optimize.problem import objective_terms
+    from mountopt.design import OptimizationSpec
+    from mountopt.design.design import resolve_free
+    from mountopt.design.problem import objective_terms
 
     allowed = optimiser_metrics(engine)
     o = options

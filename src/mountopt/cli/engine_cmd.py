@@ -2,7 +2,7 @@
 
 ``show`` prints the resolved engine (file or built-in, every ``--set`` applied) as
 TOML, each key commented with its unit, plausible range and meaning; ``export``
-writes that text to a file that :func:`mountopt.engine.load_engine` reads back to
+writes that text to a file that :func:`mountopt.description.engine.load_engine` reads back to
 identical values; ``keys`` lists every engine key with its current value, unit,
 range and meaning, i.e. everything ``--set section.key=value`` accepts.
 """
@@ -15,9 +15,9 @@ import click
 
 from mountopt.cli import main
 from mountopt.cli.common import OutputFile, engine_options, resolve_engine
-from mountopt.engine import Engine, engine_to_toml, field_info, toml_value
+from mountopt.description.engine import Engine, engine_to_toml, field_info, toml_value
+from mountopt.description.schema import meaning_of, range_of, unit_of
 from mountopt.errors import MountoptInputError
-from mountopt.schema import meaning_of, range_of, unit_of
 
 #: Header of ``mountopt engine keys`` (a TOML comment, like the columns after ``#``).
 KEY_HEADER = ("# key = value", "unit", "allowed", "meaning")

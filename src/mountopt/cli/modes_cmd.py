@@ -3,7 +3,7 @@
 Six modes for a spatial engine, two or three (roll, bounce[, lateral]) for the planar
 model: natural frequencies, the kinetic-energy distribution at the centre of mass,
 dominant directions, torque roll axis, elastic centre, damped frequencies and damping
-ratios (:mod:`mountopt.model.spatial.modes`, docs/model.md section 13.9).
+ratios (:mod:`mountopt.model.modes`, docs/model.md section 13.9).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from mountopt.cli.common import (
 )
 from mountopt.cli.engine_cmd import write_text
 from mountopt.errors import MountoptInputError
-from mountopt.model.spatial.modes import DIRECTIONS, Modes, engine_modes
+from mountopt.model.modes import DIRECTIONS, Modes, engine_modes
 
 
 @main.command()

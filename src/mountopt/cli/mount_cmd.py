@@ -2,7 +2,7 @@
 an engine's mounts as dynamic stiffness and loss angle (docs/model.md section 14).
 
 ``fit`` reads a datasheet (``frequency_hz``, ``stiffness_N_per_m``, ``loss_angle_deg``
-or ``loss_factor``), fits the model (:func:`mountopt.mount_fit.fit_mount`) and writes
+or ``loss_factor``), fits the model (:func:`mountopt.design.mount_fit.fit_mount`) and writes
 the base engine (``--engine``, every ``--set`` applied) with the mount's model keys
 replaced; the written file is loaded back and checked to reproduce the fit. ``show``
 evaluates every mount direction's closed-form K(i omega) over 1..500 Hz and marks the
@@ -26,10 +26,8 @@ from mountopt.cli.common import (
     resolve_engine,
 )
 from mountopt.cli.engine_cmd import write_text
-from mountopt.engine import engine_to_toml, load_engine
-from mountopt.errors import MountoptInputError
-from mountopt.model.mount_models import parse_model
-from mountopt.mount_fit import (
+from mountopt.description.engine import engine_to_toml, load_engine
+from mountopt.design.mount_fit import (
     DEFAULT_COMPLIANCE_LOWER,
     DEFAULT_PISTON_AREA,
     MAX_LOSS_ANGLE_RMS_ERROR_DEG,
@@ -43,6 +41,8 @@ from mountopt.mount_fit import (
     rate_key,
     read_datasheet,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.model.mount_models import parse_model
 
 #: The reloaded engine's K must equal the fit to this (decimal text of the values).
 ROUND_TRIP_RTOL = 1e-12

@@ -14,10 +14,7 @@ from typing import Any
 import click
 
 from mountopt.cli.common import Number
-from mountopt.errors import MountoptInputError
-from mountopt.model.spatial.modes import DIRECTIONS
-from mountopt.model.spatial.static import LoadCase
-from mountopt.optimize.mount_rows import (
+from mountopt.design.mount_rows import (
     MAX_ACCEL_G,
     MAX_DEFLECTION_M,
     MAX_FREQUENCY_HZ,
@@ -25,6 +22,9 @@ from mountopt.optimize.mount_rows import (
     MAX_TORQUE_NM,
     MAX_TRA_FORCE,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.model.modes import DIRECTIONS
+from mountopt.model.spatial.static import LoadCase
 
 #: Option names as they reach the command function.
 PARAMS = ("ties", "show_bounds", "frequency_window", "min_separation", "decouple_modes",
@@ -79,7 +79,7 @@ def split_constraints(texts: tuple[str, ...]) -> tuple[list, list[str]]:
     """(modal constraints ``(kind, direction, sense, value)``, the other texts); every
     modal value finite and inside its plausible range (docs/optimize.md section 8.3),
     one limit per kind, direction and sense."""
-    from mountopt.grids import parse_number
+    from mountopt.infra.grids import parse_number
 
     modal, rest = [], []
     for text in texts:
@@ -251,11 +251,11 @@ def parse_mount_options(opts: dict[str, Any]) -> dict[str, Any]:
 
 def build_mount_spec(opts: dict[str, Any], modal: list, speeds: list[float],
                      decouple: bool, engine=None):
-    """The :class:`~mountopt.optimize.mount_rows.MountSystemSpec` of the options parsed
-    by :func:`parse_mount_options`, checked (:func:`~mountopt.optimize.mount_rows.
+    """The :class:`~mountopt.design.mount_rows.MountSystemSpec` of the options parsed
+    by :func:`parse_mount_options`, checked (:func:`~mountopt.design.mount_rows.
     check_mount_spec`: the default HI of the window, the separation inside it) when
     ``engine`` is given."""
-    from mountopt.optimize.mount_rows import MountSystemSpec, check_mount_spec
+    from mountopt.design.mount_rows import MountSystemSpec, check_mount_spec
 
     spec = MountSystemSpec(decouple=decouple, decouple_modes=opts["decouple_modes"],
                            frequency_window=opts["frequency_window"],
@@ -344,7 +344,7 @@ def format_mount_result(res) -> str:
     lines.append(f"independent check ({what}): {n_ok}/{len(res.check or [])} requirements "
                  "met")
     if res.periodic is not None:
-        from mountopt.cli.optimize_cmd import format_result
+        from mountopt.cli.optimize_table import format_result
 
         text = format_result(res.periodic).splitlines()
         start = next((i for i, t in enumerate(text) if t.startswith("at ")), len(text))
@@ -374,11 +374,15 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
     parsed by :func:`parse_mount_options`. Not converged: exit 1 with one line, nothing
     on stdout, nothing written."""
     from mountopt.cli import NotConverged
-    from mountopt.cli.common import echo_json, parse_bound, speeds_option
+    from mountopt.cli.common import build_spec, echo_json, parse_bound, speeds_option
     from mountopt.cli.engine_cmd import write_text
-    from mountopt.engine import engine_to_toml
-    from mountopt.optimize.mount_design import MountDesignProblem, combined_design, combined_spec
-    from mountopt.optimize.mount_variables import bounds_table, mount_variables, parse_tie
+    from mountopt.description.engine import engine_to_toml
+    from mountopt.design.mount_design import (
+        MountDesignProblem,
+        combined_design,
+        combined_variables,
+    )
+    from mountopt.design.mount_variables import bounds_table, mount_variables, parse_tie
 
     if not engine.parts.body.six_dof:
         asked = wanted_by(target, opts, modal, shared.get("free")) or "the request"
@@ -404,13 +408,18 @@ def run(engine, target: str | None, shared: dict[str, Any], opts: dict[str, Any]
             return
         res = MountDesignProblem(engine, spec, free, bounds, ties).solve()
     else:
-        variables, follow, _, _ = combined_spec(engine, spec, target, shared, free, bounds,
-                                                ties, weights)
+        variables, follow, eng = combined_variables(engine, spec, free, bounds, ties)
+        # the periodic part's options, checked as a plain design's are (build_spec)
+        extra: dict = {"target": target} if target else {}
+        if weights is not None:
+            extra["weights"] = weights
+        ospec = build_spec(eng, dict(shared, free=",".join(v.key for v in variables),
+                                     bounds=()), **extra)
         if opts["show_bounds"]:
             click.echo(bounds_table(variables, follow))
             return
-        res = combined_design(engine, spec, target, shared, free, bounds, ties,
-                              weights=weights)
+        res = combined_design(engine, spec, ospec, free, bounds, ties,
+                              shared.get("intervals"))
     if not res.converged:
         raise NotConverged(no_optimum(res.target, res.status, res.iterations, res.message))
     if as_json:

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import click
-from click.core import ParameterSource
 
 from mountopt.cli import NotConverged, main
 from mountopt.cli.common import (
@@ -13,7 +12,6 @@ from mountopt.cli.common import (
     OutputFile,
     build_spec,
     echo_json,
-    grid,
     optimization_options,
     parse_weights,
     plot_path,
@@ -22,33 +20,21 @@ from mountopt.cli.common import (
 from mountopt.cli.engine_cmd import write_text
 from mountopt.cli.mount_design_cmd import PARAMS as MOUNT_PARAMS
 from mountopt.cli.mount_design_cmd import mount_system_options, no_optimum
+from mountopt.cli.optimize_table import format_result, number_cell
+from mountopt.cli.requests import (
+    check_bound_keys,
+    option_text,
+    refuse_unread,
+    speed_count,
+)
 from mountopt.cli.robust_cmd import tolerance_options
-from mountopt.engine import engine_to_toml
+from mountopt.description.engine import engine_to_toml
+from mountopt.design import OptimizationSpec, optimize
+from mountopt.design.pressure_fit import warn_outside_traces
+from mountopt.design.problem import TARGETS
 from mountopt.errors import MountoptInputError
-from mountopt.optimize import OptimizationSpec, optimize
-from mountopt.optimize.problem import TARGETS
-from mountopt.pressure import warn_outside_traces
-from mountopt.progress import progress_bar
+from mountopt.infra.progress import progress_bar
 
-REPORT_METRICS = [
-    ("transmitted_force_amplitude_N", "F_A + F_B amplitude", 1, "N"),
-    ("transmitted_force_rms_N", "F_A + F_B RMS", 1, "N"),
-    ("transmitted_force_peak_N", "F_A + F_B peak", 1, "N"),
-    ("mount_a_force_amplitude_N", "mount A force amplitude", 1, "N"),
-    ("mount_b_force_amplitude_N", "mount B force amplitude", 1, "N"),
-    ("max_mount_force_amplitude_N", "max mount force amplitude", 1, "N"),
-    ("top_displacement_amplitude_m", "cylinder-top amplitude", 1e3, "mm"),
-    ("roll_amplitude_rad", "roll amplitude", 1e3, "mrad"),
-    ("roll_mean_rad", "roll mean", 1e3, "mrad"),
-    ("bounce_amplitude_m", "bounce amplitude", 1e3, "mm"),
-    ("speed_fluctuation", "speed fluctuation", 100, "%"),
-    ("load_torque_Nm", "load torque", 1, "N m"),
-    ("friction_loss_W", "friction loss", 1e-3, "kW"),
-]
-
-
-# -- which options a request reads (declared once) --------------------------------------
-#: What every request of ``optimize`` reads (names as they reach the command function).
 ALWAYS = frozenset({"target", "engine_source", "assignments", "free", "bounds", "as_json",
                     "out", "plot", "progress"})
 #: The periodic design NLP (docs/optimize.md sections 1-4).
@@ -148,58 +134,6 @@ def unread_reasons(params: Iterable[click.Parameter], read: frozenset[str], name
         elif p.name in CONDITIONAL and not CONDITIONAL[p.name][0](facts):
             reasons[p.name] = CONDITIONAL[p.name][1]
     return reasons
-
-
-def option_text(param: click.Parameter) -> str:
-    return max(param.opts, key=len)
-
-
-def shown(param: click.Parameter, value) -> str:
-    """An option as the command line gave it: ``--no-isolation``, ``--seed = 3``."""
-    if isinstance(param, click.Option) and param.is_flag:
-        if value is False and param.secondary_opts:
-            return max(param.secondary_opts, key=len)
-        return option_text(param)
-    if isinstance(value, tuple):
-        value = value[0] if len(value) == 1 else ", ".join(str(v) for v in value)
-    if isinstance(value, float):
-        value = f"{value:g}"
-    return f"{option_text(param)} = {value}"
-
-
-def refuse_unread(ctx: click.Context, reasons: dict[str, str]) -> None:
-    """One-line :class:`MountoptInputError` for the first option given on the command
-    line that the request does not read (``reasons``: :func:`unread_reasons`)."""
-    for p in ctx.command.params:
-        if p.name in reasons and ctx.get_parameter_source(p.name) == ParameterSource.COMMANDLINE:
-            raise MountoptInputError(f"{shown(p, ctx.params.get(p.name))}: {reasons[p.name]}")
-
-
-def speed_count(text: str | None) -> int:
-    """How many ``--speed-rpm`` values (1: the engine's own speed); each once."""
-    if text is None:
-        return 1
-    values = grid(text, "--speed-rpm", key="operation.speed_rpm", positive=True).tolist()
-    twice = sorted({v for v in values if values.count(v) > 1})
-    if twice:
-        raise MountoptInputError(f"--speed-rpm = {text}: names {twice[0]:g} r/min twice; "
-                                 "give each speed once")
-    return len(values)
-
-
-def check_bound_keys(texts: Iterable[str]) -> None:
-    """One-line error if two ``--bound`` give the same key (an alias and its key
-    count as one): the later one would silently win."""
-    from mountopt.optimize import ALIASES
-
-    seen: dict[str, str] = {}
-    for text in texts:
-        key = text.partition("=")[0].strip()
-        key = ALIASES.get(key, key)
-        if key in seen:
-            raise MountoptInputError(f"--bound {text}: {key} has a bound already "
-                                     f"(--bound {seen[key]}); give each key one bound")
-        seen[key] = text
 
 
 def request_facts(target: str | None, starts: int | None, robust: str | None,
@@ -303,7 +237,7 @@ def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json,
             progress) -> None:
     """``--robust``: nominal and robust optima side by side with their worst cases."""
     from mountopt.cli.robust_cmd import resolve_tolerance_options
-    from mountopt.robust.design import robust_design, scenarios
+    from mountopt.runs.robust.design import robust_design, scenarios
 
     method, _, n_text = robust.partition(":")
     if method not in ("corners", "samples") or (method == "samples") != bool(n_text):
@@ -318,7 +252,7 @@ def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json,
     spec.scenarios = scenarios(ts, method, n, spec.seed)
     spec.robust_measure = measure
     spec.follow = dict(ts.ties)
-    from mountopt.optimize.problem import check_spec
+    from mountopt.design.problem import check_spec
 
     check_spec(spec)
     warn_outside_traces(engine, spec.speeds_rpm)
@@ -357,7 +291,7 @@ def format_comparison(cmp, ts, method: str, measure: str) -> str:
     width = max(len(r[0]) for r in rows) + 2
     lines = [f"robust design ({method}, {n} scenarios; {tols}; measure {measure})",
              f"{'':<{width}}{'nominal optimum':>18}{'robust optimum':>18}"]
-    lines += [f"{label:<{width}}{_num(a):>18}{_num(b):>18}" for label, a, b in rows]
+    lines += [f"{label:<{width}}{number_cell(a):>18}{number_cell(b):>18}" for label, a, b in rows]
     if cmp.violated_nominal:
         lines.append("the nominal optimum breaks in a scenario: "
                      + "; ".join(cmp.violated_nominal[:4])
@@ -366,39 +300,3 @@ def format_comparison(cmp, ts, method: str, measure: str) -> str:
     return "\n".join(lines)
 
 
-def _num(v) -> str:
-    return "-" if v is None else f"{v:.6g}"
-
-
-def format_result(result) -> str:
-    """Readable table: design and metrics, baseline against optimum, at every speed."""
-    lines = [f"target {result.target} ({', '.join(result.objective_metrics)}); IPOPT "
-             f"{result.status}, {result.iterations} iterations, {result.solve_time:.1f} s"]
-    if not result.converged:
-        lines.append("NOT CONVERGED: no optimum is reported.")
-        return "\n".join(lines)
-    lines.append("")
-    lines.append(f"{'design variable':<34}{'baseline':>14}{'optimum':>14}{'bounds':>26}")
-    for v in result.variables:
-        lines.append(f"{v.key:<34}{v.baseline:>14.6g}{result.design[v.key]:>14.6g}"
-                     f"{f'[{v.low:.4g}, {v.high:.4g}]':>26}")
-    for j, rpm in enumerate(result.speeds_rpm):
-        mb, mo = result.metrics_baseline[j], result.metrics_optimum[j]
-        lines.append("")
-        lines.append(f"{f'at {rpm:g} r/min':<34}{'baseline':>14}{'optimum':>14}{'change':>10}")
-        rows = [r for r in REPORT_METRICS if r[0] in mb]
-        rows += [(k, k, 1, "") for k in result.objective_metrics
-                 if k not in {r[0] for r in rows}]
-        for key, label, scale, unit in rows:
-            b, o = mb[key] * scale, mo[key] * scale
-            change = f"{(o - b) / abs(b) * 100:+.1f}%" if b else ""
-            name = f"{label} ({unit})" if unit else label
-            lines.append(f"{name:<34}{b:>14.5g}{o:>14.5g}{change:>10}")
-    active = [c["constraint"] for c in result.constraint_report if c["active"]]
-    lines.append("")
-    lines.append("active constraints: " + ("; ".join(active) if active else "none"))
-    if len(result.starts) > 1:
-        fs = [s["objective"] for s in result.starts if s["success"]]
-        lines.append(f"multi-start: {len(fs)}/{len(result.starts)} converged, objective "
-                     f"{min(fs):.6g} .. {max(fs):.6g}" if fs else "multi-start: none converged")
-    return "\n".join(lines)

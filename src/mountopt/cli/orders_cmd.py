@@ -2,7 +2,7 @@
 
 Solves the periodic steady state at each speed by continuation and writes one row per
 speed (overall level and the amplitude of engine orders 0.5..10; columns in
-:mod:`mountopt.orders`) to ``--out``, and the order-map figure to ``--plot``. Speeds
+:mod:`mountopt.runs.orders`) to ``--out``, and the order-map figure to ``--plot``. Speeds
 that did not converge are rows with ``converged`` false and empty values; the command
 then exits with status 1, after writing.
 """
@@ -23,9 +23,11 @@ from mountopt.cli.common import (
     resolve_engine,
     speeds_option,
 )
+from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
+from mountopt.infra.progress import compiling_notice
 from mountopt.model import build_model, engine_signals
-from mountopt.orders import (
+from mountopt.runs.orders import (
     DEFAULT_QUANTITY,
     block_modes,
     columns,
@@ -33,9 +35,7 @@ from mountopt.orders import (
     order_map,
     quantities,
 )
-from mountopt.pressure import warn_outside_traces
-from mountopt.progress import compiling_notice
-from mountopt.sweep.runner import JIT_CHOICES, resolve_jit
+from mountopt.runs.sweep.runner import JIT_CHOICES, resolve_jit
 
 DEFAULT_SPEEDS = "800:5000:43"
 

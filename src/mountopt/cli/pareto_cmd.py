@@ -15,10 +15,10 @@ from mountopt.cli.common import (
     plot_path,
     resolve_engine,
 )
+from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
 from mountopt.metrics import OBJECTIVE_ALIASES, objective_metric
-from mountopt.pareto import pareto_front
-from mountopt.pressure import warn_outside_traces
+from mountopt.runs.pareto import pareto_front
 
 #: The objective names besides the metric names (``mount-force`` follows --force-metric).
 OBJECTIVE_NAMES = ("mount-force", *OBJECTIVE_ALIASES)
@@ -49,7 +49,7 @@ DEFAULT_POINTS = 25
 def pareto_cmd(objectives, points, out, jobs, retry_failed, progress, plot, **shared):
     """Trade-off front between transmitted force, static roll, block motion and speed
     fluctuation. (--jit defaults to auto here, i.e. on: a front solves many NLPs.)"""
-    from mountopt.cli.optimize_cmd import check_bound_keys, refuse_unread, speed_count
+    from mountopt.cli.requests import check_bound_keys, refuse_unread, speed_count
 
     # No option given that the front does not read (as for `mountopt optimize`).
     ctx = click.get_current_context()

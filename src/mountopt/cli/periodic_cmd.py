@@ -21,12 +21,12 @@ from mountopt.cli.common import (
     resolve_engine,
     speeds_option,
 )
+from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
 from mountopt.metrics import compute_metrics, model_metrics
 from mountopt.model import build_model
-from mountopt.periodic import METHODS, OperatingPoint
-from mountopt.periodic.continuation import continuation
-from mountopt.pressure import warn_outside_traces
+from mountopt.solvers.periodic import METHODS, OperatingPoint
+from mountopt.solvers.periodic.continuation import continuation
 
 SUMMARY = [  # (metric key, label, scale, unit) of the readable table
     ("mean_speed_rpm", "mean speed", 1, "r/min"),

@@ -18,7 +18,7 @@ import pandas as pd
 from mountopt.cli import main
 from mountopt.cli.common import InputFile, check_output_path, plot_path, same_file
 from mountopt.errors import MountoptInputError
-from mountopt.sweep.recorder import EXACT_FLOATS
+from mountopt.runs.sweep.recorder import EXACT_FLOATS
 
 
 def read_any_table(path: str | Path) -> pd.DataFrame:
@@ -62,7 +62,7 @@ def plot_sweep_table(df: pd.DataFrame, path: Path, x: str | None, y: str | None,
                      z: str | None, where: dict[str, float], out: Path) -> None:
     """Contour (``x``, ``y``, ``z``) or lines (``x``, ``z``) of a sweep table."""
     from mountopt.plotting.sweep import input_columns, plot_sweep
-    from mountopt.sweep.recorder import typed
+    from mountopt.runs.sweep.recorder import typed
 
     df = typed(df)
     inputs = input_columns(df)

@@ -29,17 +29,17 @@ from mountopt.cli.common import (
     resolve_engine,
 )
 from mountopt.cli.engine_cmd import write_text
-from mountopt.engine import EngineError, engine_to_toml, load_engine
-from mountopt.errors import MountoptInputError
-from mountopt.model.gas import gas_pressure
-from mountopt.model.kinds.crank_train import gas_coefficients, gas_traces
-from mountopt.pressure import (
+from mountopt.description.engine import EngineError, engine_to_toml, load_engine
+from mountopt.design.pressure_fit import (
     DEFAULT_HARMONICS,
     engine_with_fit,
     engine_with_traces,
     fit_fourier,
     read_trace,
 )
+from mountopt.errors import MountoptInputError
+from mountopt.model.gas import gas_pressure
+from mountopt.model.pressure import gas_coefficients, gas_traces
 
 #: The reloaded engine's pressure must equal the fit to this, relative to the peak
 #: (the coefficients pass through decimal text in kPa: a few ulp each).

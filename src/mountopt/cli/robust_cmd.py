@@ -17,8 +17,8 @@ from mountopt.cli.common import (
     speeds_option,
 )
 from mountopt.errors import MountoptInputError
-from mountopt.robust import METHODS, parse_groups, parse_tolerance, resolve_tolerances
-from mountopt.robust.study import default_metrics, robustness
+from mountopt.runs.robust import METHODS, parse_groups, parse_tolerance, resolve_tolerances
+from mountopt.runs.robust.study import default_metrics, robustness
 
 
 def tolerance_options(f):
@@ -35,7 +35,7 @@ def tolerance_options(f):
 
 
 def resolve_tolerance_options(engine, tolerances, groups):
-    """The :class:`~mountopt.robust.ToleranceSet` of the options (or of the engine's
+    """The :class:`~mountopt.runs.robust.ToleranceSet` of the options (or of the engine's
     own ``[tolerances]`` table when none is given)."""
     specs = [parse_tolerance(t) for t in tolerances]
     table = getattr(engine, "tolerances", None)
@@ -98,7 +98,7 @@ def robust_cmd(tolerances, groups, method, samples, seed, speed_rpm, metrics, jo
                                          "corners (it solves every corner of the tolerance "
                                          "box); give it with --method lhs or sobol")
     names = None if metrics is None else parse_metric_list(metrics, "--metrics")
-    from mountopt.cli.optimize_cmd import speed_count
+    from mountopt.cli.requests import speed_count
 
     speed_count(speed_rpm)  # each speed once
     engine = resolve_engine(engine_source, assignments)

@@ -10,7 +10,7 @@ from mountopt.cli import NotConverged, main
 from mountopt.cli.common import Number, OutputFile, engine_options, plot_path, resolve_engine
 from mountopt.errors import MountoptInputError
 from mountopt.model import build_model
-from mountopt.simulate import SimulationResult, simulate_startup
+from mountopt.solvers.simulate import SimulationResult, simulate_startup
 
 SUMMARY_WINDOW_S = 0.1
 #: Longest simulated time accepted (s): one hour of engine time at the paper's step.

@@ -18,12 +18,12 @@ from mountopt.cli.common import (
     resolve_engine,
     speeds_option,
 )
+from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
-from mountopt.pressure import warn_outside_traces
-from mountopt.sweep import parse_sample, sweep
-from mountopt.sweep.plan import check_key
-from mountopt.sweep.recorder import read_table
-from mountopt.sweep.runner import JIT_CHOICES
+from mountopt.runs.sweep import parse_sample, sweep
+from mountopt.runs.sweep.plan import check_key
+from mountopt.runs.sweep.recorder import read_table
+from mountopt.runs.sweep.runner import JIT_CHOICES
 
 
 def parse_vary(text: str) -> tuple[str, str]:

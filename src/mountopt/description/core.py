@@ -7,8 +7,8 @@ from __future__ import annotations
 
 from typing import Literal
 
+from mountopt.description.schema import SectionModel, quantity
 from mountopt.description.sections import Section, register_section
-from mountopt.schema import SectionModel, quantity
 
 _SPEED_RPM = {"gt": 0, "le": 30000.0}   # r/min
 

@@ -10,37 +10,31 @@ A mounted powertrain is a composition of parts, each of a registered kind:
   crank train, or prescribed ``harmonic`` loads;
 * a **receiver**: what the mounts sit on (default ``ground``, rigid).
 
-A kind is one module (:data:`BUILTIN` lists the built-in ones) that declares, in one
+A kind is one module (:data:`mountopt.description.plugins.BUILTIN` lists the
+built-in ones) that declares, in one
 :class:`Kind` object, its engine-file sections (:mod:`.sections`, with units, ranges and
 meanings), their validation, and what the model, solvers, metrics, design and drawing
 ask of it (the methods of :class:`Body`, :class:`Source`, :class:`Receiver`). Callers
 ask the kind (``composition(engine).body.modes(engine)``); nothing outside the kind
 modules tests which kind an engine is. docs/architecture.md, "How to add a kind".
 
-Kind modules are imported by name (:func:`load_builtin`) when the first engine is read:
+Kind modules are imported by name (:func:`~mountopt.description.plugins.load_builtin`)
+when the first engine is read:
 they are plug-ins of the description, which itself imports no model code, and they
 import CasADi only inside the methods that build expressions (``import
-mountopt.engine`` loads neither CasADi nor pandas).
+mountopt.description.engine`` loads neither CasADi nor pandas).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import import_module
 from typing import Any, ClassVar
 
+from mountopt.description.plugins import load_builtin
 from mountopt.description.sections import Section, register_section, unregister_section
 
 ROLES = ("body", "source", "receiver")
-#: The built-in kind modules, each registering its kinds when imported.
-BUILTIN = (
-    "mountopt.model.kinds.crank_train",
-    "mountopt.model.kinds.planar",
-    "mountopt.model.kinds.rigid_body",
-    "mountopt.model.kinds.ground",
-)
 _KINDS: dict[tuple[str, str], Kind] = {}
-_LOADED = [False]
 
 
 class Kind:
@@ -93,17 +87,6 @@ def unregister_kind(role: str, name: str) -> None:
     kind = _KINDS.pop((role, name), None)
     for s in getattr(kind, "sections", ()):
         unregister_section(s.name)
-
-
-def load_builtin() -> None:
-    """Import the built-in kind modules (once)."""
-    if _LOADED[0]:
-        return
-    _LOADED[0] = True
-    from mountopt.description import core  # noqa: F401  (the description's own sections, first)
-
-    for module in BUILTIN:
-        import_module(module)
 
 
 def kinds(role: str) -> dict[str, Kind]:

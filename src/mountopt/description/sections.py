@@ -32,8 +32,9 @@ from typing import Any
 from pydantic import BaseModel
 from pydantic.fields import FieldInfo
 
+from mountopt.description.plugins import load_builtin
+from mountopt.description.schema import shape_of
 from mountopt.errors import EngineError
-from mountopt.schema import shape_of
 
 VECTOR = ("x", "y", "z")
 #: Independent entries of a symmetric 3 x 3 tensor, as key suffixes.
@@ -101,8 +102,6 @@ def unregister_section(name: str) -> None:
 
 def sections() -> dict[str, Section]:
     """Every declared section, in declaration order (the built-in kinds loaded)."""
-    from mountopt.description.kinds import load_builtin
-
     if not _ORDERED:
         load_builtin()
         _ORDERED.append({s.name: s for s in sorted(_SECTIONS.values(),

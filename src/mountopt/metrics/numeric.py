@@ -6,7 +6,7 @@ import numpy as np
 
 from mountopt.metrics.reductions import Amplitude, fourier
 from mountopt.metrics.registry import ORDERS, lookup, metrics_for
-from mountopt.periodic.solution import PeriodicSolution
+from mountopt.solvers.periodic.solution import PeriodicSolution
 
 #: Status fields of every metrics dict (before the numbers).
 STATUS_FIELDS = ("converged", "status", "message", "method")

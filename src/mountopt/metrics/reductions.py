@@ -2,8 +2,8 @@
 
 A reduction is evaluated against a *cycle context*: the numeric one
 (:class:`mountopt.metrics.numeric.NumericCycle`, numpy arrays of a solved
-:class:`~mountopt.periodic.PeriodicSolution`) or the symbolic one of the design NLP
-(:class:`mountopt.optimize.expressions.SymbolicCycle`, CasADi expressions of the
+:class:`~mountopt.solvers.periodic.PeriodicSolution`) or the symbolic one of the design NLP
+(:class:`mountopt.design.expressions.SymbolicCycle`, CasADi expressions of the
 collocation unknowns). Both contexts provide the same few primitives, so the value a
 sweep reports and the expression IPOPT optimises come from the same lines:
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mountopt.engine import Engine
+from mountopt.description.engine import Engine
 from mountopt.model.system import EngineModel, build_model
 
 #: An order counts as excited above this fraction of the largest order's amplitude in

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from mountopt.model.kinds.crank_train import gas_grid
 from mountopt.model.kinematics import Expr
+from mountopt.model.pressure import gas_grid
 
 #: r/min per rad/s.
 RPM_PER_RAD_S = 30.0 / math.pi
@@ -74,7 +74,7 @@ class GasTable:
     @classmethod
     def from_engine(cls, engine) -> GasTable:
         """The table of an engine description's pressure data
-        (:func:`mountopt.model.kinds.crank_train.gas_grid`, Pa)."""
+        (:func:`mountopt.model.pressure.gas_grid`, Pa)."""
         grid = gas_grid(engine)
         return cls(grid.speeds_rpm, grid.loads, grid.a, grid.b)
 

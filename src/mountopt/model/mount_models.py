@@ -43,15 +43,33 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from mountopt.mount_keys import (  # the parameter tables live with the engine keys
-    DECOUPLER_PARAMETERS,
-    HYDRAULIC_PARAMETERS,
-    MAX_BRANCHES,
-    MODELS,
-    branch_parameters,
+Expr = ca.SX | ca.MX | ca.DM | float
+
+MODELS = ("kelvin-voigt", "maxwell", "hydraulic")
+MAX_BRANCHES = 5
+#: Hydraulic parameters (name, unit, meaning) beyond the main rubber's k and c.
+HYDRAULIC_PARAMETERS = (
+    ("piston_area", "m^2", "effective piston (pumping) area A_p"),
+    ("compliance_upper", "m^5/N", "upper (pumping) chamber compliance C_1"),
+    ("compliance_lower", "m^5/N", "lower (bellows) chamber compliance C_2"),
+    ("track_inertance", "kg/m^4", "inertia track fluid inertance I_i"),
+    ("track_resistance", "N s/m^5", "inertia track flow resistance R_i"),
+)
+DECOUPLER_PARAMETERS = (
+    ("decoupler_inertance", "kg/m^4", "decoupler fluid inertance I_d"),
+    ("decoupler_resistance", "N s/m^5", "decoupler flow resistance R_d"),
+    ("decoupler_gap", "m^3", "decoupler free volume travel g (each way) before it closes"),
+    ("decoupler_stiffness", "Pa/m^3", "decoupler stiffness once closed k_d"),
 )
 
-Expr = ca.SX | ca.MX | ca.DM | float
+
+def branch_parameters(n: int) -> tuple[tuple[str, str, str], ...]:
+    """(name, unit, meaning) of the Maxwell branches 1..n."""
+    out = []
+    for i in range(1, n + 1):
+        out.append((f"k{i}", "N/m", f"Maxwell branch {i} spring rate k_{i}"))
+        out.append((f"tau{i}", "s", f"Maxwell branch {i} relaxation time tau_{i}"))
+    return tuple(out)
 
 #: Smoothing of the decoupler's dead zone: |s -/+ g| ~ sqrt((s -/+ g)^2 + (eps g)^2),
 #: eps as the dry friction's (docs/model.md section 14.3).

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from mountopt.engine import Engine
+from mountopt.description.engine import Engine
 from mountopt.model.mount_states import MountStates, mount_states, static_extra
 from mountopt.model.params import Params, parameter_keys, parameter_values
 

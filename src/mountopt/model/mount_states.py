@@ -16,15 +16,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from mountopt.engine import Engine
-from mountopt.model.mount_models import MountModel
-from mountopt.model.signals import Signal
-from mountopt.mount_keys import (
+from mountopt.description.engine import Engine
+from mountopt.model.mount_keys import (
     planar_model,
     planar_parameter_keys,
     spatial_models,
     spatial_parameter_keys,
 )
+from mountopt.model.mount_models import MountModel
+from mountopt.model.signals import Signal
 
 #: Scale (solver scaling) of an internal state by unit: mm-like deflections, rates.
 STATE_SCALE = {"m": 1e-4, "m/s": 0.01}

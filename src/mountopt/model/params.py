@@ -13,7 +13,7 @@ from collections.abc import Mapping
 import casadi as ca
 import numpy as np
 
-from mountopt.engine import Engine
+from mountopt.description.engine import Engine
 
 #: Optional keys whose value, when the engine leaves them unset, is another key's:
 #: mount B follows mount A (the planar ``[mounts]``).

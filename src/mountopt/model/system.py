@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from mountopt.compiled import find_compiler
-from mountopt.engine import Engine
+from mountopt.description.engine import Engine
+from mountopt.infra.compiled import find_compiler
 from mountopt.model import consistent, paper
 from mountopt.model.cylinders import cylinders
 from mountopt.model.gas import GasTable
@@ -119,7 +119,7 @@ class EngineModel:
         column = self.roles.get(role)
         return None if column is None else 1 + self.state_columns.index(column)
     #: Solvers compile the small Functions they evaluate (per collocation point, per
-    #: output sample) to C (``build_model(engine, jit=True)``, :mod:`mountopt.compiled`).
+    #: output sample) to C (``build_model(engine, jit=True)``, :mod:`mountopt.infra.compiled`).
     jit: bool = False
 
     @property
@@ -149,7 +149,7 @@ class EngineModel:
                validate: bool = True) -> np.ndarray:
         """Parameter vector with ``{engine key: value}`` overrides applied.
 
-        The overrides are checked like ``--set`` (:class:`~mountopt.engine.EngineError`
+        The overrides are checked like ``--set`` (:class:`~mountopt.description.engine.EngineError`
         naming the key, e.g. a negative stiffness or a NaN) unless ``validate`` is
         False: for callers whose values are already validated (sweep plans, design
         variables within their bounds), which skips the ~1 ms of the check.
@@ -202,7 +202,7 @@ def build_model(engine: Engine, jit: bool = False) -> EngineModel:
     compile the small Functions they evaluate (the collocation residual and Jacobian
     blocks of one point mapped over the mesh, the outputs of one sample mapped over the
     samples) to C with the system compiler, about 1 s on a first run on 2 cores,
-    cached on disk by content (:mod:`mountopt.compiled`), later runs milliseconds. The
+    cached on disk by content (:mod:`mountopt.infra.compiled`), later runs milliseconds. The
     model's own Functions stay interpreted (an SX Function called on symbols is
     inlined, so nothing evaluates them numerically in a solve).
     """

@@ -35,10 +35,10 @@ def axis_label(column: str) -> str:
     (``transmitted force amplitude (N)``), an engine key's from the engine schema
     (``mounts.k: stiffness ... (N/m)``), never a bare key where either knows better.
     A Pareto column ``objective_<metric>`` is labelled as its metric."""
-    from mountopt.engine import EngineError, field_info
+    from mountopt.description.engine import EngineError, field_info
+    from mountopt.description.schema import meaning_of, unit_of
     from mountopt.metrics import metrics_for
     from mountopt.model.signals import planar_signals
-    from mountopt.schema import meaning_of, unit_of
 
     if column in COLUMN_LABELS:
         return COLUMN_LABELS[column]

@@ -19,7 +19,7 @@ def engine_geometry(engine) -> dict:
     cylinders; the points where prescribed loads act), mounts (name, point, axes),
     centre of mass, torque roll axis; planar engines drawn in the same frame. Each
     kind says what it draws (``drawing``)."""
-    from mountopt.model.spatial.modes import engine_modes
+    from mountopt.model.modes import engine_modes
 
     modes = engine_modes(engine)
     cyls = engine.parts.source.drawing(engine)

@@ -9,11 +9,11 @@ import numpy as np
 
 
 def plot_modes(modes, path: str | Path, title: str | None = None) -> None:
-    """Save a PNG of ``modes`` (:class:`mountopt.model.spatial.modes.Modes`)."""
+    """Save a PNG of ``modes`` (:class:`mountopt.model.modes.Modes`)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from mountopt.model.spatial.modes import DIRECTIONS
+    from mountopt.model.modes import DIRECTIONS
 
     rows = sorted(modes.coords)
     E = modes.kinetic_energy_percent[rows]

@@ -14,7 +14,7 @@ def plot_mount_design(result, path: str | Path) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from mountopt.model.spatial.modes import DIRECTIONS
+    from mountopt.model.modes import DIRECTIONS
 
     d = result.to_dict()
     fig = Figure(figsize=(13, 4.4))

@@ -1,6 +1,6 @@
 """The order map as NVH engineers read it: amplitude over speed and frequency/order.
 
-Three panels from an order-map table (:func:`mountopt.orders.order_map`):
+Three panels from an order-map table (:func:`mountopt.runs.orders.order_map`):
 
 * frequency view (Campbell diagram): speed on x, frequency (Hz) on y; every engine
   order n is the line f = n N / 60, drawn as markers whose colour and size give the
@@ -35,13 +35,13 @@ def plot_order_map(table: pd.DataFrame, path: str | Path, quantity: str | None =
 
     ``quantity`` defaults to ``table.attrs["quantity"]`` or is inferred from the
     ``*_order_*`` columns; ``natural_hz`` is a list of (mode name, Hz) drawn as
-    horizontal lines in the frequency view (e.g. :func:`mountopt.orders.block_modes`).
+    horizontal lines in the frequency view (e.g. :func:`mountopt.runs.orders.block_modes`).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.colors import LogNorm
     from matplotlib.figure import Figure
 
-    from mountopt.orders import order_columns
+    from mountopt.runs.orders import order_columns
 
     quantity = quantity or table.attrs.get("quantity") or _infer_quantity(table)
     unit = table.attrs.get("unit") or _unit_of(table, quantity)

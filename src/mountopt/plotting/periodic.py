@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from mountopt.metrics import ORDERS, order_spectrum
-from mountopt.periodic import PeriodicSolution
 from mountopt.plotting import legend_beside, wrap_title
+from mountopt.solvers.periodic import PeriodicSolution
 
 
 def plot_periodic(sol: PeriodicSolution, path: str | Path, title: str | None = None) -> None:

@@ -34,7 +34,7 @@ def plot_sweep(df: pd.DataFrame, x: str, z: str, y: str | None = None,
     Parameters
     ----------
     df
-        A sweep table (:func:`mountopt.sweep.sweep` or ``mountopt sweep --out``).
+        A sweep table (:func:`mountopt.runs.sweep.sweep` or ``mountopt sweep --out``).
     x, y
         Input columns for the axes. Without ``y``: one line per combination of the
         other varying inputs. With ``y`` every other input must be constant (filter

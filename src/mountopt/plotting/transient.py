@@ -44,7 +44,7 @@ def plot_transient(table: pd.DataFrame, path: str | Path, *, title: str | None =
     Parameters
     ----------
     table
-        A :class:`mountopt.simulate.SimulationResult` table (column ``time_s`` in s and
+        A :class:`mountopt.solvers.simulate.SimulationResult` table (column ``time_s`` in s and
         the columns of :data:`PANELS`).
     path
         Image file to write; the format follows the suffix (``.png``).

@@ -15,25 +15,28 @@ what the description says of the crank train and its checks.
 
 from __future__ import annotations
 
-import csv
 import math
-from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, NamedTuple
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from pydantic import field_validator, model_validator
 
-from mountopt.description.files import read_text_file
 from mountopt.description.kinds import Parts, Source, register_kind
+from mountopt.description.schema import SectionModel as _Section
+from mountopt.description.schema import quantity
 from mountopt.description.sections import Section
-from mountopt.errors import EngineError
-from mountopt.schema import SectionModel as _Section
-from mountopt.schema import quantity
+from mountopt.model.cylinder_table import LAYOUTS, counterweight_table, cylinder_table
+from mountopt.model.pressure import (
+    GAS_SCALE,
+    check_magnitude,
+    check_series,
+    gas_coefficients,
+    gas_grid,
+    gas_traces,
+)
 
 if TYPE_CHECKING:
-    from mountopt.engine import Engine
+    from mountopt.description.engine import Engine
 
 PI = math.pi
 _Entry = _Section
@@ -44,52 +47,6 @@ PLANAR_ONLY = ("masses.block_mass", "masses.block_roll_inertia",
 
 
 # -- layouts -----------------------------------------------------------------------
-@dataclass(frozen=True)
-class Layout:
-    """A standard cylinder table: per cylinder the pin lag behind pin 1, the firing
-    crank angle, the bank angle (rad) and the axial position in cylinder spacings."""
-
-    description: str
-    firing_order: str
-    pins: tuple[float, ...]
-    firings: tuple[float, ...]
-    banks: tuple[float, ...]
-    positions: tuple[float, ...]
-
-    @property
-    def n(self) -> int:
-        return len(self.pins)
-
-
-def _inline(description: str, order: str, pins: tuple, firings: tuple) -> Layout:
-    n = len(pins)
-    return Layout(description, order, pins, firings, (0.0,) * n, tuple(float(i) for i in
-                                                                          range(n)))
-
-
-#: The ``geometry.layout`` shorthands (docs/engine_format.md lists them with sketches).
-LAYOUTS: dict[str, Layout] = {
-    "inline-2-360": _inline("in-line twin, pins in phase, even firing", "1-2 (360/360)",
-                            (0.0, 0.0), (0.0, 2 * PI)),
-    "inline-2-180": _inline("in-line twin, pins opposite", "1-2 (180/540)",
-                            (0.0, PI), (0.0, PI)),
-    "inline-2-270": _inline("in-line twin, pins 270 deg apart", "1-2 (270/450)",
-                            (0.0, 1.5 * PI), (0.0, 1.5 * PI)),
-    "inline-3": _inline("in-line three, pins 120 deg apart", "1-2-3 (240 each)",
-                        (0.0, 4 * PI / 3, 2 * PI / 3), (0.0, 4 * PI / 3, 8 * PI / 3)),
-    "inline-4": _inline("in-line four, flat-plane crank", "1-3-4-2 (180 each)",
-                        (0.0, PI, PI, 0.0), (0.0, 3 * PI, PI, 2 * PI)),
-    "inline-6": _inline("in-line six, mirror-symmetric crank", "1-5-3-6-2-4 (120 each)",
-                        (0.0, 2 * PI / 3, 4 * PI / 3, 4 * PI / 3, 2 * PI / 3, 0.0),
-                        (0.0, 8 * PI / 3, 4 * PI / 3, 10 * PI / 3, 2 * PI / 3, 2 * PI)),
-    "v-twin-90": Layout("90 deg V-twin, one shared crank pin, banks at -45 and +45 deg",
-                        "2-1 (270/450): cylinder 1 fires 270 deg after cylinder 2",
-                        (0.0, 0.0), (7 * PI / 4, PI / 4), (-PI / 4, PI / 4), (0.0, 1.0)),
-    "boxer-2": Layout("flat twin, opposed cylinders, pins opposite", "1-2 (360/360)",
-                      (0.0, PI), (1.5 * PI, 3.5 * PI), (-PI / 2, PI / 2), (0.0, 1.0)),
-}
-
-
 # -- sections ------------------------------------------------------------------------
 class Geometry(_Section):
     crank_radius: float = quantity(unit="m", gt=0, le=0.5, meaning="crank radius (R)")
@@ -177,9 +134,6 @@ class Friction(_Section):
                                               "big-end bearing (C_km)")
 
 
-_GAS_SCALE = {"Pa": 1.0, "kPa": 1e3, "bar": 1e5}
-#: Plausible largest absolute value of a pressure coefficient (Pa): 10 000 bar.
-GAS_COEFFICIENT_MAX_PA = 1e9
 _SPEED_RPM = {"gt": 0, "le": 30000.0}   # r/min
 _LOAD = {"ge": -1e6, "le": 1e6}         # a label: any sensible scale, but finite
 
@@ -202,18 +156,6 @@ class GasTrace(_Section):
         if isinstance(value, bool):
             raise ValueError("must be a number, not a boolean")
         return value
-
-
-def _check_series(where: str, file: str | None, a: list | None, b: list | None) -> None:
-    """``file`` xor inline ``a``/``b``, with len(b) = len(a) - 1 (``where``: key prefix)."""
-    if (file is None) == (a is None):
-        raise ValueError(f"{where}: give either {where}.file or the inline {where}.a "
-                         f"and {where}.b")
-    if a is not None and (b is None or len(b) != len(a) - 1 or len(a) < 2):
-        raise ValueError(
-            f"{where}.b has {0 if b is None else len(b)} values: must have "
-            f"len({where}.a) - 1 = {len(a) - 1} (A_0..A_n and B_1..B_n)"
-        )
 
 
 class Gas(_Section):
@@ -243,8 +185,8 @@ class Gas(_Section):
             if (self.file is None) == (self.a is None):
                 raise ValueError("gas: give either gas.file, the inline gas.a and gas.b, "
                                  "or a table of gas.traces")
-            _check_series("gas", self.file, self.a, self.b)
-            _check_magnitude("gas", self.a, self.b, self.unit)
+            check_series("gas", self.file, self.a, self.b)
+            check_magnitude("gas", self.a, self.b, self.unit)
             return self
         if self.file is not None or self.a is not None or self.b is not None:
             given = [f"gas.{n}" for n in ("file", "a", "b") if getattr(self, n) is not None]
@@ -254,8 +196,8 @@ class Gas(_Section):
             raise ValueError("gas.traces = []: must list at least one trace")
         seen: dict[tuple[float, float], int] = {}
         for i, tr in enumerate(self.traces):
-            _check_series(f"gas.traces[{i}]", tr.file, tr.a, tr.b)
-            _check_magnitude(f"gas.traces[{i}]", tr.a, tr.b, self.unit)
+            check_series(f"gas.traces[{i}]", tr.file, tr.a, tr.b)
+            check_magnitude(f"gas.traces[{i}]", tr.a, tr.b, self.unit)
             point = (tr.speed_rpm, tr.load)
             if point in seen:
                 raise ValueError(
@@ -273,18 +215,6 @@ class Gas(_Section):
                         + ", ".join(f"{x:g}" for x in speeds) + ") at every load ("
                         + ", ".join(f"{x:g}" for x in loads) + ")")
         return self
-
-
-def _check_magnitude(where: str, a: list | None, b: list | None, unit: str) -> None:
-    """Every coefficient within the plausible GAS_COEFFICIENT_MAX_PA (raises ValueError
-    naming ``<where>.a[i]``)."""
-    limit = GAS_COEFFICIENT_MAX_PA / _GAS_SCALE[unit]
-    for part, values in (("a", a), ("b", b)):
-        for i, v in enumerate(values or []):
-            if abs(v) > limit:
-                raise ValueError(
-                    f"{where}.{part}[{i}] = {v!r}: must be within +/- {limit:g} {unit} "
-                    f"(plausible pressure coefficients, {GAS_COEFFICIENT_MAX_PA:g} Pa)")
 
 
 class CylinderEntry(_Entry):
@@ -346,148 +276,6 @@ class BalanceShaftEntry(_Entry):
                             "+x at theta = 0", ge=-4 * PI, le=4 * PI)
     inertia: float = quantity(0.0, unit="kg m^2", meaning="shaft's inertia about its own "
                               "axis (spins with it)", ge=0, le=1.0)
-
-class GasGrid(NamedTuple):
-    """Pressure series (Pa, absolute) on a full grid of crank speeds and loads: plain
-    data, from which the model builds its :class:`mountopt.model.gas.GasTable`.
-
-    ``speeds_rpm`` (m,) and ``loads`` (n,) strictly increasing; ``a`` (m, n, N+1) holds
-    A_0..A_N and ``b`` (m, n, N) B_1..B_N of the trace at (speed i, load j), series
-    with fewer harmonics padded with zeros. The single ``[gas]`` series is a 1 x 1
-    grid at (``operation.speed_rpm``, ``gas.load``), used at every speed and load.
-    """
-
-    speeds_rpm: np.ndarray
-    loads: np.ndarray
-    a: np.ndarray
-    b: np.ndarray
-
-# -- the pressure series ----------------------------------------------------------------
-def gas_coefficients(engine: Engine) -> tuple[np.ndarray, np.ndarray]:
-    """(A_0..A_n, B_1..B_n) of the pressure series in **Pa** (absolute).
-
-    With ``gas.traces``: the series interpolated (bilinearly, held at the nearest
-    trace outside the grid, as the model does) at ``operation.speed_rpm`` and
-    ``gas.load``: the steady pressure at the default operating point; the model
-    itself interpolates at the instantaneous crank speed (:func:`gas_grid`).
-    """
-    if engine.gas.traces is None:
-        scale = _GAS_SCALE[engine.gas.unit]
-        if engine.gas.a is not None:
-            a, b = np.asarray(engine.gas.a, float), np.asarray(engine.gas.b, float)
-        else:
-            a, b = _read_gas_csv(engine.gas.file, engine.source_dir, unit=engine.gas.unit)
-        return a * scale, b * scale
-    grid = gas_grid(engine)
-    ws = _hat(engine.operation.speed_rpm, grid.speeds_rpm)
-    wl = _hat(engine.gas.load, grid.loads)
-    return (np.einsum("i,j,ijk->k", ws, wl, grid.a),
-            np.einsum("i,j,ijk->k", ws, wl, grid.b))
-
-def gas_traces(engine: Engine) -> list[tuple[float, float, np.ndarray, np.ndarray]]:
-    """``(speed_rpm, load, a, b)`` of each of ``gas.traces`` (Pa), in file order."""
-    scale = _GAS_SCALE[engine.gas.unit]
-    out = []
-    for i, tr in enumerate(engine.gas.traces or []):
-        if tr.a is not None:
-            a, b = np.asarray(tr.a, float), np.asarray(tr.b, float)
-        else:
-            a, b = _read_gas_csv(tr.file, engine.source_dir, f"gas.traces[{i}].file",
-                                 engine.gas.unit)
-        out.append((tr.speed_rpm, tr.load, a * scale, b * scale))
-    return out
-
-def gas_grid(engine: Engine) -> GasGrid:
-    """The pressure series on its (speed, load) grid (Pa), 1 x 1 for the single
-    series; the model's ``GasTable.from_engine`` builds on it.
-
-    Traces with fewer harmonics than the longest one are padded with zeros.
-    """
-    if engine.gas.traces is None:
-        a, b = gas_coefficients(engine)
-        return GasGrid(np.array([engine.operation.speed_rpm]), np.array([engine.gas.load]),
-                       a[None, None, :], b[None, None, :])
-    traces = gas_traces(engine)
-    speeds = sorted({t[0] for t in traces})
-    loads = sorted({t[1] for t in traces})
-    n = max(len(t[2]) for t in traces)
-    a = np.zeros((len(speeds), len(loads), n))
-    b = np.zeros((len(speeds), len(loads), n - 1))
-    for s, v, ta, tb in traces:
-        i, j = speeds.index(s), loads.index(v)
-        a[i, j, :len(ta)] = ta
-        b[i, j, :len(tb)] = tb
-    return GasGrid(np.array(speeds), np.array(loads), a, b)
-
-
-def _hat(x: float, nodes: np.ndarray) -> np.ndarray:
-    """Piecewise-linear interpolation weights of ``x`` on ``nodes``, clamped at the ends
-    (the weights of each node's hat function; ``[1]`` for a single node)."""
-    eye = np.eye(len(nodes))
-    return np.array([np.interp(x, nodes, eye[i]) for i in range(len(nodes))])
-
-def _read_gas_csv(name: str, source_dir: str | None, key: str = "gas.file",
-                  unit: str = "kPa") -> tuple[np.ndarray, np.ndarray]:
-    path = Path(name)
-    if not path.is_absolute() and source_dir is not None:
-        path = Path(source_dir) / path
-    where = f"{key} = {name!r}"
-    if not path.exists() and not path.is_symlink():
-        builtin = resources.files("mountopt.data") / Path(name).name
-        if not builtin.is_file():
-            raise EngineError(f"{where}: file not found")
-        text = builtin.read_text()
-    else:
-        text = read_text_file(path, where)
-    rows = list(csv.DictReader(text.splitlines()))
-    need = {"k", "A_k", "B_k"}
-    if not rows or not need <= set(rows[0]):
-        have = sorted(str(h) for h in rows[0]) if rows else []
-        raise EngineError(f"{where}: columns {have}: must have columns k, A_k, B_k")
-    try:
-        k = [int(r["k"]) for r in rows]
-        a = [float(r["A_k"]) for r in rows]
-        b = [float(r["B_k"]) if (r["B_k"] or "").strip() else 0.0 for r in rows]
-    except (ValueError, TypeError) as err:
-        raise EngineError(f"{where}: non-numeric or missing entry ({err})") from None
-    if k != list(range(len(k))):
-        raise EngineError(f"{where}: column k must run 0, 1, 2, ... in order")
-    if not all(math.isfinite(v) for v in a + b):
-        raise EngineError(f"{where}: coefficients must be finite numbers")
-    try:
-        _check_magnitude(key, a, b[1:], unit)
-    except ValueError as err:
-        raise EngineError(f"{where}: {err}") from None
-    return np.array(a), np.array(b[1:])
-
-# -- cylinders --------------------------------------------------------------------------
-def cylinder_table(engine: Engine) -> list[dict]:
-    """The cylinders as dicts (name, x, bank_angle, pin_angle, firing_angle, overrides;
-    ``spacings``: x in cylinder spacings for a layout, else None): the explicit table,
-    or the one ``geometry.layout`` generates."""
-    if engine.cylinder is not None:
-        return [{**c.model_dump(), "spacings": None} for c in engine.cylinder]
-    lay = LAYOUTS[engine.geometry.layout]
-    s = engine.geometry.cylinder_spacing
-    return [{"name": str(i + 1), "x": lay.positions[i] * s, "bank_angle": lay.banks[i],
-             "pin_angle": lay.pins[i], "firing_angle": lay.firings[i],
-             "spacings": lay.positions[i]} for i in range(lay.n)]
-
-
-
-def counterweight_table(engine: Engine, cyls: list[dict] | None = None) -> list[tuple]:
-    """``(mass, radius, x)`` of every counterweight: a throw's ``[[counterweight]]``
-    entries, or the ``[counterweights]`` one at the cylinder's x."""
-    cyls = cylinder_table(engine) if cyls is None else cyls
-    out, covered = [], set()
-    x_of = {c["name"]: c["x"] for c in cyls}
-    for cw in engine.counterweight or []:
-        covered.add(cw.cylinder)
-        out.append((cw.mass, cw.radius, x_of[cw.cylinder] if cw.x is None else cw.x))
-    cw0 = engine.counterweights
-    out += [(cw0.mass, cw0.radius, c["x"]) for c in cyls if c["name"] not in covered]
-    return out
-
 
 def _check_mass_split(engine: Engine, cyls: list[dict]) -> None:
     """The powertrain and I_CR include the counterweights (Table 2's reading,
@@ -555,7 +343,7 @@ def _export_gas(engine: Engine) -> tuple[dict, list[tuple[str, dict]]]:
     """``[gas]`` as ``engine export`` writes it: the series inline in ``gas.unit``
     (whatever file it was read from), traces as ``[[gas.traces]]`` tables."""
     gas = engine.gas
-    scale = _GAS_SCALE[gas.unit]
+    scale = GAS_SCALE[gas.unit]
     if gas.traces is None:
         a, b = gas_coefficients(engine)
         out = {"unit": gas.unit, "a": list(a / scale), "b": list(b / scale)}

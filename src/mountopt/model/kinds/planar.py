@@ -13,14 +13,14 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from mountopt import mount_keys
 from mountopt.description.kinds import Body, Parts, register_kind
+from mountopt.description.schema import SectionModel as _Section
+from mountopt.description.schema import quantity
 from mountopt.description.sections import Section
-from mountopt.schema import SectionModel as _Section
-from mountopt.schema import quantity
+from mountopt.model import mount_keys
 
 if TYPE_CHECKING:
-    from mountopt.engine import Engine
+    from mountopt.description.engine import Engine
 
 # Plausible ranges (docs/engine_format.md): wide enough for any road-vehicle or small
 # industrial engine and for the modelling devices the physics checks use (a block or
@@ -96,9 +96,7 @@ class Planar(Body):
 
     def modes(self, engine: Engine, params=None, crank_angle: float = 0.0, model=None):
         """The 2 (roll, bounce) or 3 (with lateral) modes, crank held at TDC
-        (:func:`mountopt.model.spatial.modes.planar_modes`)."""
-        from mountopt.model.spatial.modes import planar_modes
-
+        (:func:`planar_modes`)."""
         return planar_modes(engine, params)
 
     def held_matrices(self, engine: Engine, p, crank_angle: float = 0.0):
@@ -158,9 +156,9 @@ class Planar(Body):
     def mount_directions(self, engine: Engine) -> list:
         """Every mount direction with its model and values: A and B vertical (and
         lateral, Kelvin-Voigt, with ``model.lateral``)."""
+        from mountopt.model.mount_keys import planar_model, planar_parameter_keys
         from mountopt.model.mount_models import MountModel
         from mountopt.model.mount_states import EngineMountDirection
-        from mountopt.mount_keys import planar_model, planar_parameter_keys
 
         model = planar_model(engine)
         keys = planar_parameter_keys(model)
@@ -197,7 +195,7 @@ class Planar(Body):
                       direction: str) -> dict:
         """``{engine key: value}`` that put a fitted model on the vertical direction of A
         and B, clearing the keys of any other model (and B's own k, c)."""
-        from mountopt.mount_keys import PARAMETER_NAMES
+        from mountopt.model.mount_keys import PARAMETER_NAMES
 
         values: dict = {"mounts.model": kind}
         values.update({f"mounts.{n}": None for n in PARAMETER_NAMES})
@@ -233,6 +231,29 @@ class Planar(Body):
         if not engine.model.lateral and stem in stems(True) - stems(False):
             return " (with --set model.lateral=true)"
         return ""
+
+
+def planar_modes(engine: Engine, params=None):
+    """The planar model's 2 (roll, bounce) or 3 (with lateral) modes, crank held at TDC
+    (:func:`mountopt.model.modal.mode_matrices`): roll -> rx, bounce -> z, lateral -> y."""
+    import numpy as np
+
+    from mountopt.model.modal import mode_matrices
+    from mountopt.model.modes import modes_from_matrices
+    from mountopt.model.params import parameter_keys, parameter_values
+
+    keys = parameter_keys(engine)
+    p = parameter_values(engine, keys) if params is None else params
+    lateral = engine.model.lateral
+    # The mounts' static rates K(0) (issue 15: hydraulic states carry static load; for
+    # Kelvin-Voigt and Maxwell mounts this is Params(keys, p) itself).
+    from mountopt.model.mount_states import planar_states
+    from mountopt.model.system import static_params
+
+    M, C, K = (np.array([[float(v) for v in row] for row in a]) for a in mode_matrices(
+        static_params(keys, p, planar_states(engine)), engine.model.formulation, lateral))
+    coords = (3, 2, 1) if lateral else (3, 2)
+    return modes_from_matrices(M, C, K, coords, "planar", 0.0)
 
 
 PLANAR = register_kind(Planar())

@@ -4,7 +4,7 @@
 Sections: ``[powertrain]`` (``mass``, ``centre_of_mass = [x, y, z]``, ``inertia``, the
 3 x 3 tensor about the centre of mass, engine axes) and ``[[mount]]`` (``name``,
 ``x, y, z``, ``k_u, k_v, k_w``, ``c_u, c_v, c_w``, ``rx, ry, rz`` and the mount model
-of each local direction, :mod:`mountopt.mount_keys`). Frame: docs/model.md, "Spatial
+of each local direction, :mod:`mountopt.model.mount_keys`). Frame: docs/model.md, "Spatial
 model". The equations: :mod:`mountopt.model.spatial` (the powertrain's exact kinetic
 energy, the mounts' potential and dissipation, assembled with the source's bodies).
 """
@@ -17,14 +17,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydantic import model_validator
 
-from mountopt import mount_keys
 from mountopt.description.kinds import Body, Parts, register_kind
+from mountopt.description.schema import SectionModel as _Entry
+from mountopt.description.schema import quantity
 from mountopt.description.sections import Section
-from mountopt.schema import SectionModel as _Entry
-from mountopt.schema import quantity
+from mountopt.model import mount_keys
+from mountopt.model.mount_geometry import mount_axes, mount_stiffness_matrix
 
 if TYPE_CHECKING:
-    from mountopt.engine import Engine
+    from mountopt.description.engine import Engine
 
 PI = math.pi
 _AXES = ("x", "y", "z")
@@ -154,38 +155,6 @@ def _check_mount_set(engine: Engine) -> None:
             f"softest rate {key_lo} = {k_lo:g} N/m, stiffest {key_hi} = {k_hi:g} N/m")
 
 
-def mount_axes(rx: float, ry: float, rz: float) -> np.ndarray:
-    """R = Rz(rz) Ry(ry) Rx(rx): its columns are the mount's local axes u, v, w."""
-    cx, sx, cy, sy, cz, sz = (math.cos(rx), math.sin(rx), math.cos(ry), math.sin(ry),
-                              math.cos(rz), math.sin(rz))
-    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
-
-
-def mount_stiffness_matrix(engine: Engine) -> np.ndarray:
-    """6 x 6 stiffness (N/m, N, N m/rad) of the mounts in (t, rotation) about the origin.
-
-    Numeric twin of the model's mount potential (:mod:`mountopt.model.spatial.mounts`),
-    used only to validate the input; the model builds its own from the same formula.
-    """
-    K = np.zeros((6, 6))
-    for m in engine.mount:
-        R = mount_axes(m.rx, m.ry, m.rz)
-        Kg = R @ np.diag([m.k_u, m.k_v, m.k_w]) @ R.T
-        r = np.array([m.x, m.y, m.z])
-        A = np.hstack([np.eye(3), -_skew(r)])  # d = t + rho x r = t - [r]x rho
-        K += A.T @ Kg @ A
-    return K
-
-
-def _skew(r: np.ndarray) -> np.ndarray:
-    return np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
-
-
-
-
 # -- the kind ---------------------------------------------------------------------------
 class RigidBody(Body):
     """The powertrain as one rigid body on ``[[mount]]`` tables (see the module doc)."""
@@ -242,7 +211,7 @@ class RigidBody(Body):
 
     def modes(self, engine: Engine, params=None, crank_angle: float = 0.0, model=None):
         """The modes of the held model about rest (source held at ``crank_angle``)."""
-        from mountopt.model.spatial.modes import modes_from_matrices
+        from mountopt.model.modes import modes_from_matrices
 
         M, C, K = self.held_matrices(engine, params, crank_angle, model)
         return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle)
@@ -292,8 +261,8 @@ class RigidBody(Body):
 
     def mount_directions(self, engine: Engine) -> list:
         """Every ``[[mount]]`` along u, v, w with its model and values."""
+        from mountopt.model.mount_keys import spatial_models, spatial_parameter_keys
         from mountopt.model.mount_states import EngineMountDirection
-        from mountopt.mount_keys import spatial_models, spatial_parameter_keys
 
         out = []
         for (name, axis), model in spatial_models(engine).items():
@@ -321,7 +290,7 @@ class RigidBody(Body):
                       direction: str) -> dict:
         """``{engine key: value}`` that put a fitted model on ``[[mount]]`` ``name``
         along ``direction``, clearing the keys of any other model."""
-        from mountopt.mount_keys import PARAMETER_NAMES
+        from mountopt.model.mount_keys import PARAMETER_NAMES
 
         pre = f"mount.{name}."
         values: dict = {f"{pre}model_{direction}": kind}

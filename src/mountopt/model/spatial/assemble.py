@@ -24,14 +24,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from mountopt.engine import Engine
+from mountopt.description.engine import Engine
 from mountopt.model.mount_states import MountStates, direction_terms, spatial_states, static_extra
 from mountopt.model.params import parameter_keys, parameter_values
 from mountopt.model.spatial import inertia, layout, mounts, powertrain
 from mountopt.model.spatial.frame import body_angular_velocity, cross
 from mountopt.model.spatial.parts import ReceiverTerms, SourceTerms
 from mountopt.model.spatial.signals import (
-    STATE_COLUMNS,
+    acceleration_signals,
     block_signals,
     mount_output_signals,
     mount_point_signals,
@@ -197,7 +197,7 @@ def build_spatial_model(engine: Engine, jit: bool = False) -> SpatialEngineModel
     states = block_signals(coords) + ms.signals()
     out_signals = (mount_output_signals([m.name for m in mts])[0] + src.signals
                    + mount_point_signals([m.name for m in mts]) + rec.signals
-                   + _acceleration_signals(coords))
+                   + acceleration_signals(coords))
     assert [s.column for s in out_signals] == names
     vectors = (mount_output_signals([m.name for m in mts])[1] + src.vectors + rec.vectors)
     state_names = (*BODY_NAMES, *(c.name for c in coords), "theta_dot",
@@ -328,19 +328,3 @@ def _mount_points(mts, q) -> dict:
         for i, a in enumerate("xyz"):
             out[f"point_mount_{m.name}_{a}_m"] = d[i]
     return out
-
-
-def _acceleration_signals(coords: list) -> list:
-    from mountopt.model.signals import Signal
-    from mountopt.model.spatial.signals import WORDS
-
-    out = [Signal("theta_ddot", "rad/s^2", "crank angular acceleration")]
-    for a in ("x", "y", "z", "rx", "ry", "rz"):
-        unit = "m/s^2" if len(a) == 1 else "rad/s^2"
-        out.append(Signal(f"block_{a}_ddot", unit, f"block {WORDS[a]} acceleration"))
-    for c in coords:
-        out.append(Signal(f"{c.name}_ddot", f"{c.unit}/s^2", f"{c.label} acceleration"))
-    return out
-
-
-STATE_COLUMNS = STATE_COLUMNS  # re-exported: the table column of each state

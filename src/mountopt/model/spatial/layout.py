@@ -11,9 +11,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from mountopt.engine import Engine
+from mountopt.description.engine import Engine
+from mountopt.model.cylinder_table import cylinder_table
 from mountopt.model.gas import piston_area
-from mountopt.model.kinds.crank_train import cylinder_table
 from mountopt.model.kinematics import Expr
 
 

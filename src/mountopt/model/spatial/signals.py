@@ -87,11 +87,21 @@ def mount_point_signals(mounts: list[str]) -> list[Signal]:
             for m in mounts for a in "xyz"]
 
 
+def acceleration_signals(coords: list) -> list[Signal]:
+    """The accelerations of every coordinate (phase, block, receiver)."""
+    out = [Signal("theta_ddot", "rad/s^2", "crank angular acceleration")]
+    for a in ("x", "y", "z", "rx", "ry", "rz"):
+        unit = "m/s^2" if len(a) == 1 else "rad/s^2"
+        out.append(Signal(f"block_{a}_ddot", unit, f"block {WORDS[a]} acceleration"))
+    for c in coords:
+        out.append(Signal(f"{c.name}_ddot", f"{c.unit}/s^2", f"{c.label} acceleration"))
+    return out
+
+
 def engine_spatial_signals(engine) -> tuple[list[Signal], list[Vector]]:
     """(signals, vectors) of a rigid-body engine's model without building it: the same
     records, in the same order, as the model's."""
     from mountopt.model.mount_states import spatial_states
-    from mountopt.model.spatial.assemble import _acceleration_signals
 
     parts = engine.parts
     coords = list(parts.receiver.coordinates(engine))
@@ -101,5 +111,5 @@ def engine_spatial_signals(engine) -> tuple[list[Signal], list[Vector]]:
     pre, vectors = mount_output_signals(names)
     states = block_signals(coords) + spatial_states(engine).signals()
     outputs = (pre + src_signals + mount_point_signals(names) + rec_signals
-               + _acceleration_signals(coords))
+               + acceleration_signals(coords))
     return [*states, *outputs], vectors + src_vectors + rec_vectors

@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mountopt.engine import Engine, EngineError
-from mountopt.model.kinds.rigid_body import mount_axes
-from mountopt.model.spatial.modes import engine_modes
+from mountopt.description.engine import Engine, EngineError
+from mountopt.model.modes import engine_modes
+from mountopt.model.mount_geometry import mount_axes
 
 G0 = 9.80665  # m/s^2, standard gravity
 

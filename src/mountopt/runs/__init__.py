@@ -1,0 +1,2 @@
+"""Runs over many solves: sweeps, Pareto fronts, robustness studies and order maps
+(plans, runners, recorders; resumable, parallel)."""
