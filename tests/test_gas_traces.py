@@ -25,12 +25,12 @@ from click.testing import CliRunner
 
 import mountopt
 from mountopt.cli import main
+from mountopt.cli.common import warn_at_speeds
 from mountopt.description.engine import EngineError, engine_to_toml, load_engine
-from mountopt.design.pressure_fit import trace_range_warning, warn_outside_traces
 from mountopt.model.cylinders import cylinders
 from mountopt.model.gas import GasTable, gas_pressure, hat_weights, piston_area
 from mountopt.model.params import Params
-from mountopt.model.pressure import gas_coefficients, gas_traces
+from mountopt.model.pressure import gas_coefficients, gas_traces, trace_range_warning
 
 
 def _table1_kpa() -> tuple[np.ndarray, np.ndarray]:
@@ -264,10 +264,10 @@ def test_trace_range_warning(capsys):
     assert "1500" in text and "2000 .. 4000 r/min" in text and "nearest trace" in text
     assert "\n" not in text
     assert "gas.load = 1.2" in trace_range_warning(e.with_values({"gas.load": 1.2}), 3000)
-    assert warn_outside_traces(e, 5000.0)
+    assert warn_at_speeds(e, 5000.0)
     err = capsys.readouterr().err
     assert err.startswith("mountopt: warning: speed 5000 r/min") and err.count("\n") == 1
-    assert not warn_outside_traces(e, 2500.0)
+    assert not warn_at_speeds(e, 2500.0)
 
 
 # -- validation ------------------------------------------------------------------

@@ -391,6 +391,16 @@ def resolve_engine(engine_source: str | None, assignments: tuple[str, ...]) -> E
     return engine
 
 
+def warn_at_speeds(engine: Engine, speeds_rpm) -> bool:
+    """Print what each of the engine's kinds holds back at these speeds (r/min) as
+    ``mountopt: warning: ...`` lines on stderr (e.g. speeds outside the pressure
+    traces); True if anything was printed."""
+    texts = [t for kind in engine.parts for t in kind.speed_warnings(engine, speeds_rpm)]
+    for text in texts:
+        click.echo(f"mountopt: warning: {text}", err=True)
+    return bool(texts)
+
+
 def layout_warnings(engine: Engine) -> list[str]:
     """What the model cannot represent for this engine (each kind's warnings, e.g. the
     planar model's rocking couple of pins out of phase; docs/model.md)."""

@@ -16,6 +16,7 @@ from mountopt.cli.common import (
     parse_weights,
     plot_path,
     resolve_engine,
+    warn_at_speeds,
 )
 from mountopt.cli.engine_cmd import write_text
 from mountopt.cli.mount_design_cmd import PARAMS as MOUNT_PARAMS
@@ -30,7 +31,6 @@ from mountopt.cli.requests import (
 from mountopt.cli.robust_cmd import tolerance_options
 from mountopt.description.engine import engine_to_toml
 from mountopt.design import OptimizationSpec, optimize
-from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.design.problem import TARGETS
 from mountopt.errors import MountoptInputError
 from mountopt.infra.progress import progress_bar
@@ -213,7 +213,7 @@ def optimize_cmd(target, weights, starts, seed, as_json, out, plot, progress, to
         return _robust(engine, shared, extra, tolerances, groups, robust, robust_measure,
                        as_json, out, progress)
     spec = build_spec(engine, shared, **extra)
-    warn_outside_traces(engine, spec.speeds_rpm)
+    warn_at_speeds(engine, spec.speeds_rpm)
     with progress_bar(spec.starts, "optimize", unit="start",
                       enabled=progress and spec.starts > 1) as bar:
         result = optimize(engine, spec, n_intervals=shared["intervals"], progress=bar)
@@ -255,7 +255,7 @@ def _robust(engine, shared, extra, tolerances, groups, robust, measure, as_json,
     from mountopt.design.problem import check_spec
 
     check_spec(spec)
-    warn_outside_traces(engine, spec.speeds_rpm)
+    warn_at_speeds(engine, spec.speeds_rpm)
     with progress_bar(spec.starts, "optimize", unit="start",
                       enabled=progress and spec.starts > 1) as bar:
         cmp = robust_design(ts.engine, spec, shared["intervals"], progress=bar)

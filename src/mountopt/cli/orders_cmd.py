@@ -22,8 +22,8 @@ from mountopt.cli.common import (
     plot_path,
     resolve_engine,
     speeds_option,
+    warn_at_speeds,
 )
-from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
 from mountopt.infra.progress import compiling_notice
 from mountopt.model import build_model, engine_signals
@@ -74,7 +74,7 @@ def orders(speed_rpm, quantity, out, plot, intervals, degree, jit, progress, eng
         hint = engine.parts.body.quantity_hint(engine, quantity)
         raise MountoptInputError(f"--quantity = {quantity}: one of "
                                  + ", ".join(quantities(signals)) + hint)
-    warn_outside_traces(engine, speeds)
+    warn_at_speeds(engine, speeds)
     options = {k: v for k, v in (("n_intervals", intervals), ("degree", degree))
                if v is not None}
     use_jit = resolve_jit(jit, len(speeds))

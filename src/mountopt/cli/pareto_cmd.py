@@ -14,8 +14,8 @@ from mountopt.cli.common import (
     optimization_options,
     plot_path,
     resolve_engine,
+    warn_at_speeds,
 )
-from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
 from mountopt.metrics import OBJECTIVE_ALIASES, objective_metric
 from mountopt.runs.pareto import pareto_front
@@ -67,7 +67,7 @@ def pareto_cmd(objectives, points, out, jobs, retry_failed, progress, plot, **sh
     if shared["jit"] == "auto" or source == click.core.ParameterSource.DEFAULT:
         spec.jit = True  # a front repays the compile: auto, the default here
     names = check_objectives(objectives, points, spec.force_metric, optimiser_metrics(engine))
-    warn_outside_traces(engine, spec.speeds_rpm)
+    warn_at_speeds(engine, spec.speeds_rpm)
     df = pareto_front(engine, names, spec, points=points, out=out,
                       n_intervals=shared["intervals"], progress=progress,
                       retry_failed=retry_failed, jobs=jobs)

@@ -20,8 +20,8 @@ from mountopt.cli.common import (
     plot_path,
     resolve_engine,
     speeds_option,
+    warn_at_speeds,
 )
-from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
 from mountopt.metrics import compute_metrics, model_metrics
 from mountopt.model import build_model
@@ -125,7 +125,7 @@ def periodic(speed_rpm, load_torque, method, intervals, degree, out, plot, as_js
     else:
         speeds = speeds_option(speed_rpm, engine)
         ops = [OperatingPoint.from_rpm(v) for v in speeds]
-        warn_outside_traces(engine, speeds)
+        warn_at_speeds(engine, speeds)
     if len(ops) > 1 and (out or plot):
         raise MountoptInputError("--out and --plot: only with a single operating point")
     options = {}

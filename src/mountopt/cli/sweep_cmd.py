@@ -17,8 +17,8 @@ from mountopt.cli.common import (
     input_errors,
     resolve_engine,
     speeds_option,
+    warn_at_speeds,
 )
-from mountopt.design.pressure_fit import warn_outside_traces
 from mountopt.errors import MountoptInputError
 from mountopt.runs.sweep import parse_sample, sweep
 from mountopt.runs.sweep.plan import check_key
@@ -106,7 +106,7 @@ def sweep_cmd(varies, log_keys, speed_rpm, sample, seed, jobs, scheduler, spectr
             raise MountoptInputError(f"--log {key}: the grid of {key} is the list "
                                      f"{vary[key]}, which --log does not change; it spaces "
                                      "an A:B:N grid (or an lhs:N sample) logarithmically")
-    warn_outside_traces(engine, [engine.operation.speed_rpm] if speeds is None else speeds)
+    warn_at_speeds(engine, [engine.operation.speed_rpm] if speeds is None else speeds)
     try:
         df = sweep(engine, vary, speeds_rpm=speeds, sample=sampling,
                    jobs=jobs, scheduler=scheduler, out=out, progress=progress,

@@ -276,9 +276,8 @@ def _validate(data: dict, source_dir: str | None) -> Engine:
         parts = select(data)
     except ValueError as err:
         raise EngineError(str(err)) from None
-    model = dict(data.get("model") or {}) if isinstance(data.get("model"), dict) else \
-        data.get("model")
-    if isinstance(model, dict):
+    model = data.get("model", {})
+    if isinstance(model, dict):  # the body kind chosen, written down (exports, copies)
         data = {**data, "model": {**model, "dof": parts.body.name}}
     for kind in parts:
         data = kind.prepare(data)

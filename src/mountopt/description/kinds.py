@@ -64,6 +64,11 @@ class Kind:
         stderr by the command line, the run goes on)."""
         return []
 
+    def speed_warnings(self, engine: Any, speeds_rpm) -> list[str]:
+        """What the model holds back at these operating speeds (r/min), e.g. a pressure
+        held at its nearest trace outside the traces' speeds (one line each)."""
+        return []
+
     def __repr__(self) -> str:
         return f"<{self.role} kind {self.name!r}>"
 

@@ -14,7 +14,8 @@ by linear least squares on the samples. Every problem with a trace is a
 
 Several traces measured at different crank speeds and loads make a table
 (``[[gas.traces]]``, :func:`engine_with_traces`) that the model interpolates;
-:func:`trace_range_warning` says when an operating speed lies outside it.
+:func:`mountopt.model.pressure.trace_range_warning` says when an operating speed lies
+outside it.
 """
 
 from __future__ import annotations
@@ -296,44 +297,3 @@ def engine_with_traces(engine, traces, note: str = ""):
         desc = engine.engine.description
         values["engine.description"] = f"{desc}; {note}" if desc else note
     return engine.with_values(values)
-
-
-def trace_range_warning(engine, speeds_rpm) -> str | None:
-    """One line if an operating speed (r/min) or ``gas.load`` lies outside the range
-    of the engine's ``gas.traces`` (the pressure is then held at the nearest trace);
-    ``None`` if all lie inside, or for an engine with one series (no range).
-
-    CLI commands print it as ``mountopt: warning: <text>`` on stderr
-    (:func:`warn_outside_traces`).
-    """
-    if engine.gas.traces is None:
-        return None
-    speeds = sorted({t.speed_rpm for t in engine.gas.traces})
-    loads = sorted({t.load for t in engine.gas.traces})
-    lo, hi = speeds[0], speeds[-1]
-    outside = [float(s) for s in np.atleast_1d(np.asarray(speeds_rpm, float))
-               if s < lo or s > hi]
-    parts = []
-    if outside:
-        listed = ", ".join(f"{s:g}" for s in outside[:5]) + (", ..." if len(outside) > 5
-                                                             else "")
-        span = f"{lo:g} r/min" if lo == hi else f"{lo:g} .. {hi:g} r/min"
-        parts.append(f"speed {listed} r/min outside the pressure traces' {span}")
-    load = engine.gas.load
-    if load < loads[0] or load > loads[-1]:
-        span = f"{loads[0]:g}" if loads[0] == loads[-1] else f"{loads[0]:g} .. {loads[-1]:g}"
-        parts.append(f"gas.load = {load:g} outside the traces' loads {span}")
-    if not parts:
-        return None
-    return "; ".join(parts) + ": the cylinder pressure is held at the nearest trace"
-
-
-def warn_outside_traces(engine, speeds_rpm) -> bool:
-    """Print :func:`trace_range_warning` (if any) to stderr as one line
-    ``mountopt: warning: ...``; True if it printed."""
-    import sys
-
-    text = trace_range_warning(engine, speeds_rpm)
-    if text:
-        print(f"mountopt: warning: {text}", file=sys.stderr)
-    return bool(text)

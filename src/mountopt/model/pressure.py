@@ -164,3 +164,32 @@ def _read_gas_csv(name: str, source_dir: str | None, key: str = "gas.file",
         raise EngineError(f"{where}: {err}") from None
     return np.array(a), np.array(b[1:])
 
+
+def trace_range_warning(engine, speeds_rpm) -> str | None:
+    """One line if an operating speed (r/min) or ``gas.load`` lies outside the range
+    of the engine's ``gas.traces`` (the pressure is then held at the nearest trace);
+    ``None`` if all lie inside, or for an engine with one series (no range).
+
+    The crank-train kind's speed warning (``speed_warnings``): CLI commands print it as
+    ``mountopt: warning: <text>`` on stderr (:func:`mountopt.cli.common.warn_at_speeds`).
+    """
+    if engine.gas.traces is None:
+        return None
+    speeds = sorted({t.speed_rpm for t in engine.gas.traces})
+    loads = sorted({t.load for t in engine.gas.traces})
+    lo, hi = speeds[0], speeds[-1]
+    outside = [float(s) for s in np.atleast_1d(np.asarray(speeds_rpm, float))
+               if s < lo or s > hi]
+    parts = []
+    if outside:
+        listed = ", ".join(f"{s:g}" for s in outside[:5]) + (", ..." if len(outside) > 5
+                                                             else "")
+        span = f"{lo:g} r/min" if lo == hi else f"{lo:g} .. {hi:g} r/min"
+        parts.append(f"speed {listed} r/min outside the pressure traces' {span}")
+    load = engine.gas.load
+    if load < loads[0] or load > loads[-1]:
+        span = f"{loads[0]:g}" if loads[0] == loads[-1] else f"{loads[0]:g} .. {loads[-1]:g}"
+        parts.append(f"gas.load = {load:g} outside the traces' loads {span}")
+    if not parts:
+        return None
+    return "; ".join(parts) + ": the cylinder pressure is held at the nearest trace"

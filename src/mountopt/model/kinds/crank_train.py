@@ -33,6 +33,7 @@ from mountopt.model.pressure import (
     gas_coefficients,
     gas_grid,
     gas_traces,
+    trace_range_warning,
 )
 
 if TYPE_CHECKING:
@@ -465,6 +466,12 @@ class CrankTrain(Source):
         return [f"geometry.crank_pin_angle = {pin:.6g} rad: the pins are not in phase, so "
                 "the two cylinders' inertia forces form a rocking couple about the lateral "
                 "axis (their axial offset); the planar model does not include it"]
+
+    def speed_warnings(self, engine: Engine, speeds_rpm) -> list[str]:
+        """Speeds (or ``gas.load``) outside the pressure traces: the pressure is held at
+        the nearest trace (:func:`mountopt.model.pressure.trace_range_warning`)."""
+        text = trace_range_warning(engine, speeds_rpm)
+        return [text] if text else []
 
     def drawing(self, engine: Engine) -> list:
         """``[(name, base, top)]`` of each cylinder (the planar pair as one, ``1-2``)."""
