@@ -206,8 +206,8 @@ def _format_error(err: ValidationError, sec: Section, prefix: str) -> str:
         if msg.startswith(f"{sec.name}.") or msg.startswith(f"{sec.name}:") or msg.startswith(
                 f"[{sec.name}]") or msg.startswith(f"{sec.name} "):
             return msg  # names its key already
-        if msg.split(" ", 1)[0] in sec.schema.model_fields:
-            return f"{prefix}.{msg}"
+        if msg.split(" ", 1)[0].split(".", 1)[0] in sec.schema.model_fields:
+            return f"{prefix}.{msg}"  # names its field (or a component: force.z)
         return f"{prefix}: {msg}"
     value = e.get("input")
     if e["type"] == "missing":

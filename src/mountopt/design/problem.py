@@ -502,7 +502,9 @@ class DesignProblem:
     def _fluctuation(self, cycle: SymbolicCycle, where: str, base: dict
                      ) -> list[Constraint]:
         spec = self.spec
-        if spec.max_fluctuation is None:
+        if spec.max_fluctuation is None or self.model.drive is None:
+            # No drive (prescribed loads): the speed is held exactly, its fluctuation is
+            # rounding, and a limit relative to it would constrain noise.
             return []
         # "baseline": the baseline's own value (to 0.1 %: an exactly active limit at
         # every speed makes the multi-speed problem degenerate for IPOPT).
