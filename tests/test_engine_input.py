@@ -275,6 +275,8 @@ def test_docs_tables_list_every_key_with_the_schemas_unit_range_and_default():
                 assert default == f"`{str(f.default).lower()}`", where
             elif isinstance(f.default, str):
                 assert default == f"`{json.dumps(f.default)}`", where
+            elif isinstance(f.default, list):
+                assert json.loads(default.strip("`")) == f.default, (where, default)
             else:
                 shown = default.strip("`")
                 value = math.pi if shown == "pi" else float(shown)

@@ -19,6 +19,7 @@ BUILTIN = (
     "mountopt.model.kinds.planar",
     "mountopt.model.kinds.rigid_body",
     "mountopt.model.kinds.ground",
+    "mountopt.model.kinds.harmonic",
 )
 _LOADED = [False]
 
