@@ -113,9 +113,9 @@ def format_modes(m: Modes) -> str:
                  f"{z if abs(z) >= 5e-4 else 0.0:9.3f}" for z in m.damping_ratios),
              f"{'dominant':<22}" + "".join(f"{d['direction']:>9}" for d in m.dominant()),
              "kinetic energy (%) at the centre of mass:"]
-    present = sorted(m.coords)
+    present = [*sorted(m.coords), *range(len(DIRECTIONS), len(m.labels))]
     for i in present:
-        lines.append(f"  {DIRECTIONS[i]:<20}" + "".join(
+        lines.append(f"  {m.labels[i]:<20}" + "".join(
             f"{v:9.1f}" for v in m.kinetic_energy_percent[i]))
     c = m.centre_of_mass + 0.0  # no "-0"
     lines.append(f"mass {m.mass:.5g} kg, centre of mass ({c[0]:.4g}, {c[1]:.4g}, {c[2]:.4g}) m")

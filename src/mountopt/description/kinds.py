@@ -183,6 +183,26 @@ class Receiver(Kind):
     def selected_by(self, data: dict) -> bool:
         return bool(self.sections) and self.sections[0].name in data
 
+    def coordinates(self, engine: Any) -> list:
+        """The generalised coordinates it adds (:class:`mountopt.model.spatial.parts.
+        Coordinate`), after the body's; none for a rigid receiver."""
+        return []
+
+    def static_load(self, engine: Any, values: dict, accel):
+        """The generalised load on its coordinates of a uniform acceleration field
+        ``accel`` (m/s^2, engine frame) on its masses, at parameter ``values``
+        ({engine key: number}): one entry per coordinate."""
+        import numpy as np
+
+        return np.zeros(len(self.coordinates(engine)))
+
+    def attachment_at(self, engine: Any, values: dict, q, mount: str):
+        """The displacement (m, 3-vector) of the receiver point ``mount`` sits on, at
+        its coordinates ``q`` (numbers): zero for a rigid receiver."""
+        import numpy as np
+
+        return np.zeros(3)
+
 
 class Body(Kind):
     """The coordinates the mounts hold; ``default_source`` when the engine names none."""

@@ -63,17 +63,25 @@ class Modes:
     elastic_centre: np.ndarray | None
     elastic_centre_residual: float | None
     matrices: dict = field(default_factory=dict)
+    #: Labels of the coordinates a receiver adds after the block's (rows after the six
+    #: directions in ``mode_shapes`` and ``kinetic_energy_percent``).
+    extra: tuple[str, ...] = ()
 
     @property
     def n(self) -> int:
         return len(self.frequencies_hz)
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The rows of the shape and energy tables: the six directions, then ``extra``."""
+        return (*DIRECTIONS, *self.extra)
 
     def dominant(self) -> list[dict]:
         """Per mode: the direction with the largest kinetic-energy share and its percent."""
         out = []
         for j in range(self.n):
             i = int(np.argmax(self.kinetic_energy_percent[:, j]))
-            out.append({"direction": DIRECTIONS[i],
+            out.append({"direction": self.labels[i],
                         "percent": float(self.kinetic_energy_percent[i, j])})
         return out
 
@@ -87,7 +95,7 @@ class Modes:
 
         return {
             "model": self.model, "crank_angle_rad": self.crank_angle,
-            "directions": list(DIRECTIONS),
+            "directions": list(self.labels),
             "frequencies_hz": vec(self.frequencies_hz),
             "kinetic_energy_percent": mat(self.kinetic_energy_percent),
             "dominant": self.dominant(),
@@ -129,9 +137,9 @@ class Modes:
                    "root_imag_per_s": abs(r1.imag),
                    "damped_shape_mac": self.damped_shape_mac[j], "dominant": d["direction"]}
             row.update({f"energy_{a}_percent": self.kinetic_energy_percent[i, j]
-                        for i, a in enumerate(DIRECTIONS)})
+                        for i, a in enumerate(self.labels)})
             row.update({f"shape_{a}": self.mode_shapes[i, j]
-                        for i, a in enumerate(DIRECTIONS)})
+                        for i, a in enumerate(self.labels)})
             rows.append(row)
         return rows
 
@@ -171,26 +179,33 @@ def _to_centre(M: np.ndarray, coords: tuple[int, ...]) -> tuple[np.ndarray, floa
 
 
 def modes_from_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, coords: tuple[int, ...],
-                        model: str = "spatial", crank_angle: float = 0.0) -> Modes:
+                        model: str = "spatial", crank_angle: float = 0.0,
+                        extra: tuple[str, ...] = ()) -> Modes:
     """Modes of ``M q'' + C q' + K q = 0`` in the block coordinates ``coords`` (indices
-    into :data:`DIRECTIONS`, about the frame origin)."""
+    into :data:`DIRECTIONS`, about the frame origin), then the coordinates ``extra``
+    (labels) a receiver adds after them: their shares are taken as they are, the
+    block's at its centre of mass."""
     M, C, K = (np.asarray(a, float) for a in (M, C, K))
-    n = len(coords)
-    T, mass, c = _to_centre(M, coords)
+    nb = len(coords)
+    n = nb + len(extra)
+    T0, mass, c = _to_centre(M[:nb, :nb], coords)
+    T = np.eye(n)
+    T[:nb, :nb] = T0
     Ti = np.linalg.inv(T)
     MG, KG = Ti.T @ M @ Ti, Ti.T @ K @ Ti
     lam, vec = _generalized_eig(KG, MG)
     order = np.argsort(lam)
     lam, vec = lam[order], vec[:, order]
     freqs = np.sqrt(np.maximum(lam, 0)) / (2 * np.pi)
-    shapes = np.zeros((6, n))
-    energy = np.zeros((6, n))
+    rows = [*coords, *range(6, 6 + len(extra))]  # rows of the block's six, then extra
+    shapes = np.zeros((6 + len(extra), n))
+    energy = np.zeros((6 + len(extra), n))
     for j in range(n):
         v = vec[:, j] / np.sqrt(vec[:, j] @ MG @ vec[:, j])
         v = v * np.sign(v[np.argmax(np.abs(v))])
         share = v * (MG @ v) / (v @ MG @ v) * 100
-        shapes[list(coords), j] = v
-        energy[list(coords), j] = share
+        shapes[rows, j] = v
+        energy[rows, j] = share
     damped = _damped(M, C, K, Ti @ (vec / np.sqrt(np.einsum("ij,ij->j", vec, MG @ vec))))
     rot = [k for k, i in enumerate(coords) if i >= 3]
     inertia, tra, angle = None, np.array([1.0, 0.0, 0.0]), None
@@ -199,11 +214,12 @@ def modes_from_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, coords: tup
         tra = np.linalg.solve(inertia, [1.0, 0.0, 0.0])
         tra /= np.linalg.norm(tra)
         roll = int(np.argmax(energy[3]))
-        axis = shapes[3:, roll]
+        axis = shapes[3:6, roll]
         angle = float(np.degrees(np.arccos(min(1.0, abs(axis @ tra) / np.linalg.norm(axis)))))
     ec, res = (None, None)
-    if n == 6:
-        ec, res = elastic_centre(K)
+    if nb == 6:
+        # of the block on its mounts, the receiver held: the mounts' elastic centre
+        ec, res = elastic_centre(K[:6, :6])
     return Modes(model=model, crank_angle=crank_angle, coords=tuple(coords),
                  frequencies_hz=freqs, mode_shapes=shapes, kinetic_energy_percent=energy,
                  damped_frequencies_hz=damped["fd"], damping_ratios=damped["zeta"],
@@ -211,7 +227,7 @@ def modes_from_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, coords: tup
                  damped_shape_mac=damped["mac"], mass=mass,
                  centre_of_mass=c, inertia=inertia, torque_roll_axis=tra,
                  roll_axis_angle_deg=angle, elastic_centre=ec, elastic_centre_residual=res,
-                 matrices={"M": M, "C": C, "K": K})
+                 matrices={"M": M, "C": C, "K": K}, extra=tuple(extra))
 
 
 def _generalized_eig(K: np.ndarray, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

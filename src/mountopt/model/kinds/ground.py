@@ -17,10 +17,6 @@ class Ground(Receiver):
         return False  # the default, never named
 
     # -- what the rigid body asks of its receiver (model/spatial/parts.py) --------------
-    def coordinates(self, engine) -> list:
-        """No coordinates of its own."""
-        return []
-
     def spatial_terms(self, engine, P, q, qd):
         """Nothing moves: the mounts' far ends are fixed."""
         from mountopt.model.spatial.parts import ReceiverTerms

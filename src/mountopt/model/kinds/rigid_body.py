@@ -214,7 +214,9 @@ class RigidBody(Body):
         from mountopt.model.modes import modes_from_matrices
 
         M, C, K = self.held_matrices(engine, params, crank_angle, model)
-        return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle)
+        extra = tuple(c.label for c in engine.parts.receiver.coordinates(engine))
+        return modes_from_matrices(M, C, K, (0, 1, 2, 3, 4, 5), "spatial", crank_angle,
+                                   extra)
 
     def held_matrices(self, engine: Engine, p=None, crank_angle: float = 0.0, model=None):
         """Numeric ``(M, C, K)`` of the coordinates after theta, source held."""

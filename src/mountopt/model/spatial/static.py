@@ -11,8 +11,10 @@ torque's reaction ``-T`` about the crank axis:
 
 ``K`` the mounts' 6 x 6 stiffness about the origin, ``q_b`` the origin's translation
 and the block rotation (linear: valid while the deflections stay in the mounts'
-linear range). Per mount: deflection ``d = t + rho x r`` (global and local) and the
-force of the mount on the block ``-K_m d``.
+linear range); a receiver with coordinates of its own adds them, loaded by the weight
+of its masses (``static_load``). Per mount: deflection ``d = t + rho x r`` less the
+displacement of the receiver point it sits on (``attachment_at``; zero for the rigid
+ground), global and local, and the force of the mount on the block ``-K_m d``.
 """
 
 from __future__ import annotations
@@ -81,16 +83,20 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
     from mountopt.model.mount_states import spatial_states, static_extra
 
     extra = static_extra(spatial_states(engine), values)
+    receiver = engine.parts.receiver
     out = []
     for case in cases:
         F = mass * G0 * np.asarray(case.accel_g, float)
         load = np.concatenate([F, np.cross(c, F) - case.torque_Nm * np.array([1.0, 0, 0])])
+        # the receiver's coordinates carry the weight of its own masses
+        load = np.concatenate([load, receiver.static_load(engine, values,
+                                                          G0 * np.asarray(case.accel_g))])
         q = np.linalg.solve(K, load)
         if not np.all(np.isfinite(q)):  # cannot pass the engine checks; params may not
             raise EngineError(f"static case {case.name!r}: the block displacement is not "
                               "finite (the mounts' stiffness at these parameters is "
                               "singular or the load overflows)")
-        t, rho = q[:3], q[3:]
+        t, rho, q_r = q[:3], q[3:6], q[6:]
         per = {}
         for m in engine.mount:
             pre = f"mount.{m.name}."
@@ -99,9 +105,9 @@ def static_cases(engine: Engine, cases: list[LoadCase], params: np.ndarray | Non
             # static rates K(0): k plus what the mount models' states carry (issue 15)
             k = np.array([values[pre + f"k_{a}"] + float(extra.get(f"{m.name}_{a}", 0.0))
                           for a in "uvw"])
-            d = t + np.cross(rho, r)
+            d = t + np.cross(rho, r) - receiver.attachment_at(engine, values, q_r, m.name)
             f_loc = -k * (A.T @ d)
             per[m.name] = {"deflection_m": d, "deflection_local_m": A.T @ d,
                            "force_N": A @ f_loc, "force_local_N": f_loc}
-        out.append(StaticResult(case, q, t + np.cross(rho, c), per))
+        out.append(StaticResult(case, q[:6], t + np.cross(rho, c), per))
     return out
