@@ -81,7 +81,7 @@ def test_a_metric_registered_alone_is_found_everywhere(third_order, tmp_path):
     out = tmp_path / "front.csv"
     res = cli("pareto", "--objectives", f"mount-force,{NEW}", "--points", "3",
               "--speed-rpm", f"{RPM:g}", "--out", str(out))
-    assert res.exit_code in (0, 1), res.output + res.stderr
+    assert res.exit_code == 0, res.output + res.stderr
     front = pd.read_csv(out)
     assert f"objective_{NEW}" in front.columns
     assert front[f"baseline_objective_{NEW}"].iloc[0] == pytest.approx(direct, rel=1e-9)

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from mountopt.description.engine import load_engine
+from mountopt.errors import NotConvergedError
 from mountopt.infra.compiled import find_compiler
 from mountopt.metrics import compute_metrics
 from mountopt.model import build_model
@@ -189,7 +190,7 @@ def test_non_finite_output_read_later_is_not_converged(model, solver):
     assert metrics["converged"] is False
     assert not sol.converged and sol.status == "non_finite"
     assert "outputs mount_a_force_N" in sol.message
-    with pytest.raises(Exception, match="did not converge"):
+    with pytest.raises(NotConvergedError, match="did not converge"):
         sol.require_converged()
 
 
