@@ -261,17 +261,20 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="degree 3 only (smoke test)")
     ap.add_argument("--plot-only", action="store_true",
                     help="re-plot and re-recommend from the existing CSV")
+    ap.add_argument("--out", type=Path, default=OUT_DIR,
+                    help=f"output directory (default {OUT_DIR}); give another for --quick")
     args = ap.parse_args(argv)
-    csv = OUT_DIR / "mesh_study.csv"
+    out_dir = args.out
+    csv = out_dir / "mesh_study.csv"
     if args.plot_only:
         df = pd.read_csv(csv)
     else:
         df = run_study((3,) if args.quick else DEGREES, args.repeats)
-        OUT_DIR.mkdir(parents=True, exist_ok=True)
+        out_dir.mkdir(parents=True, exist_ok=True)
         df.to_csv(csv, index=False)
     recommend(df)
-    plot(df, OUT_DIR / "mesh_study.png")
-    print(f"\nwrote {csv}, {OUT_DIR / 'mesh_study.png'}")
+    plot(df, out_dir / "mesh_study.png")
+    print(f"\nwrote {csv}, {out_dir / 'mesh_study.png'}")
     return 0
 
 

@@ -30,6 +30,7 @@ import click
 import numpy as np
 
 from mountopt.description.engine import Engine, field_info, load_engine, parse_assignment
+from mountopt.description.files import not_a_file
 from mountopt.description.schema import range_of, unit_of
 from mountopt.errors import MountoptInputError
 
@@ -239,12 +240,9 @@ class InputFile(click.ParamType):
 def check_input_file(path: str, name: str) -> None:
     p = Path(path)
     where = f"{name} = {path}"
-    if p.is_dir():
-        raise MountoptInputError(f"{where}: is a directory, not a file")
-    if not p.exists():
-        raise MountoptInputError(f"{where}: no such file")
-    if not p.is_file():
-        raise MountoptInputError(f"{where}: not a regular file")
+    problem = not_a_file(p)
+    if problem:
+        raise MountoptInputError(f"{where}: {problem}")
     if not os.access(p, os.R_OK):
         raise MountoptInputError(f"{where}: not readable (permission denied)")
 

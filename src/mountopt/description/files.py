@@ -8,6 +8,18 @@ from pathlib import Path
 from mountopt.errors import EngineError, MountoptInputError
 
 
+def not_a_file(path: Path) -> str | None:
+    """Why ``path`` cannot be read as a file (``"is a directory, not a file"``, ``"no
+    such file"``, ``"not a regular file"``), or None: one wording for every reader."""
+    if path.is_dir():
+        return "is a directory, not a file"
+    if not path.exists():
+        return "no such file"
+    if not path.is_file():
+        return "not a regular file"
+    return None
+
+
 def read_text_file(path: Path, what: str,
                    error: type[MountoptInputError] = EngineError) -> str:
     """The UTF-8 text of a regular file, without a leading byte-order mark (Excel's
@@ -15,12 +27,9 @@ def read_text_file(path: Path, what: str,
     if it is missing, a directory, not a regular file, unreadable or not UTF-8 (with
     the byte offset of the first bad byte). Line ends are kept (CRLF too: the
     readers split with ``str.splitlines``, TOML allows both)."""
-    if path.is_dir():
-        raise error(f"{what}: is a directory, not a file")
-    if not path.exists():
-        raise error(f"{what}: no such file")
-    if not path.is_file():
-        raise error(f"{what}: not a regular file")
+    problem = not_a_file(path)
+    if problem:
+        raise error(f"{what}: {problem}")
     try:
         raw = path.read_bytes()
     except OSError as err:

@@ -13,6 +13,11 @@ Construction
     the parameter values is built here, once (or on first use, once: compiled code).
 
 ``solve(op, params=None, warm=None, outputs=None) -> PeriodicSolution``
+    The base class's, the same for every method (a template method, as
+    ``scipy.integrate``'s ``OdeSolver.step`` calls ``_step_impl``): it checks the
+    request, starts from the cold guess or converts ``warm`` (the method's
+    ``warm_start``), times the method's ``_iterate`` and packages its
+    :class:`SolveStep` (``_result``, through :meth:`PeriodicSolver.package`).
     ``op`` an :class:`OperatingPoint` (mean speed given and load torque unknown, or
     the reverse); ``params`` the model's parameter vector (default ``model.p0``);
     ``warm`` a previous :class:`PeriodicSolution` of the *same* solver (or its
@@ -46,6 +51,9 @@ crank-direction checks, the status message).
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from mountopt.errors import MountoptInputError
@@ -64,6 +72,22 @@ TIME_SCALE = 0.04
 GUESS_SPEED = 300.0
 #: Equally spaced crank angles over the cycle at which the load guess averages.
 GUESS_SAMPLES = 720
+
+@dataclass
+class SolveStep:
+    """What a method's iteration ends with: its unknowns ``w``, ``status`` (a key of
+    :data:`MESSAGES`) and the ``details`` its message needs, Newton's ``iterations``
+    and scaled ``residual``; ``elapsed`` (s, set by :meth:`PeriodicSolver.solve`);
+    ``extra``: what the method keeps for its packaging."""
+
+    w: np.ndarray
+    status: str
+    details: dict
+    iterations: int
+    residual: float
+    elapsed: float = 0.0
+    extra: dict = field(default_factory=dict)
+
 
 class PeriodicSolver:
     """Base class of the periodic methods (the contract is the module docstring)."""
@@ -108,6 +132,46 @@ class PeriodicSolver:
     def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
               warm: PeriodicSolution | np.ndarray | None = None,
               outputs: list[str] | None = None) -> PeriodicSolution:
+        """The periodic steady state at ``op`` (the contract, module doc): the one solve
+        of every method. Here: the checks of ``outputs`` and ``params``, the mode
+        (speed or load given), the start (the cold :meth:`initial_guess`, or ``warm``
+        converted by the method's :meth:`warm_start` between the modes), the timing,
+        and the packaging's checks (:meth:`package`); the method's own steps are
+        :meth:`_prepare`, :meth:`_iterate` and :meth:`_result`."""
+        if outputs is not None:
+            self.check_outputs(outputs)
+        p = self.model.p0 if params is None else np.asarray(params, float)
+        if p.shape != np.shape(self.model.p0):
+            raise MountoptInputError(f"params: {p.size} values; the model has "
+                                     f"{np.size(self.model.p0)} parameters")
+        mode = "speed" if op.is_speed else "load"
+        self._prepare(mode)
+        w0 = self.initial_guess(op, p) if warm is None else self.warm_start(warm, op)
+        t0 = time.perf_counter()
+        step = self._iterate(op, p, mode, w0, warm)
+        step.elapsed = time.perf_counter() - t0
+        return self._result(op, p, step, outputs)
+
+    # -- the method's steps (:meth:`solve` calls them in this order) -------------------
+    def _prepare(self, mode: str) -> None:
+        """Build what the mode's iteration needs (once; before the start is computed,
+        so that the guess's evaluation is compiled with it)."""
+
+    def warm_start(self, warm: PeriodicSolution | np.ndarray, op: OperatingPoint
+                   ) -> np.ndarray:
+        """The method's unknowns from a previous solution of this solver (or its raw
+        unknowns), converted to ``op``'s mode."""
+        raise NotImplementedError
+
+    def _iterate(self, op: OperatingPoint, p: np.ndarray, mode: str, w0: np.ndarray,
+                 warm) -> SolveStep:
+        """Iterate from ``w0`` to the periodic unknowns (never raises for a failure: the
+        step's ``status``, a key of :data:`MESSAGES`)."""
+        raise NotImplementedError
+
+    def _result(self, op: OperatingPoint, p: np.ndarray, step: SolveStep,
+                outputs: list[str] | None) -> PeriodicSolution:
+        """The :class:`PeriodicSolution` of a step (through :meth:`package`)."""
         raise NotImplementedError
 
     # -- the initial guess --------------------------------------------------------------

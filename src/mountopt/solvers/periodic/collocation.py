@@ -43,7 +43,7 @@ from mountopt.errors import MountoptInputError
 from mountopt.infra.compiled import Bound, maybe_compiled
 from mountopt.infra.fncache import cached
 from mountopt.model import EngineModel
-from mountopt.solvers.periodic.base import GUESS_SAMPLES, PeriodicSolver
+from mountopt.solvers.periodic.base import GUESS_SAMPLES, PeriodicSolver, SolveStep
 from mountopt.solvers.periodic.linalg import Blocks, Factorisation, StructuredSolver
 from mountopt.solvers.periodic.newton import newton
 from mountopt.solvers.periodic.pointwise import (
@@ -501,32 +501,28 @@ class CollocationSolver(PeriodicSolver):
         return self._newton[mode]
 
     # -- solve -----------------------------------------------------------------------
-    def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
-              warm: PeriodicSolution | np.ndarray | None = None,
-              outputs: list[str] | None = None) -> PeriodicSolution:
-        """Periodic steady state at ``op``; warm-started from ``warm`` if given.
+    def _prepare(self, mode: str) -> None:
+        self._system(mode)  # built (compiled) on first use, with the guess's outputs
 
-        ``outputs``: the model outputs that will be read (evaluated together on first
-        use; default all of them)."""
-        if outputs is not None:
-            self.check_outputs(outputs)
-        p = self.model.p0 if params is None else np.asarray(params, float)
-        mode = "speed" if op.is_speed else "load"
+    def warm_start(self, warm, op: OperatingPoint) -> np.ndarray:
+        """A previous solution's raw unknowns (same mesh); between the modes the last
+        unknown turns from the load (speed given) into the period (load given)."""
+        w0 = np.array(warm.raw if isinstance(warm, PeriodicSolution) else warm, float)
+        if w0.shape != (self.n_w,):
+            raise MountoptInputError("warm start: from a solver with a different mesh")
+        if isinstance(warm, PeriodicSolution) and warm.operating_point.is_speed != (
+                op.is_speed):
+            w0[-1] = warm.period if not op.is_speed else warm.load_torque
+        return w0
+
+    def _iterate(self, op: OperatingPoint, p: np.ndarray, mode: str, w0: np.ndarray,
+                 warm) -> SolveStep:
         target = CYCLE / op.speed_rad_s if op.is_speed else op.load_torque_Nm
-        system = self._system(mode)  # built (compiled) on first use, with the guess's
+        system = self._system(mode)
         factor = None
-        if warm is None:
-            w0 = self.initial_guess(op, p)
-        else:
-            w0 = np.array(warm.raw if isinstance(warm, PeriodicSolution) else warm, float)
-            if w0.shape != (self.n_w,):
-                raise MountoptInputError("warm start: from a solver with a different mesh")
-            if isinstance(warm, PeriodicSolution) and warm.operating_point.is_speed != (
-                    op.is_speed):
-                w0[-1] = warm.period if not op.is_speed else warm.load_torque
-            reuse = self._reuse
-            if reuse is not None and reuse[0]() is warm and reuse[1] == mode:
-                factor = reuse[2]
+        reuse = self._reuse
+        if warm is not None and reuse is not None and reuse[0]() is warm and reuse[1] == mode:
+            factor = reuse[2]  # the warm solution's own Jacobian factorisation
         t0 = _time.perf_counter()
         system.set_parameters(p, target)
         result = newton(system.residual, system.factorise, w0, self.tol, self.max_iter,
@@ -544,9 +540,16 @@ class CollocationSolver(PeriodicSolver):
                            "iterations": iters, **result.counts,
                            **{f"t_{k}": v for k, v in result.times.items()},
                            "t_total": elapsed}
-        sol = self._package(w, p, op, status, details, iters, res, elapsed, outputs)
-        self._reuse = ((weakref.ref(sol), mode, result.factor)
-                       if sol.converged and result.factor is not None else None)
+        return SolveStep(w, status, details, iters, res,
+                         extra={"mode": mode, "factor": result.factor})
+
+    def _result(self, op: OperatingPoint, p: np.ndarray, step: SolveStep,
+                outputs: list[str] | None) -> PeriodicSolution:
+        sol = self._package(step.w, p, op, step.status, step.details, step.iterations,
+                            step.residual, step.elapsed, outputs)
+        factor = step.extra["factor"]
+        self._reuse = ((weakref.ref(sol), step.extra["mode"], factor)
+                       if sol.converged and factor is not None else None)
         return sol
 
     def _package(self, w, p, op, status, details, iters, res, elapsed,

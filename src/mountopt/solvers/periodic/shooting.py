@@ -8,14 +8,12 @@ CVODES forward sensitivities for the Jacobian.
 
 from __future__ import annotations
 
-import time as _time
-
 import casadi as ca
 import numpy as np
 
 from mountopt.errors import MountoptInputError
 from mountopt.model import EngineModel
-from mountopt.solvers.periodic.base import PeriodicSolver
+from mountopt.solvers.periodic.base import PeriodicSolver, SolveStep
 from mountopt.solvers.periodic.solution import CYCLE, OperatingPoint, PeriodicSolution
 
 DEFAULT_SAMPLES = 720
@@ -97,25 +95,18 @@ class ShootingSolver(PeriodicSolver):
         z, load, _ = self.guess(op, p)
         return np.concatenate([z[:self._nm], [load]]) if op.is_speed else z[:self._nm]
 
-    def solve(self, op: OperatingPoint, params: np.ndarray | None = None,
-              warm: PeriodicSolution | np.ndarray | None = None,
-              outputs: list[str] | None = None) -> PeriodicSolution:
-        """Periodic steady state at ``op``; warm-started from ``warm`` if given;
-        ``outputs``: the model outputs that will be read (default all)."""
-        if outputs is not None:
-            self.check_outputs(outputs)
-        p = self.model.p0 if params is None else np.asarray(params, float)
-        mode = "speed" if op.is_speed else "load"
+    def warm_start(self, warm, op: OperatingPoint) -> np.ndarray:
+        """A previous solution's state at theta = 0 (and its load, speed given), or
+        the raw unknowns of this mode."""
+        if isinstance(warm, PeriodicSolution):
+            z0 = warm.states[0, 1:]
+            return np.concatenate([z0, [warm.load_torque]]) if op.is_speed else z0
+        return np.asarray(warm, float)
+
+    def _iterate(self, op: OperatingPoint, p: np.ndarray, mode: str, w0: np.ndarray,
+                 warm) -> SolveStep:
         rf, defect = self._modes[mode]
         target = CYCLE / op.speed_rad_s if op.is_speed else op.load_torque_Nm
-        if warm is None:
-            w0 = self.initial_guess(op, p)
-        elif isinstance(warm, PeriodicSolution):
-            z0 = warm.states[0, 1:]
-            w0 = np.concatenate([z0, [warm.load_torque]]) if op.is_speed else z0
-        else:
-            w0 = np.asarray(warm, float)
-        t0 = _time.perf_counter()
         details: dict = {"residual": np.inf, "tol": self.tol, "max_iter": self.max_iter}
         try:
             w = np.array(rf(w0, np.concatenate([p, [target]]))).ravel()
@@ -137,10 +128,14 @@ class ShootingSolver(PeriodicSolver):
         except RuntimeError as err:  # the integrator itself failed
             w, res, iters = w0 * np.nan, np.inf, -1
             status, details = "integration_failed", {"detail": str(err).splitlines()[-1]}
-        elapsed = _time.perf_counter() - t0
+        return SolveStep(w, status, details, iters, res)
+
+    def _result(self, op: OperatingPoint, p: np.ndarray, step: SolveStep,
+                outputs: list[str] | None) -> PeriodicSolution:
+        w = step.w
         load = w[self._nm] if op.is_speed else op.load_torque_Nm
-        return self._package(w[:self._nm], p, load, op, status, details, iters, res,
-                             elapsed, w, outputs)
+        return self._package(w[:self._nm], p, load, op, step.status, step.details,
+                             step.iterations, step.residual, step.elapsed, w, outputs)
 
     def _package(self, z0, p, load, op, status, details, iters, res, elapsed, w,
                  outputs=None):
