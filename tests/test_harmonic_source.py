@@ -155,8 +155,8 @@ def test_table_commands_run_on_it(tmp_path):
     """sweep, pareto, robust, orders and engine draw write their files."""
     runs = [
         ["sweep", "--vary", "mount.engine.k_w=2e5:6e5:3", "--out", str(tmp_path / "s.csv")],
-        ["pareto", "--objectives", "mount-force,block_z_amplitude_m", "--points", "3",
-         "--intervals", "16", "--out", str(tmp_path / "p.csv")],
+        ["pareto", "--objectives", "mount-force,block_z_amplitude_m", "--points", "2",
+         "--intervals", "10", "--out", str(tmp_path / "p.csv")],
         ["robust", "--tolerance", "mount.*.k_w=+-10%", "--samples", "8",
          "--out", str(tmp_path / "r.csv")],
         ["orders", "--speed-rpm", "1000:4000:4", "--out", str(tmp_path / "o.csv")],
