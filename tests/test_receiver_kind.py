@@ -5,10 +5,11 @@ and robust then run on an engine that names it.
 The toy receiver is a bracket under every mount: a point mass ``bracket.mass`` (kg)
 guided vertically and held to the rigid ground by a spring ``bracket.k`` (N/m) and
 damper ``bracket.c`` (N s/m), the mount's far end sitting on it: the mount's vertical
-path in series with the bracket's spring (one coordinate per mount). Its physics is checked where the answer is known: with a stiff,
-light bracket the powertrain's modes are the rigid-ground ones (to the ratio of the
-rates), the static deflection adds the bracket's own ``weight / k`` exactly, and the
-force into the ground is the mounts' force (the bracket's inertia apart).
+path in series with the bracket's spring (one coordinate per mount). Its physics is
+checked where the answer is known: with a stiff, light bracket the powertrain's modes
+are the rigid-ground ones (to the ratio of the rates), each bracket sinks by what its
+mount and its own weight put on it over ``k``, and the force into the ground is the
+mount's force less the bracket's inertia.
 """
 
 from __future__ import annotations
