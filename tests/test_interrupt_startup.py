@@ -124,10 +124,10 @@ def test_an_interrupt_inside_a_command_is_exit_130_in_process(error, monkeypatch
         raise error
 
     monkeypatch.setattr("mountopt.cli.engine_cmd.engine_to_toml", interrupted)
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN itself under a background job
     result = CliRunner().invoke(main, ["engine", "show"])
     one_line_error(result, "interrupted", code=130)
-    assert signal.getsignal(signal.SIGINT) is not signal.SIG_IGN, \
-        "the test process keeps its Ctrl-C"
+    assert signal.getsignal(signal.SIGINT) is before, "the test process keeps its Ctrl-C"
 
 
 def test_another_runtime_error_is_still_a_bug(monkeypatch):
