@@ -58,7 +58,7 @@ def centre_transform(M) -> tuple:
     """(T, T^-1, mass, c) of a rigid-body mass matrix about the origin (CasADi or
     numbers): ``q_G = T q``; ``c`` from the skew translation-rotation block
     ``-m [c]x`` (the mean of its two entries per component, as the least squares of
-    :func:`mountopt.model.modes._to_centre`)."""
+    :func:`mountopt.model.modes.to_centre_of_mass`)."""
     M = ca.MX(M) if isinstance(M, np.ndarray) else M
     m = (M[0, 0] + M[1, 1] + M[2, 2]) / 3
     B = M[0:3, 3:6]

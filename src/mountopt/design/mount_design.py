@@ -343,9 +343,9 @@ def tra_force(modes) -> float:
     """Force (N/rad) of the mounts for a unit rotation about the torque roll axis through
     the centre of mass (0: the elastic decoupling of the torque roll axis), from the
     numeric matrices of ``mountopt modes``."""
-    from mountopt.model.modes import _to_centre
+    from mountopt.model.modes import to_centre_of_mass
 
-    T, _, _ = _to_centre(modes.matrices["M"], modes.coords)
+    T, _, _ = to_centre_of_mass(modes.matrices["M"], modes.coords)
     Ti = np.linalg.inv(T)
     KG = Ti.T @ modes.matrices["K"] @ Ti
     return float(np.linalg.norm(KG[0:3, 3:6] @ modes.torque_roll_axis))

@@ -148,7 +148,8 @@ def _skew(r: np.ndarray) -> np.ndarray:
     return np.array([[0, -r[2], r[1]], [r[2], 0, -r[0]], [-r[1], r[0], 0]])
 
 
-def _to_centre(M: np.ndarray, coords: tuple[int, ...]) -> tuple[np.ndarray, float, np.ndarray]:
+def to_centre_of_mass(M: np.ndarray, coords: tuple[int, ...]
+                      ) -> tuple[np.ndarray, float, np.ndarray]:
     """(T, mass, centre): coordinates at the centre of mass are ``q_G = T q``.
 
     The mass matrix of a rigid body about a point at ``-c`` from its centre has the
@@ -188,7 +189,7 @@ def modes_from_matrices(M: np.ndarray, C: np.ndarray, K: np.ndarray, coords: tup
     M, C, K = (np.asarray(a, float) for a in (M, C, K))
     nb = len(coords)
     n = nb + len(extra)
-    T0, mass, c = _to_centre(M[:nb, :nb], coords)
+    T0, mass, c = to_centre_of_mass(M[:nb, :nb], coords)
     T = np.eye(n)
     T[:nb, :nb] = T0
     Ti = np.linalg.inv(T)
